@@ -1,0 +1,66 @@
+"""Core speed, side by side in one run: plain-float kernels against a numpy formulation.
+
+Prints medians over repeated runs (these machines are noisy; compare ratios, not absolutes).
+Targets on a 2-core machine: 25-frame prediction well under 1 ms, 250-frame under 5 ms.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from core import Linkage, predict, protocol_paths, weighted_pseudoinverse_step, wrist_jacobian  # noqa: E402
+from core.synthetic import synthetic_reach  # noqa: E402
+
+W = np.array([3.0, 1.0, 1.5, 1.0])
+
+
+def median_time(fn, repeats: int, inner: int = 1) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        times.append((time.perf_counter() - t0) / inner)
+    return statistics.median(times)
+
+
+def numpy_open_loop(linkage, theta0, path, w7):
+    th = np.array(theta0, dtype=float)
+    out = [th]
+    for k in range(1, len(path)):
+        th = th + weighted_pseudoinverse_step(wrist_jacobian(linkage, th), w7, path[k] - path[k - 1])
+        out.append(th)
+    return np.array(out)
+
+
+def main() -> None:
+    L = Linkage.from_stature(1.75)
+    rows = []
+    for frames in (25, 250):
+        pp = protocol_paths(L, duration=(frames - 1) / 25.0, rate=25.0)[0]
+        prob = synthetic_reach(L, pp.path, W)
+        th0 = prob.theta[0]
+        w7 = W[[0, 0, 1, 2, 2, 3, 3]]
+        reps = 30 if frames == 25 else 15
+        scalar = median_time(lambda: predict(L, th0, pp.path, W), reps, 20)
+        closed = median_time(lambda: predict(L, th0, pp.path, W, closed_loop=True), reps, 20)
+        numpy_ = median_time(lambda: numpy_open_loop(L, th0, pp.path, w7), reps, 3)
+        c1 = median_time(lambda: prob.criterion("C1", W), reps, 20)
+        rows.append((frames, scalar, closed, numpy_, c1))
+    print("median wall time per call, ms (2-core machine; compare ratios)")
+    print(f"{'frames':>6}  {'predict open':>12}  {'predict closed':>14}  {'numpy open loop':>15}  "
+          f"{'numpy/scalar':>12}  {'C1 eval':>8}")  # fmt: skip
+    for frames, scalar, closed, numpy_, c1 in rows:
+        print(f"{frames:>6}  {scalar * 1e3:>12.3f}  {closed * 1e3:>14.3f}  {numpy_ * 1e3:>15.3f}  "
+              f"{numpy_ / scalar:>11.1f}x  {c1 * 1e3:>8.3f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

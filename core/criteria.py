@@ -1,0 +1,133 @@
+"""The paper's three criteria (eqs 11-13) and a reach problem that evaluates them fast.
+
+All criteria are in degrees (C2 in degrees per frame) and are means over the seven angles
+(MODEL.md section 4):
+
+* C1: mean over t = 2..T of |Theta_t - Theta*_t|, Theta from the open-loop prediction;
+* C2: mean over t = 2..T of |dTheta_t - dTheta*_t|, dTheta_t one step from the *measured*
+  posture Theta*_{t-1};
+* C3: mean of |Theta_T - Theta*_T| at the last frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ErgoReachError
+from .kinematics import step_scalar, wrist_and_jacobian_scalar
+from .linkage import Linkage
+from .predict import geometry, inverse_squared, open_loop_angles
+
+CRITERIA = ("C1", "C2", "C3")
+#: The paper's early-stop thresholds (degrees; C2 in degrees per frame).
+PAPER_THRESHOLDS = {"C1": 0.8, "C2": 0.2, "C3": 0.8}
+_DEG = 180.0 / math.pi
+
+
+def criterion_c1(theta_pred: ArrayLike, theta_meas: ArrayLike) -> float:
+    """C1 in degrees from predicted and measured angles, both (T, 7) rad."""
+    a, b = np.asarray(theta_pred), np.asarray(theta_meas)
+    return float(np.mean(np.abs(a[1:] - b[1:])) * _DEG)
+
+
+def criterion_c3(theta_pred: ArrayLike, theta_meas: ArrayLike) -> float:
+    """C3 in degrees: the last frame's mean absolute angle error."""
+    a, b = np.asarray(theta_pred), np.asarray(theta_meas)
+    return float(np.mean(np.abs(a[-1] - b[-1])) * _DEG)
+
+
+@dataclass(frozen=True)
+class ReachProblem:
+    """A measured reach to fit: linkage, measured angles (T, 7) rad, hand path (T, 3) m.
+
+    The hand path is the measured wrist in the base frame; only its increments enter the
+    criteria. Everything that does not depend on the weights (path increments, Jacobians at the
+    measured postures for C2) is computed once here.
+    """
+
+    linkage: Linkage
+    theta: NDArray[np.float64]
+    hand_path: NDArray[np.float64]
+    name: str = ""
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        th = np.asarray(self.theta, dtype=float)
+        hp = np.asarray(self.hand_path, dtype=float)
+        if th.ndim != 2 or th.shape[1] != 7 or hp.shape != (len(th), 3):
+            raise ErgoReachError(
+                f"a reach needs angles (T, 7) and a hand path (T, 3) of equal T, got {th.shape} "
+                f"and {hp.shape}"
+            )
+        if len(th) < 2:
+            raise ErgoReachError(f"a reach needs at least 2 frames, got {len(th)}")
+        if not (np.all(np.isfinite(th)) and np.all(np.isfinite(hp))):
+            raise ErgoReachError("the reach has missing (NaN) samples; fill gaps first")
+        object.__setattr__(self, "theta", th)
+        object.__setattr__(self, "hand_path", hp)
+        geom = geometry(self.linkage)
+        self._cache["geom"] = geom
+        self._cache["inc"] = [tuple(r) for r in np.diff(hp, axis=0).tolist()]
+        self._cache["th0"] = th[0].tolist()
+        self._cache["meas"] = th.tolist()
+        self._cache["dmeas"] = np.diff(th, axis=0).tolist()
+        self._cache["last"] = th[-1].tolist()
+        self._cache["jr"] = [wrist_and_jacobian_scalar(t, *geom) for t in th[:-1].tolist()]
+
+    @property
+    def frames(self) -> int:
+        return len(self.theta)
+
+    def predict_open_loop(self, weights: ArrayLike) -> NDArray[np.float64]:
+        """Open-loop predicted angles (T, 7) rad from the measured first posture."""
+        q = inverse_squared(weights)
+        return np.array(
+            open_loop_angles(self._cache["th0"], self._cache["inc"], q, self._cache["geom"])
+        )
+
+    def _c1_c3_q(self, q: tuple[float, ...]) -> tuple[float, float]:
+        pred = open_loop_angles(self._cache["th0"], self._cache["inc"], q, self._cache["geom"])
+        total = 0.0
+        for p, m in zip(pred[1:], self._cache["meas"][1:]):
+            total += (abs(p[0] - m[0]) + abs(p[1] - m[1]) + abs(p[2] - m[2]) + abs(p[3] - m[3])
+                      + abs(p[4] - m[4]) + abs(p[5] - m[5]) + abs(p[6] - m[6]))  # fmt: skip
+        last = sum(abs(a - b) for a, b in zip(pred[-1], self._cache["last"]))
+        n = len(pred) - 1
+        c1 = total / (7 * n) * _DEG
+        c3 = last / 7 * _DEG
+        if not (math.isfinite(c1) and math.isfinite(c3)):
+            return math.inf, math.inf
+        return c1, c3
+
+    def _c2_q(self, q: tuple[float, ...]) -> float:
+        total = 0.0
+        for jr, (dx, dy, dz), dm in zip(
+            self._cache["jr"], self._cache["inc"], self._cache["dmeas"]
+        ):
+            try:
+                d = step_scalar(jr, q, dx, dy, dz, 0.0)
+            except ZeroDivisionError:
+                d = step_scalar(jr, q, dx, dy, dz, 1e-12)
+            total += sum(abs(a - b) for a, b in zip(d, dm))
+        c2 = total / (7 * len(self._cache["jr"])) * _DEG
+        return c2 if math.isfinite(c2) else math.inf
+
+    def criterion(self, name: str, weights: ArrayLike) -> float:
+        """One criterion (``'C1'``, ``'C2'`` or ``'C3'``) in degrees for the given weights."""
+        q = inverse_squared(weights)
+        if name == "C2":
+            return self._c2_q(q)
+        if name in ("C1", "C3"):
+            c1, c3 = self._c1_c3_q(q)
+            return c1 if name == "C1" else c3
+        raise ErgoReachError(f"criterion {name!r} is not one of {', '.join(CRITERIA)}")
+
+    def criteria(self, weights: ArrayLike) -> dict[str, float]:
+        """All three criteria in degrees: ``{'C1': ..., 'C2': ..., 'C3': ...}``."""
+        q = inverse_squared(weights)
+        c1, c3 = self._c1_c3_q(q)
+        return {"C1": c1, "C2": self._c2_q(q), "C3": c3}

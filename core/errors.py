@@ -1,0 +1,36 @@
+"""Error types for problems a user can fix.
+
+The add-on catches exactly these (never a bare ``Exception``), reports the message in one line
+and cancels the operator. Everything else is a bug and propagates.
+"""
+
+from __future__ import annotations
+
+
+class ErgoReachError(ValueError):
+    """Base class: bad input that the user can correct; the message says what and how."""
+
+
+class LinkageError(ErgoReachError):
+    """Link lengths, angles or anthropometry out of the allowed range."""
+
+
+class OutOfReachError(ErgoReachError):
+    """A hand target the linkage cannot reach; the message gives the distance missing."""
+
+    def __init__(self, message: str, frame: int, shortfall_m: float) -> None:
+        super().__init__(message)
+        self.frame = frame
+        self.shortfall_m = shortfall_m
+
+
+class MarkerError(ErgoReachError):
+    """A landmark is missing or unusable; the message names it and lists what exists."""
+
+
+class TrialFormatError(ErgoReachError):
+    """A trial file that cannot be read; the message names the file and the problem."""
+
+
+class FitError(ErgoReachError):
+    """Fitting options that do not make sense together."""

@@ -1,0 +1,136 @@
+"""Hand paths: minimum-jerk point-to-point reaches, resampling, and the paper's protocol."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import make_interp_spline
+
+from .errors import ErgoReachError
+from .kinematics import forward_kinematics
+from .linkage import Linkage
+
+
+def frame_count(duration: float, rate: float) -> int:
+    """Frames for a movement of ``duration`` seconds sampled at ``rate`` Hz, both ends included."""
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ErgoReachError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (rate > 0 and math.isfinite(rate)):
+        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {rate!r}")
+    return max(2, int(round(duration * rate)) + 1)
+
+
+def minimum_jerk_profile(n: int) -> NDArray[np.float64]:
+    """``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` at ``n`` evenly spaced tau in [0, 1]."""
+    tau = np.linspace(0.0, 1.0, n)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
+def minimum_jerk_path(
+    start: ArrayLike, end: ArrayLike, duration: float, rate: float
+) -> NDArray[np.float64]:
+    """Straight minimum-jerk path (Flash & Hogan 1985) from ``start`` to ``end`` (3,), metres.
+
+    Returns (T, 3) with ``T = round(duration * rate) + 1`` frames, first and last exactly at the
+    two points.
+    """
+    a = np.asarray(start, dtype=float)
+    b = np.asarray(end, dtype=float)
+    s = minimum_jerk_profile(frame_count(duration, rate))
+    return np.asarray(a + np.outer(s, b - a), dtype=np.float64)
+
+
+def resample_path(times: ArrayLike, path: ArrayLike, rate: float) -> tuple[NDArray, NDArray]:
+    """Resample a path (T, D) sampled at ``times`` (T,) s to ``rate`` Hz.
+
+    Cubic spline through the samples (linear below 4 samples). Returns ``(new_times, new_path)``
+    from the first time to the last sample that fits at the new rate.
+    """
+    t = np.asarray(times, dtype=float)
+    p = np.asarray(path, dtype=float)
+    if t.ndim != 1 or len(t) != len(p) or len(t) < 2:
+        raise ErgoReachError(
+            f"need at least 2 samples with matching times, got {t.shape}, {p.shape}"
+        )
+    if np.any(np.diff(t) <= 0):
+        raise ErgoReachError("sample times must increase strictly")
+    if not (rate > 0 and math.isfinite(rate)):
+        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {rate!r}")
+    n = int(math.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
+    new_t = t[0] + np.arange(n) / rate
+    spline = make_interp_spline(t, p, k=3 if len(t) >= 4 else 1, axis=0)
+    return new_t, spline(new_t)
+
+
+def path_length(path: ArrayLike) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(np.asarray(path, dtype=float), axis=0), axis=1)))
+
+
+def resample_by_arclength(path: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``n`` points along a polyline (T, 3) at minimum-jerk spacing in arc length."""
+    p = np.asarray(path, dtype=float)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return np.repeat(p[:1], n, axis=0)
+    want = minimum_jerk_profile(n) * s[-1]
+    return np.stack([np.interp(want, s, p[:, k]) for k in range(3)], axis=1)
+
+
+# The paper's protocol (MODEL.md section 8).
+#: Seated start posture: torso upright, upper arm slightly forward and out, elbow flexed. Rad.
+SEATED_POSTURE = tuple(math.radians(v) for v in (0.0, 0.0, 0.0, 15.0, -10.0, 0.0, 80.0))
+#: Point codes -> (height, offset angle deg, distance as a fraction of arm length).
+PROTOCOL_POINTS = {
+    1: ("shoulder", 0.0, 0.6), 3: ("shoulder", 0.0, 1.2),
+    2: ("shoulder", 45.0, 0.6), 4: ("shoulder", 45.0, 1.2),
+    5: ("hip", 0.0, 0.6), 7: ("hip", 0.0, 1.2),
+    6: ("hip", 45.0, 0.6), 8: ("hip", 45.0, 1.2),
+}  # fmt: skip
+PROTOCOL_TRIALS = ("AP13", "AP24", "AP57", "AP68", "ML12", "ML34", "ML56", "ML78",
+                   "UD15", "UD26", "UD37", "UD48")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ProtocolPath:
+    """One of the paper's 12 hand paths: ``code`` like ``'AP13'``, ``path`` (T, 3) m."""
+
+    code: str
+    movement: str
+    path: NDArray[np.float64]
+
+
+def protocol_points(linkage: Linkage, hip_height: float = 0.0) -> dict[int, NDArray[np.float64]]:
+    """The 8 crossing points in the base frame, metres.
+
+    Heights: the acromion of the upright zero posture (shoulder) or ``hip_height`` (base-frame
+    z; the default 0 puts it at L5/S1, the ASIS level). Distance: horizontal, from the right
+    acromion, 60% or 120% of the arm length ``l3 + l4``; offset 0 deg straight ahead, 45 deg
+    towards the subject's right.
+    """
+    shoulder = forward_kinematics(linkage, np.zeros(7))[2]
+    out = {}
+    for code, (height, angle, frac) in PROTOCOL_POINTS.items():
+        d = frac * linkage.arm_length
+        a = math.radians(angle)
+        z = shoulder[2] if height == "shoulder" else hip_height
+        out[code] = np.array([shoulder[0] + d * math.sin(a), shoulder[1] + d * math.cos(a), z])
+    return out
+
+
+def protocol_paths(
+    linkage: Linkage, duration: float = 0.96, rate: float = 25.0, hip_height: float = 0.0
+) -> list[ProtocolPath]:
+    """The 12 protocol paths (AP13 ... UD48) as minimum-jerk reaches between crossing points.
+
+    The defaults give 25 frames at the paper's 25 Hz.
+    """
+    pts = protocol_points(linkage, hip_height)
+    return [
+        ProtocolPath(code, code[:2], minimum_jerk_path(pts[int(code[2])], pts[int(code[3])],
+                                                       duration, rate))
+        for code in PROTOCOL_TRIALS
+    ]  # fmt: skip

@@ -1,0 +1,248 @@
+"""Posture prediction along a hand path (eqs 9-10) with a weighted pseudoinverse.
+
+Two forms:
+
+* **open loop** (the paper's model, MODEL.md section 4): ``Theta_t = Theta_{t-1} +
+  Wo^-1 [J(Theta_{t-1}) Wo^-1]^# (r*_t - r*_{t-1})``. Only the path's increments are used; the
+  predicted hand drifts from the path by the linearisation error. The fitting criteria measure
+  this form.
+* **closed loop** (for animation): each frame steps towards the path point itself,
+  ``r*_t - r(Theta_{t-1})``, and repeats the step until the hand is within ``tolerance`` of it,
+  so errors never accumulate.
+
+The path is followed relative to the start: it is shifted so that its first point is the hand
+of the start posture (for a measured trial the two differ by marker noise and link-length
+averaging; for a designed reach they coincide).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ErgoReachError, OutOfReachError
+from .kinematics import step_scalar, wrist_and_jacobian_scalar, wrist_position
+from .linkage import Linkage
+
+#: Damping (metres, for weights normalised to a smallest weight of 1) that the closed-loop form
+#: uses by default. It only matters within a few millimetres of the straight-arm singularity.
+DEFAULT_CLOSED_LOOP_DAMPING = 1e-3
+#: Largest hand correction (m) one closed-loop step may take; larger errors take several steps.
+MAX_CORRECTION_M = 0.05
+#: Unreachable targets are pulled in to this fraction below the maximum reach.
+CLAMP_MARGIN = 0.01
+#: Damping used for a single step where the undamped system is exactly singular.
+_FALLBACK_DAMPING = 1e-6
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Predicted postures along a path.
+
+    ``theta`` (T, 7) rad; ``hand`` (T, 3) predicted wrist in the base frame, m; ``target``
+    (T, 3) the path the hand was asked to follow (shifted to start at the hand), m;
+    ``hand_error`` (T,) distance between the two, m.
+    """
+
+    theta: NDArray[np.float64]
+    hand: NDArray[np.float64]
+    target: NDArray[np.float64]
+    hand_error: NDArray[np.float64]
+    closed_loop: bool
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def max_hand_error(self) -> float:
+        return float(self.hand_error.max()) if len(self.hand_error) else 0.0
+
+
+def expand_weights(weights: ArrayLike) -> NDArray[np.float64]:
+    """Seven per-angle weights from 7 values, or from 4 segment weights (eq. 14).
+
+    Raises :class:`ErgoReachError` unless all weights are positive and finite.
+    """
+    w = np.asarray(weights, dtype=float).ravel()
+    if w.shape == (4,):
+        w = w[[0, 0, 1, 2, 2, 3, 3]]
+    if w.shape != (7,):
+        raise ErgoReachError(
+            f"weights need 4 values (torso, clavicle, upper arm, forearm) or 7 (one per angle), "
+            f"got {w.size}"
+        )
+    if not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise ErgoReachError(f"weights must be positive finite numbers, got {w.tolist()}")
+    return w
+
+
+def inverse_squared(weights: ArrayLike) -> tuple[float, ...]:
+    """``q = 1/w**2`` normalised so that ``max(q) = 1`` (only weight ratios matter)."""
+    w = expand_weights(weights)
+    w = w / w.min()
+    return tuple((1.0 / (w * w)).tolist())
+
+
+def geometry(linkage: Linkage) -> tuple[float, float, float, float, float]:
+    """``(l1, l2 sin(alpha), l2 cos(alpha), l3, l4)`` for the scalar kernels."""
+    return (
+        linkage.l1,
+        linkage.l2 * math.sin(linkage.alpha),
+        linkage.l2 * math.cos(linkage.alpha),
+        linkage.l3,
+        linkage.l4,
+    )
+
+
+def _step(jr: tuple[float, ...], q: tuple[float, ...], d: tuple[float, float, float], lam2: float):
+    try:
+        return step_scalar(jr, q, d[0], d[1], d[2], lam2)
+    except ZeroDivisionError:
+        return step_scalar(jr, q, d[0], d[1], d[2], lam2 + _FALLBACK_DAMPING**2)
+
+
+def open_loop_angles(
+    theta0: list[float],
+    increments: list[tuple[float, float, float]],
+    q: tuple[float, ...],
+    geom: tuple[float, float, float, float, float],
+    lam2: float = 0.0,
+) -> list[list[float]]:
+    """The paper's recursion in plain floats: ``T = len(increments) + 1`` postures.
+
+    ``theta0`` 7 floats (rad); ``increments`` the path steps ``r*_t - r*_{t-1}`` (m). This is
+    the hot loop of every fit, so it takes and returns Python lists.
+    """
+    l1, l2s, l2c, l3, l4 = geom
+    th = list(theta0)
+    out = [th]
+    kernel = wrist_and_jacobian_scalar
+    for dx, dy, dz in increments:
+        jr = kernel(th, l1, l2s, l2c, l3, l4)
+        try:
+            d = step_scalar(jr, q, dx, dy, dz, lam2)
+        except ZeroDivisionError:
+            d = step_scalar(jr, q, dx, dy, dz, lam2 + _FALLBACK_DAMPING**2)
+        th = [th[0] + d[0], th[1] + d[1], th[2] + d[2], th[3] + d[3], th[4] + d[4],
+              th[5] + d[5], th[6] + d[6]]  # fmt: skip
+        out.append(th)
+    return out
+
+
+def _check_reach(linkage: Linkage, target: NDArray[np.float64]) -> tuple[int, float]:
+    """Frame and amount (m) of the worst overshoot of the linkage's reach; (-1, 0) if none."""
+    dist = np.linalg.norm(target, axis=1)
+    worst = int(np.argmax(dist))
+    short = float(dist[worst] - linkage.max_reach)
+    return (worst, short) if short > 0.0 else (-1, 0.0)
+
+
+def predict(
+    linkage: Linkage,
+    theta0: ArrayLike,
+    path: ArrayLike,
+    weights: ArrayLike,
+    *,
+    closed_loop: bool = False,
+    damping: float | None = None,
+    tolerance: float = 1e-5,
+    max_corrections: int = 4,
+    on_unreachable: str = "raise",
+) -> Prediction:
+    """Predict the postures that move the hand along ``path``.
+
+    ``theta0`` (7,) start posture, rad; ``path`` (T, 3) hand positions in the base frame, m;
+    ``weights`` 4 segment or 7 per-angle weights (the diagonal of ``Wo``). ``damping`` in metres
+    (default 0 open loop, :data:`DEFAULT_CLOSED_LOOP_DAMPING` closed loop). Closed loop repeats
+    each frame's step up to ``max_corrections`` times until the hand is within ``tolerance`` (m).
+
+    A path point farther from L5/S1 than :attr:`Linkage.max_reach` raises
+    :class:`OutOfReachError` naming the frame and the distance missing, unless
+    ``on_unreachable='clamp'``: then the hand goes as far towards it as the linkage allows
+    (the closed-loop form with damped, capped steps; ``hand_error`` shows the gap and a
+    warning says so).
+    """
+    th0 = np.asarray(theta0, dtype=float)
+    if th0.shape != (7,) or not np.all(np.isfinite(th0)):
+        raise ErgoReachError(
+            f"start posture must be 7 finite angles in radians, got {th0.tolist()}"
+        )
+    p = np.asarray(path, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1:
+        raise ErgoReachError(f"hand path must have shape (T, 3) with T >= 1, got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        bad = int(np.argwhere(~np.isfinite(p))[0, 0])
+        raise ErgoReachError(f"hand path has a missing (NaN) point at frame {bad}; fill gaps first")
+    if on_unreachable not in ("raise", "clamp"):
+        raise ErgoReachError(f"on_unreachable={on_unreachable!r}: use 'raise' or 'clamp'")
+    q = inverse_squared(weights)
+    geom = geometry(linkage)
+    hand0 = wrist_position(linkage, th0)
+    target = p - p[0] + hand0
+    warnings: list[str] = []
+    frame, short = _check_reach(linkage, target)
+    if frame >= 0:
+        msg = (
+            f"hand target at frame {frame} is {np.linalg.norm(target[frame]):.3f} m from L5/S1 "
+            f"but the linkage reaches at most {linkage.max_reach:.3f} m: out of reach by "
+            f"{short * 1000:.0f} mm"
+        )
+        if on_unreachable == "raise":
+            raise OutOfReachError(msg + " (move the target closer or allow clamping)", frame, short)
+        warnings.append(msg + "; the hand stops short")
+        if damping is None or damping <= 0.0:
+            damping = DEFAULT_CLOSED_LOOP_DAMPING
+        closed_loop = True
+    if damping is None:
+        damping = DEFAULT_CLOSED_LOOP_DAMPING if closed_loop else 0.0
+    lam2 = float(damping) ** 2
+
+    if not closed_loop:
+        inc = [tuple(row) for row in np.diff(target, axis=0).tolist()]
+        thetas = np.array(open_loop_angles(th0.tolist(), inc, q, geom, lam2))
+    else:
+        goal = target
+        if frame >= 0:
+            # Aim at the nearest point the straight chain could touch; the hand stops short of it.
+            radius = np.linalg.norm(target, axis=1, keepdims=True)
+            limit = linkage.max_reach * (1.0 - CLAMP_MARGIN)
+            goal = np.where(radius > limit, target * (limit / np.maximum(radius, 1e-12)), target)
+        thetas = np.array(_closed_loop(th0.tolist(), goal.tolist(), q, geom, lam2, tolerance,
+                                       max_corrections, MAX_CORRECTION_M))  # fmt: skip
+    hand = wrist_position(linkage, thetas)
+    err = np.linalg.norm(hand - target, axis=1)
+    return Prediction(thetas, hand, target, err, closed_loop, tuple(warnings))
+
+
+def _closed_loop(
+    theta0: list[float],
+    targets: list[list[float]],
+    q: tuple[float, ...],
+    geom: tuple[float, float, float, float, float],
+    lam2: float,
+    tol: float,
+    max_corr: int,
+    max_step: float,
+) -> list[list[float]]:
+    l1, l2s, l2c, l3, l4 = geom
+    th = list(theta0)
+    out = [th]
+    kernel = wrist_and_jacobian_scalar
+    tol2 = tol * tol
+    max_step2 = max_step * max_step
+    for tx, ty, tz in targets[1:]:
+        for _ in range(1 + max_corr):
+            jr = kernel(th, l1, l2s, l2c, l3, l4)
+            d0, d1, d2 = tx - jr[0], ty - jr[1], tz - jr[2]
+            e2 = d0 * d0 + d1 * d1 + d2 * d2
+            if e2 <= tol2:
+                break
+            if e2 > max_step2:
+                # A linearised step is only good for small moves: cap the correction.
+                k = max_step / math.sqrt(e2)
+                d0, d1, d2 = d0 * k, d1 * k, d2 * k
+            d = _step(jr, q, (d0, d1, d2), lam2)
+            th = [a + b for a, b in zip(th, d)]
+        out.append(th)
+    return out

@@ -1,0 +1,148 @@
+import math
+
+import numpy as np
+import pytest
+
+from core import (
+    Linkage,
+    OutOfReachError,
+    ReachProblem,
+    minimum_jerk_path,
+    predict,
+    protocol_paths,
+    weighted_pseudoinverse_step,
+    wrist_jacobian,
+    wrist_position,
+)
+from core.paths import SEATED_POSTURE
+from core.synthetic import posture_reaching, synthetic_reach
+
+L = Linkage.from_stature(1.75, "MALE")
+W4 = np.array([3.0, 1.0, 1.5, 1.0])
+W7 = W4[[0, 0, 1, 2, 2, 3, 3]]
+
+
+def reference_open_loop(linkage, theta0, path, w7):
+    """eq. 10 written out with the numpy pseudoinverse."""
+    th = [np.asarray(theta0, float)]
+    for k in range(1, len(path)):
+        J = wrist_jacobian(linkage, th[-1])
+        th.append(th[-1] + weighted_pseudoinverse_step(J, w7, path[k] - path[k - 1]))
+    return np.array(th)
+
+
+@pytest.mark.parametrize("pp", protocol_paths(L), ids=lambda p: p.code)
+def test_open_loop_is_the_papers_recursion(pp):
+    th0 = posture_reaching(L, pp.path[0])
+    pred = predict(L, th0, pp.path, W4)
+    np.testing.assert_allclose(pred.theta, reference_open_loop(L, th0, pp.path, W7), atol=1e-10)
+    assert not pred.closed_loop
+
+
+@pytest.mark.parametrize("pp", protocol_paths(L, duration=1.0, rate=25.0), ids=lambda p: p.code)
+def test_closed_loop_keeps_the_hand_on_the_path(pp):
+    th0 = posture_reaching(L, pp.path[0])
+    open_ = predict(L, th0, pp.path, W4)
+    closed = predict(L, th0, pp.path, W4, closed_loop=True)
+    assert closed.max_hand_error < 1e-3  # the issue's bound: 1 mm
+    assert closed.max_hand_error < 2e-5  # what it actually achieves with the default tolerance
+    assert open_.max_hand_error > closed.max_hand_error
+
+
+def test_path_is_followed_relative_to_the_start_hand():
+    path = minimum_jerk_path([0.3, 0.2, 0.1], [0.3, 0.45, 0.2], 1.0, 25)
+    pred = predict(L, SEATED_POSTURE, path, W4, closed_loop=True)
+    hand0 = wrist_position(L, SEATED_POSTURE)
+    np.testing.assert_allclose(pred.target, path - path[0] + hand0)
+    np.testing.assert_allclose(pred.hand[-1], hand0 + path[-1] - path[0], atol=2e-5)
+
+
+def test_out_of_reach_target_raises_with_the_distance_missing():
+    hand0 = wrist_position(L, SEATED_POSTURE)
+    far = hand0 + np.array([0.0, 1.5, 0.0])
+    path = minimum_jerk_path(hand0, far, 1.0, 25)
+    with pytest.raises(OutOfReachError) as info:
+        predict(L, SEATED_POSTURE, path, W4, closed_loop=True)
+    expected = np.linalg.norm(far) - L.max_reach
+    assert info.value.shortfall_m == pytest.approx(expected)
+    assert f"{expected * 1000:.0f} mm" in str(info.value)
+    assert info.value.frame == len(path) - 1
+
+
+def test_clamped_out_of_reach_stays_finite_and_reports():
+    hand0 = wrist_position(L, SEATED_POSTURE)
+    far = hand0 + np.array([0.0, 1.5, 0.0])
+    path = minimum_jerk_path(hand0, far, 1.0, 25)
+    pred = predict(L, SEATED_POSTURE, path, W4, closed_loop=True, on_unreachable="clamp")
+    assert np.all(np.isfinite(pred.theta))
+    assert pred.warnings and "out of reach" in pred.warnings[0]
+    # the hand stops at most a few millimetres short of the linkage's full reach
+    assert np.linalg.norm(pred.hand[-1]) > L.max_reach - 0.02
+    assert pred.hand_error[-1] == pytest.approx(
+        np.linalg.norm(far) - np.linalg.norm(pred.hand[-1]), abs=0.01
+    )
+
+
+def test_path_through_the_straight_arm_singularity_does_not_explode():
+    straight = np.radians([0, 0, 0, 90, 0, 0, 0])  # arm straight forward
+    hand0 = wrist_position(L, straight)
+    path = minimum_jerk_path(hand0, hand0 + [0.0, 0.0, 0.05], 1.0, 25)  # upwards through it
+    for closed in (False, True):
+        pred = predict(L, straight, path, W4, closed_loop=closed)
+        assert np.all(np.isfinite(pred.theta))
+        assert np.abs(np.diff(pred.theta, axis=0)).max() < math.radians(20)
+
+
+def test_bad_inputs_are_clear_errors():
+    path = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="4 values"):
+        predict(L, SEATED_POSTURE, path, [1, 2, 3])
+    with pytest.raises(ValueError, match="positive"):
+        predict(L, SEATED_POSTURE, path, [1, 0, 1, 1])
+    with pytest.raises(ValueError, match="NaN"):
+        predict(L, SEATED_POSTURE, np.full((5, 3), np.nan), W4)
+    with pytest.raises(ValueError, match=r"\(T, 3\)"):
+        predict(L, SEATED_POSTURE, np.zeros((5, 2)), W4)
+
+
+def test_criteria_match_their_definitions():
+    pp = protocol_paths(L)[5]
+    prob = synthetic_reach(L, pp.path, W4, noise_deg=0.5, rng=7)
+    w = np.array([1.0, 2.0, 1.0, 0.7])
+    w7 = w[[0, 0, 1, 2, 2, 3, 3]]
+    pred = reference_open_loop(L, prob.theta[0], prob.hand_path, w7)
+    c1 = np.degrees(np.mean(np.abs(pred[1:] - prob.theta[1:])))
+    c3 = np.degrees(np.mean(np.abs(pred[-1] - prob.theta[-1])))
+    steps = np.array(
+        [
+            weighted_pseudoinverse_step(
+                wrist_jacobian(L, prob.theta[t - 1]), w7, prob.hand_path[t] - prob.hand_path[t - 1]
+            )
+            for t in range(1, prob.frames)
+        ]
+    )
+    c2 = np.degrees(np.mean(np.abs(steps - np.diff(prob.theta, axis=0))))
+    got = prob.criteria(w)
+    assert got["C1"] == pytest.approx(c1, rel=1e-10)
+    assert got["C2"] == pytest.approx(c2, rel=1e-10)
+    assert got["C3"] == pytest.approx(c3, rel=1e-10)
+    for name in ("C1", "C2", "C3"):
+        assert prob.criterion(name, w) == got[name]
+    with pytest.raises(ValueError, match="C4"):
+        prob.criterion("C4", w)
+
+
+def test_synthetic_round_trip_recovers_with_true_weights_only():
+    for pp in protocol_paths(L):
+        prob = synthetic_reach(L, pp.path, W4)
+        assert prob.criteria(W4)["C1"] < 1e-9
+        assert prob.criteria(W7 * 3.1)["C1"] < 1e-9  # scale invariance
+        for other in ([1, 1, 1, 1], [1, 3, 1.5, 1], [3, 1, 1.5, 4]):
+            assert prob.criteria(other)["C1"] > 0.1, (pp.code, other)
+
+
+def test_reach_problem_rejects_malformed_input():
+    with pytest.raises(ValueError, match="at least 2"):
+        ReachProblem(L, np.zeros((1, 7)), np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="equal T"):
+        ReachProblem(L, np.zeros((4, 7)), np.zeros((3, 3)))
