@@ -35,25 +35,29 @@ def numpy_open_loop(linkage, theta0, path, w7):
     th = np.array(theta0, dtype=float)
     out = [th]
     for k in range(1, len(path)):
-        th = th + weighted_pseudoinverse_step(wrist_jacobian(linkage, th), w7, path[k] - path[k - 1])
+        th = th + weighted_pseudoinverse_step(
+            wrist_jacobian(linkage, th), w7, path[k] - path[k - 1]
+        )
         out.append(th)
     return np.array(out)
 
 
+def bench_frames(L: Linkage, frames: int) -> tuple[int, float, float, float, float]:
+    pp = protocol_paths(L, duration=(frames - 1) / 25.0, rate=25.0)[0]
+    prob = synthetic_reach(L, pp.path, W)
+    th0 = prob.theta[0]
+    w7 = W[[0, 0, 1, 2, 2, 3, 3]]
+    reps = 30 if frames == 25 else 15
+    scalar = median_time(lambda: predict(L, th0, pp.path, W), reps, 20)
+    closed = median_time(lambda: predict(L, th0, pp.path, W, closed_loop=True), reps, 20)
+    numpy_ = median_time(lambda: numpy_open_loop(L, th0, pp.path, w7), reps, 3)
+    c1 = median_time(lambda: prob.criterion("C1", W), reps, 20)
+    return frames, scalar, closed, numpy_, c1
+
+
 def main() -> None:
     L = Linkage.from_stature(1.75)
-    rows = []
-    for frames in (25, 250):
-        pp = protocol_paths(L, duration=(frames - 1) / 25.0, rate=25.0)[0]
-        prob = synthetic_reach(L, pp.path, W)
-        th0 = prob.theta[0]
-        w7 = W[[0, 0, 1, 2, 2, 3, 3]]
-        reps = 30 if frames == 25 else 15
-        scalar = median_time(lambda: predict(L, th0, pp.path, W), reps, 20)
-        closed = median_time(lambda: predict(L, th0, pp.path, W, closed_loop=True), reps, 20)
-        numpy_ = median_time(lambda: numpy_open_loop(L, th0, pp.path, w7), reps, 3)
-        c1 = median_time(lambda: prob.criterion("C1", W), reps, 20)
-        rows.append((frames, scalar, closed, numpy_, c1))
+    rows = [bench_frames(L, frames) for frames in (25, 250)]
     print("median wall time per call, ms (2-core machine; compare ratios)")
     print(f"{'frames':>6}  {'predict open':>12}  {'predict closed':>14}  {'numpy open loop':>15}  "
           f"{'numpy/scalar':>12}  {'C1 eval':>8}")  # fmt: skip

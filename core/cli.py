@@ -16,20 +16,10 @@ import numpy as np
 from .criteria import ReachProblem
 from .errors import ErgoReachError
 from .kinematics import ANGLE_NAMES
-from .landmark_csv import read_landmark_csv
-from .markers import MeasuredReach, angles_from_landmarks
 from .predict import expand_weights, predict
+from .trials import load_reach
 
 EXAMPLE_TRIAL = Path(__file__).resolve().parent.parent / "assets" / "example_reach.csv"
-
-
-def load_reach(path: str | Path) -> tuple[np.ndarray, MeasuredReach]:
-    """``(times (T,), measured reach)`` from a trial file."""
-    p = Path(path)
-    if not p.is_file():
-        raise ErgoReachError(f"{p}: no such file")
-    times, marks = read_landmark_csv(p)
-    return times, angles_from_landmarks(marks)
 
 
 def parse_weights(text: str) -> np.ndarray:
@@ -127,6 +117,61 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit(args: argparse.Namespace) -> int:
+    import json
+
+    from .fit import cross_examine, fit_weights
+
+    times, reach = load_reach(args.trial)
+    problem = ReachProblem(reach.linkage, reach.theta, reach.hand_path, name=Path(args.trial).stem)
+    opts: dict = {"rng": args.seed}
+    if args.method == "fast":
+        opts["starts"] = args.starts
+    if args.criterion == "all":
+        xe = cross_examine(problem, args.scenario, args.method, **opts)
+        result = xe.result
+        print("cross-examination: each fit (row) scored with every criterion (columns)")
+        print(_table(xe.rows()))
+        print(f"chosen: the {xe.chosen} fit (lowest sum of criteria relative to the best in each)")
+        extra = {"cross_examination": {"rows": list(xe.fits), "columns": ["C1", "C2", "C3"],
+                                        "table": xe.table.tolist(), "chosen": xe.chosen}}  # fmt: skip
+    else:
+        result = fit_weights(problem, args.criterion, args.scenario, args.method, **opts)
+        extra = {}
+    shares = ", ".join(f"{v:.1f}" for v in result.segment_percent)
+    print(f"{result.method} fit on {result.criterion}: {result.value:.4f} "
+          f"({result.evaluations} evaluations, {result.elapsed_s * 1000:.0f} ms, {result.exit_reason})")  # fmt: skip
+    print(f"segment shares % (torso, clavicle, upper arm, forearm): {shares}")
+    print("criteria: " + "  ".join(f"{k} {v:.4f}" for k, v in result.criteria.items()))
+    for note in result.notes:
+        print(f"note: {note}")
+    if args.json:
+        payload = result.as_dict()
+        payload.update(extra)
+        payload["trial"] = str(args.trial)
+        Path(args.json).write_text(json.dumps(payload, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import fit_many, summarise, summary_table, write_summary_csv
+
+    items = fit_many(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
+                     seed=args.seed)  # fmt: skip
+    for it in items:
+        if it.error:
+            print(f"warning: {it.name}: {it.error}", file=sys.stderr)
+    if all(it.result is None for it in items):
+        raise ErgoReachError("no trial could be fitted (see the warnings above)")
+    summary = summarise(items)
+    print(summary_table(summary))
+    if args.out:
+        write_summary_csv(args.out, items, summary)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m core", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -142,6 +187,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--closed-loop", action="store_true", help="track the path (hand error < 1 mm)")
     p.set_defaults(func=_cmd_predict)
+    f = sub.add_parser("fit", help="fit the weights to a trial")
+    f.add_argument("trial")
+    f.add_argument("--scenario", default="4", help="4, 7, or 7 comma-separated groups (-1 holds)")
+    f.add_argument("--criterion", default="C1", choices=["C1", "C2", "C3", "all"])
+    f.add_argument("--method", default="fast", choices=["fast", "anneal"])
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--starts", type=int, default=3, help="seeded starts of the fast fitter")
+    f.add_argument("--json", help="write the result here")
+    f.set_defaults(func=_cmd_fit)
+    b = sub.add_parser("batch", help="fit many trials in parallel and summarise like Table 2")
+    b.add_argument("trials", nargs="+")
+    b.add_argument("--scenario", default="4")
+    b.add_argument("--criterion", default="C1", choices=["C1", "C2", "C3"])
+    b.add_argument("--method", default="fast", choices=["fast", "anneal"])
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--jobs", type=int, default=2)
+    b.add_argument("--out", help="summary CSV")
+    b.set_defaults(func=_cmd_batch)
     d = sub.add_parser("demo", help="run the core on the bundled example trial and print a table")
     d.add_argument("trial", nargs="?", default=str(EXAMPLE_TRIAL))
     d.set_defaults(func=_cmd_demo)

@@ -1,0 +1,181 @@
+"""Fitting many trials at once, in parallel over processes, and the paper's Table 2 summary."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .criteria import CRITERIA, ReachProblem
+from .errors import ErgoReachError
+from .fit import FitResult, Scenario, fit_weights
+from .kinematics import SEGMENT_NAMES
+
+MOVEMENT_TYPES = ("AP", "ML", "UD")
+
+
+def movement_type(name: str) -> str:
+    """``'AP'``, ``'ML'`` or ``'UD'`` from a trial name that contains the code (e.g. ``s1_AP13``);
+    ``'other'`` if none does."""
+    base = Path(name).stem.upper()
+    for t in MOVEMENT_TYPES:
+        if t in base:
+            return t
+    return "other"
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """One trial's outcome: a fit, or the error that stopped it."""
+
+    name: str
+    movement: str
+    result: FitResult | None
+    error: str = ""
+
+
+def _fit_one(args: tuple) -> tuple[str, FitResult | None, str]:
+    name, source, criterion, scenario, method, options = args
+    try:
+        problem = source if isinstance(source, ReachProblem) else _load_problem(source)
+        return name, fit_weights(problem, criterion, scenario, method, **options), ""
+    except ErgoReachError as exc:
+        return name, None, str(exc)
+
+
+def _load_problem(path: str) -> ReachProblem:
+    from .trials import load_reach_problem
+
+    return load_reach_problem(path)
+
+
+def fit_many(
+    trials: Sequence[ReachProblem | str | Path],
+    criterion: str = "C1",
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    *,
+    jobs: int | None = None,
+    seed: int = 0,
+    names: Sequence[str] | None = None,
+    **options,
+) -> list[BatchItem]:
+    """Fit each trial (a :class:`ReachProblem` or a trial file) with the same settings.
+
+    ``jobs`` processes (default: the machine's cores; 1 runs in this process). Trial ``i`` is
+    fitted with seed ``seed + i``, so results do not depend on ``jobs``. A trial that fails
+    with a user-fixable error is reported in its item, not raised.
+    """
+    sc = Scenario.parse(scenario)
+    labels = list(names) if names is not None else [
+        t.name if isinstance(t, ReachProblem) and t.name else
+        (str(t) if not isinstance(t, ReachProblem) else f"trial{i + 1}")
+        for i, t in enumerate(trials)
+    ]  # fmt: skip
+    work = [
+        (labels[i], t if isinstance(t, ReachProblem) else str(t), criterion, sc, method,
+         {**options, "rng": seed + i})
+        for i, t in enumerate(trials)
+    ]  # fmt: skip
+    n_jobs = jobs or os.cpu_count() or 1
+    if n_jobs <= 1 or len(work) <= 1:
+        out = [_fit_one(w) for w in work]
+    else:
+        with ProcessPoolExecutor(max_workers=n_jobs) as pool:
+            out = list(pool.map(_fit_one, work, chunksize=max(1, len(work) // (4 * n_jobs))))
+    return [BatchItem(name, movement_type(name), res, err) for name, res, err in out]
+
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if len(v) == 0:
+        return {k: math.nan for k in ("n", "mean", "sd", "min", "median", "max")}
+    return {
+        "n": float(len(v)), "mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "min": float(v.min()), "median": float(np.median(v)), "max": float(v.max()),
+    }  # fmt: skip
+
+
+def summarise(items: Sequence[BatchItem]) -> dict[str, dict]:
+    """Table 2 statistics of C1-C3 and mean segment shares, overall and by movement type.
+
+    Returns ``{group: {"C1": stats, "C2": stats, "C3": stats, "segment_percent": [4]}}`` with
+    groups ``'all'`` and each movement type present.
+    """
+    ok = [it for it in items if it.result is not None]
+    groups: dict[str, list[BatchItem]] = {"all": ok}
+    for it in ok:
+        groups.setdefault(it.movement, []).append(it)
+    out: dict[str, dict] = {}
+    for g, members in groups.items():
+        row: dict = {
+            c: _stats([m.result.criteria[c] for m in members if m.result]) for c in CRITERIA
+        }
+        shares = [m.result.segment_percent for m in members if m.result]
+        row["segment_percent"] = np.nanmean(shares, axis=0).tolist() if shares else [math.nan] * 4
+        out[g] = row
+    return out
+
+
+def summary_table(summary: dict[str, dict]) -> str:
+    """The summary as printed text, in the layout of the paper's Table 2."""
+    lines = [
+        f"{'group':<6} {'criterion':<14} {'n':>4} {'mean':>8} {'SD':>8} {'min':>8} {'median':>8} {'max':>8}"
+    ]
+    for g, row in summary.items():
+        for c in CRITERIA:
+            s = row[c]
+            unit = "deg/frame" if c == "C2" else "deg"
+            lines.append(f"{g:<6} {c + ' (' + unit + ')':<14} {s['n']:>4.0f} {s['mean']:>8.3f} {s['sd']:>8.3f} "
+                         f"{s['min']:>8.3f} {s['median']:>8.3f} {s['max']:>8.3f}")  # fmt: skip
+    lines.append("")
+    lines.append(
+        f"{'group':<6} "
+        + " ".join(f"{n:>10}" for n in SEGMENT_NAMES)
+        + "   (mean segment share, %)"
+    )
+    for g, row in summary.items():
+        lines.append(f"{g:<6} " + " ".join(f"{v:>10.1f}" for v in row["segment_percent"]))
+    return "\n".join(lines)
+
+
+def write_summary_csv(
+    path: str | Path, items: Sequence[BatchItem], summary: dict[str, dict]
+) -> None:
+    """One CSV: a row per trial, then a row per group and statistic."""
+    with Path(path).open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(
+            [
+                "row",
+                "name",
+                "movement",
+                "statistic",
+                "C1",
+                "C2",
+                "C3",
+                *[f"{s} %" for s in SEGMENT_NAMES],
+                "error",
+            ]
+        )
+        for it in items:
+            if it.result is None:
+                w.writerow(
+                    ["trial", it.name, it.movement, "", "", "", "", "", "", "", "", it.error]
+                )
+                continue
+            r = it.result
+            w.writerow(["trial", it.name, it.movement, r.criterion,
+                        *[f"{r.criteria[c]:.6f}" for c in CRITERIA],
+                        *[f"{v:.3f}" for v in r.segment_percent], ""])  # fmt: skip
+        for g, row in summary.items():
+            for stat in ("n", "mean", "sd", "min", "median", "max"):
+                shares = row["segment_percent"] if stat == "mean" else [""] * 4
+                w.writerow(["summary", g, g, stat, *[f"{row[c][stat]:.6f}" for c in CRITERIA],
+                            *[f"{v:.3f}" if v != "" else "" for v in shares], ""])  # fmt: skip

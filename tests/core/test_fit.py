@@ -1,0 +1,314 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from core import FitError, Linkage, protocol_paths
+from core.batch import fit_many, movement_type, summarise, summary_table, write_summary_csv
+from core.cli import EXAMPLE_TRIAL, main
+from core.fit import Scenario, anneal, cross_examine, fit_fast, fit_weights, segment_percent
+from core.synthetic import synthetic_reach
+
+L = Linkage.from_stature(1.75)
+W = np.array([3.0, 1.0, 1.5, 1.0])
+TRUE_SHARES = 100 * W / W.sum()
+PATHS = protocol_paths(L)
+
+
+@pytest.fixture(scope="module")
+def exact_trials():
+    return [synthetic_reach(L, p.path, W, name=p.code) for p in PATHS]
+
+
+@pytest.fixture(scope="module")
+def noisy_trials():
+    return [
+        synthetic_reach(L, p.path, W, noise_deg=0.5, rng=11 + i, name=p.code)
+        for i, p in enumerate(PATHS)
+    ]
+
+
+# --- recovery -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["fast", "anneal"])
+def test_both_methods_recover_the_segment_shares_without_noise(exact_trials, method):
+    for prob in exact_trials:
+        opts = {"early_stop": False} if method == "anneal" else {}
+        r = fit_weights(prob, "C1", "4", method, rng=0, **opts)
+        assert np.abs(r.segment_percent - TRUE_SHARES).max() < 1.0, (prob.name, r.segment_percent)
+        if method == "fast":
+            assert np.abs(r.segment_percent - TRUE_SHARES).max() < 1e-4
+            assert r.value < 1e-6 and r.identifiable and not r.on_bound
+
+
+@pytest.mark.parametrize("criterion", ["C1", "C3"])
+def test_with_noise_fits_reach_the_true_weights_criterion(noisy_trials, criterion):
+    ratios = []
+    for prob in noisy_trials:
+        at_truth = prob.criterion(criterion, W)
+        fast = fit_fast(prob, criterion)
+        assert fast.value <= at_truth + 1e-9, prob.name
+        ann = anneal(prob, criterion, early_stop=False, rng=1)
+        assert fast.value <= ann.value + 1e-9, prob.name  # the fast fitter is never worse
+        ratios.append(ann.value / at_truth)
+    # The paper's annealing (2000 iterations, steps of +-0.5) often stops above the true
+    # weights' criterion: measured here up to 8% (C1) and 3.3x (C3) on single runs. Its
+    # median run is close to the truth's value; we assert only that.
+    assert np.median(ratios) < 1.02
+
+
+# --- the paper's annealing schedule ---------------------------------------------------------
+
+
+def test_temperature_doubles_until_two_worse_accepted_then_cools(noisy_trials):
+    r = anneal(noisy_trials[0], "C3", early_stop=False, record=True, max_iterations=300)
+    T = r.history["temperature"]
+    worse = r.history["accepted_worse"]
+    switch = int(np.argmax(worse >= 2))  # first iteration with two worse accepted
+    assert worse[switch] == 2 and switch < 20
+    expected = [20.0]
+    for i in range(len(T)):
+        expected.append(expected[-1] * (0.99 if worse[i] >= 2 else 2.0))
+    np.testing.assert_allclose(T, expected[1:], rtol=1e-12)
+    assert T[switch - 1] == pytest.approx(20.0 * 2.0**switch) if switch else True
+    assert np.all(np.diff(r.history["best"]) <= 0)  # best never gets worse
+
+
+def test_runs_to_the_iteration_limit_as_the_paper_counts(noisy_trials):
+    r = anneal(noisy_trials[0], "C1", early_stop=False)
+    assert r.exit_reason == "max_iterations"
+    assert r.iterations == 2000 and r.evaluations == 2000  # X0 and candidates at i = 1..1999
+    assert r.accepted >= r.accepted_worse >= 2
+    assert np.all(np.isfinite(r.weights)) and np.all(r.weights > 0)
+
+
+def test_early_stop_at_the_papers_thresholds(exact_trials):
+    for crit, limit in (("C1", 0.8), ("C2", 0.2), ("C3", 0.8)):
+        r = anneal(exact_trials[4], crit)
+        assert r.exit_reason == "threshold" and r.value < limit
+        assert r.iterations < 2000
+    r = anneal(exact_trials[4], "C1", threshold=1e-9, t_exit=1e3)
+    assert r.exit_reason == "temperature"
+
+
+def test_annealing_is_seeded_and_stoppable(noisy_trials):
+    prob = noisy_trials[2]
+    a = anneal(prob, "C3", rng=5, max_iterations=200)
+    b = anneal(prob, "C3", rng=5, max_iterations=200)
+    c = anneal(prob, "C3", rng=6, max_iterations=200)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    assert a.value == b.value and not np.array_equal(a.weights, c.weights)
+    seen = []
+
+    def stop_after_50(i, best_w, best_v):
+        seen.append((i, best_v))
+        return i >= 50
+
+    r = anneal(prob, "C3", callback=stop_after_50, early_stop=False)
+    assert r.exit_reason == "callback" and r.iterations == 50 and seen[-1][0] == 50
+    assert r.value == pytest.approx(seen[-1][1])
+
+
+def test_every_constant_is_a_parameter(noisy_trials):
+    r = anneal(noisy_trials[0], "C1", t0=5.0, heating=1.0, cooling=0.5, step=0.1, max_iterations=40,
+               early_stop=False, record=True)  # fmt: skip
+    np.testing.assert_allclose(r.history["temperature"], 5.0 * 0.5 ** np.arange(1, 40))
+    with pytest.raises(FitError):
+        anneal(noisy_trials[0], "C1", cooling=1.5)
+    with pytest.raises(FitError, match="C4"):
+        anneal(noisy_trials[0], "C4")
+
+
+# --- scenarios ------------------------------------------------------------------------------
+
+
+def test_seven_parameters_fit_at_least_as_well_as_four(noisy_trials):
+    prob = noisy_trials[0]
+    four = fit_fast(prob, "C1", "4")
+    seven = fit_fast(prob, "C1", "7")
+    assert seven.value <= four.value + 1e-6
+    assert seven.scenario.names == tuple(f"theta{i}" for i in range(1, 8))
+    assert len(seven.weights) == 7
+
+
+def test_custom_grouping_held_and_fixed_weights(exact_trials):
+    prob = exact_trials[0]
+    held = Scenario((0, 0, -1, 1, 1, 2, 2), ("torso", "upper arm", "forearm"))
+    r = fit_fast(prob, "C1", held)
+    assert math.isinf(r.weights[2]) and np.isnan(r.segment_percent[1])
+    pred = prob.predict_open_loop(np.where(np.isinf(r.weights), 1.0, r.weights))  # sanity: finite
+    assert np.all(np.isfinite(pred))
+    q = held.q([1.0, 2.0, 3.0])
+    assert q[2] == 0.0 and q[0] == 1.0
+    fixed = Scenario(
+        (0, 0, 1, 2, 2, 3, 3), ("torso", "clavicle", "upper arm", "forearm"), fixed={1: 1.0}
+    )
+    r = fit_fast(prob, "C1", fixed)
+    assert np.abs(r.segment_percent - TRUE_SHARES).max() < 1e-3
+    assert Scenario.parse("0,0,1,2,2,3,-1").groups[-1] == -1
+    with pytest.raises(FitError, match="7 angles"):
+        Scenario((0, 1), ("a", "b"))
+    with pytest.raises(FitError, match="nothing to fit"):
+        Scenario((0,) * 7, ("all",), fixed={0: 1.0})
+
+
+def test_segment_percent_is_figure_10():
+    np.testing.assert_allclose(segment_percent(W[[0, 0, 1, 2, 2, 3, 3]]), TRUE_SHARES)
+
+
+# --- the fast fitter's diagnostics ---------------------------------------------------------
+
+
+def test_unidentified_and_bound_weights_are_flagged():
+    # A trial made with the forearm nearly locked: past some weight, the criterion is flat.
+    prob = synthetic_reach(L, PATHS[0].path, [1.0, 1.0, 1.0, 1e5])
+    r = fit_fast(prob, "C1")
+    assert r.unidentified == ("forearm",) and not r.identifiable
+    assert any("forearm" in n and "not identified" in n for n in r.notes)
+    # With a narrow allowed range the same fit ends on the bound and says so.
+    r = fit_fast(prob, "C1", ratio_range=10.0)
+    assert "forearm" in r.on_bound
+    assert r.weights.max() / r.weights.min() <= 10.0 * (1 + 1e-9)
+    assert any("1:10 range" in n for n in r.notes)
+    # A well-posed trial has neither.
+    good = fit_fast(synthetic_reach(L, PATHS[0].path, W), "C1")
+    assert good.identifiable and not good.unidentified and not good.on_bound
+
+
+def test_equally_good_distinct_weights_are_reported():
+    # A 1 cm movement buried in 3 deg of noise: the weights hardly change the criterion.
+    p = PATHS[4].path
+    tiny = p[0] + (p - p[0]) * 0.03
+    prob = synthetic_reach(L, tiny, W, noise_deg=3.0, rng=2)
+    r = fit_fast(prob, "C1", starts=6, rng=0)
+    assert len(r.starts) == 6
+    assert not r.identifiable and np.nanmax(r.spread_percent) > 5.0
+    assert any("not identified" in n for n in r.notes)
+
+
+def test_prior_pulls_towards_a_strategy_and_states_its_cost(noisy_trials):
+    prob = noisy_trials[6]
+    prior = np.array([1.0, 1.0, 1.0, 1.0])
+    free = fit_fast(prob, "C1")
+    pulled = fit_fast(prob, "C1", prior=prior, prior_strength=2.0)
+    d_free = np.abs(free.segment_percent - 25.0).sum()
+    d_pulled = np.abs(pulled.segment_percent - 25.0).sum()
+    assert d_pulled < d_free
+    assert pulled.value >= free.value - 1e-9
+    note = [n for n in pulled.notes if "prior costs" in n]
+    assert note and f"{pulled.value:.3f} with it" in note[0]
+
+
+def test_fast_fitter_is_seeded(noisy_trials):
+    a = fit_fast(noisy_trials[1], "C1", rng=3)
+    b = fit_fast(noisy_trials[1], "C1", rng=3)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    assert a.starts == b.starts
+
+
+def test_cross_examination_table(noisy_trials):
+    xe = cross_examine(noisy_trials[5])
+    assert xe.table.shape == (3, 3) and xe.chosen in ("C1", "C2", "C3")
+    for i, c in enumerate(("C1", "C2", "C3")):
+        assert xe.table[i, i] == pytest.approx(xe.fits[c].value)
+        # each fit is (nearly) the best at its own criterion
+        assert xe.table[i, i] <= xe.table[:, i].min() * 1.01
+    assert xe.result is xe.fits[xe.chosen]
+    assert xe.rows()[0][0] == "fitted with"
+
+
+# --- batch ---------------------------------------------------------------------------------
+
+
+def test_batch_is_parallel_seeded_and_summarised(noisy_trials, tmp_path):
+    one = fit_many(noisy_trials, "C1", jobs=1)
+    two = fit_many(noisy_trials, "C1", jobs=2)
+    assert [i.name for i in one] == [p.code for p in PATHS]
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a.result.weights, b.result.weights)
+    assert [i.movement for i in one] == ["AP"] * 4 + ["ML"] * 4 + ["UD"] * 4
+    summary = summarise(one)
+    c1 = [i.result.criteria["C1"] for i in one]
+    assert summary["all"]["C1"]["mean"] == pytest.approx(np.mean(c1))
+    assert summary["all"]["C1"]["sd"] == pytest.approx(np.std(c1, ddof=1))
+    assert summary["all"]["C1"]["median"] == pytest.approx(np.median(c1))
+    assert summary["ML"]["C3"]["n"] == 4
+    np.testing.assert_allclose(
+        summary["AP"]["segment_percent"],
+        np.mean([i.result.segment_percent for i in one[:4]], axis=0),
+    )
+    text = summary_table(summary)
+    assert "C2 (deg/frame)" in text and "torso" in text
+    out = tmp_path / "summary.csv"
+    write_summary_csv(out, one, summary)
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("row,name") and sum(r.startswith("trial,") for r in rows) == 12
+
+
+def test_batch_reports_bad_files_without_stopping(tmp_path):
+    bad = tmp_path / "UD99.csv"
+    bad.write_text("nonsense\n")
+    items = fit_many([EXAMPLE_TRIAL, bad], "C1", jobs=1)
+    assert items[0].result is not None and items[1].result is None and "time" in items[1].error
+    assert movement_type("s2_ML34.c3d") == "ML" and movement_type("walk.c3d") == "other"
+
+
+# --- command line --------------------------------------------------------------------------
+
+
+def test_cli_fit_writes_the_documented_json(tmp_path, capsys):
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(EXAMPLE_TRIAL), "--scenario", "4", "--criterion", "C1", "--method", "fast",
+                 "--seed", "3", "--json", str(out)]) == 0  # fmt: skip
+    data = json.loads(out.read_text())
+    for key in ("weights", "segment_percent", "criteria", "criterion", "method", "seed", "iterations",
+                "evaluations", "exit_reason", "elapsed_s", "starts", "spread_percent"):  # fmt: skip
+        assert key in data, key
+    assert len(data["weights"]) == 7 and len(data["segment_percent"]) == 4 and data["seed"] == 3
+    assert set(data["criteria"]) == {"C1", "C2", "C3"}
+    # the example was made with weights 3, 1, 1.5, 1
+    np.testing.assert_allclose(data["segment_percent"], TRUE_SHARES, atol=2.0)
+    assert (
+        main(
+            [
+                "fit",
+                str(EXAMPLE_TRIAL),
+                "--criterion",
+                "all",
+                "--method",
+                "anneal",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    data = json.loads(out.read_text())
+    assert data["method"] == "anneal" and len(data["cross_examination"]["table"]) == 3
+    assert "cross-examination" in capsys.readouterr().out
+
+
+def test_cli_batch_writes_a_summary(tmp_path, capsys):
+    from core.cli import main as cli
+
+    out = tmp_path / "s.csv"
+    assert (
+        cli(
+            [
+                "batch",
+                str(EXAMPLE_TRIAL),
+                str(EXAMPLE_TRIAL),
+                "--criterion",
+                "C3",
+                "--jobs",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert "median" in capsys.readouterr().out and out.exists()
+    assert cli(["fit", str(EXAMPLE_TRIAL), "--scenario", "0,1"]) == 2
