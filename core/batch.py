@@ -75,7 +75,7 @@ def fit_many(
     sc = Scenario.parse(scenario)
     labels = list(names) if names is not None else [
         t.name if isinstance(t, ReachProblem) and t.name else
-        (str(t) if not isinstance(t, ReachProblem) else f"trial{i + 1}")
+        (Path(t).stem if not isinstance(t, ReachProblem) else f"trial{i + 1}")
         for i, t in enumerate(trials)
     ]  # fmt: skip
     work = [

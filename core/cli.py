@@ -145,6 +145,12 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     print("criteria: " + "  ".join(f"{k} {v:.4f}" for k, v in result.criteria.items()))
     for note in result.notes:
         print(f"note: {note}")
+    if args.plot:
+        from .plots import plot_profiles
+
+        print(
+            f"wrote {plot_profiles(problem, result, args.plot, 1.0 / float(np.median(np.diff(times))))}"
+        )
     if args.json:
         payload = result.as_dict()
         payload.update(extra)
@@ -169,6 +175,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if args.out:
         write_summary_csv(args.out, items, summary)
         print(f"wrote {args.out}")
+    if args.plot:
+        from .plots import plot_shares
+
+        print(f"wrote {plot_shares(items, args.plot)}")
     return 0
 
 
@@ -195,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--starts", type=int, default=3, help="seeded starts of the fast fitter")
     f.add_argument("--json", help="write the result here")
+    f.add_argument("--plot", help="PNG of predicted vs measured angles (needs matplotlib)")
     f.set_defaults(func=_cmd_fit)
     b = sub.add_parser("batch", help="fit many trials in parallel and summarise like Table 2")
     b.add_argument("trials", nargs="+")
@@ -204,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--jobs", type=int, default=2)
     b.add_argument("--out", help="summary CSV")
+    b.add_argument("--plot", help="PNG of the segment shares per trial (needs matplotlib)")
     b.set_defaults(func=_cmd_batch)
     d = sub.add_parser("demo", help="run the core on the bundled example trial and print a table")
     d.add_argument("trial", nargs="?", default=str(EXAMPLE_TRIAL))

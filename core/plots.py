@@ -1,0 +1,93 @@
+"""Figures like the paper's, if matplotlib is installed (it is optional).
+
+* :func:`plot_profiles`: predicted (solid) against measured (dotted) angle profiles of one
+  trial, seven panels (Figures 5, 7, 9);
+* :func:`plot_shares`: each trial's segment shares as stacked bars, grouped by movement type,
+  with the group means (Figure 10).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .batch import BatchItem
+from .criteria import ReachProblem
+from .errors import ErgoReachError
+from .fit import FitResult
+from .kinematics import ANGLE_NAMES, SEGMENT_NAMES
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ErgoReachError("plots need matplotlib: pip install matplotlib") from None
+    return plt
+
+
+def plot_profiles(
+    problem: ReachProblem, result: FitResult, path: str | Path, rate: float = 25.0
+) -> Path:
+    """Write a PNG of predicted vs measured angles (degrees) over time for the fitted weights."""
+    plt = _pyplot()
+    w = np.where(np.isinf(result.weights), 1e12, result.weights)
+    pred = np.degrees(problem.predict_open_loop(w))
+    meas = np.degrees(problem.theta)
+    t = np.arange(problem.frames) / rate
+    fig, axes = plt.subplots(2, 4, figsize=(12, 5.5), sharex=True)
+    for i, ax in enumerate(axes.flat[:7]):
+        ax.plot(t, pred[:, i], "-", color="C0", label="predicted")
+        ax.plot(t, meas[:, i], ":", color="k", label="measured")
+        ax.set_title(f"θ{i + 1} {ANGLE_NAMES[i]}", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes.flat[0].legend(fontsize=7)
+    ax = axes.flat[7]
+    ax.axis("off")
+    c = result.criteria
+    ax.text(0.0, 0.5, f"{problem.name or 'trial'}\n{result.method} fit on {result.criterion}\n"
+            f"C1 {c['C1']:.2f} deg\nC2 {c['C2']:.2f} deg/frame\nC3 {c['C3']:.2f} deg\n"
+            + "\n".join(f"{n} {v:.1f}%" for n, v in zip(SEGMENT_NAMES, result.segment_percent)),
+            fontsize=8, va="center")  # fmt: skip
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)", fontsize=8)
+    fig.suptitle("Predicted (solid) and measured (dotted) angles, degrees", fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def plot_shares(items: Sequence[BatchItem], path: str | Path) -> Path:
+    """Write a PNG of segment shares (%) per trial, grouped by movement type, with means."""
+    plt = _pyplot()
+    ok = [it for it in items if it.result is not None]
+    if not ok:
+        raise ErgoReachError("no fitted trial to plot")
+    types = sorted({it.movement for it in ok})
+    fig, axes = plt.subplots(len(types), 1, figsize=(9, 2.4 * len(types)), squeeze=False)
+    for ax, typ in zip(axes[:, 0], types):
+        members = [it for it in ok if it.movement == typ]
+        shares = np.array([it.result.segment_percent for it in members if it.result is not None])
+        shares = np.vstack([shares, np.nanmean(shares, axis=0)])
+        labels = [it.name for it in members] + ["mean"]
+        bottom = np.zeros(len(shares))
+        for s, name in enumerate(SEGMENT_NAMES):
+            vals = np.nan_to_num(shares[:, s])
+            ax.bar(range(len(shares)), vals, bottom=bottom, label=name, color=f"C{s}")
+            bottom += vals
+        ax.set_xticks(range(len(shares)), labels, fontsize=7, rotation=30)
+        ax.set_ylabel(f"{typ} share %", fontsize=8)
+        ax.set_ylim(0, 100)
+    axes[0, 0].legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 1.35))
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
