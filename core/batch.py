@@ -41,18 +41,20 @@ class BatchItem:
 
 
 def _fit_one(args: tuple) -> tuple[str, FitResult | None, str]:
-    name, source, criterion, scenario, method, options = args
+    name, source, criterion, scenario, method, options, trial_options = args
     try:
-        problem = source if isinstance(source, ReachProblem) else _load_problem(source)
+        problem = (
+            source if isinstance(source, ReachProblem) else _load_problem(source, trial_options)
+        )
         return name, fit_weights(problem, criterion, scenario, method, **options), ""
     except ErgoReachError as exc:
         return name, None, str(exc)
 
 
-def _load_problem(path: str) -> ReachProblem:
+def _load_problem(path: str, trial_options=None) -> ReachProblem:
     from .trials import load_reach_problem
 
-    return load_reach_problem(path)
+    return load_reach_problem(path, trial_options)
 
 
 def fit_many(
@@ -64,12 +66,14 @@ def fit_many(
     jobs: int | None = None,
     seed: int = 0,
     names: Sequence[str] | None = None,
+    trial_options=None,
     **options,
 ) -> list[BatchItem]:
     """Fit each trial (a :class:`ReachProblem` or a trial file) with the same settings.
 
     ``jobs`` processes (default: the machine's cores; 1 runs in this process). Trial ``i`` is
-    fitted with seed ``seed + i``, so results do not depend on ``jobs``. A trial that fails
+    fitted with seed ``seed + i``, so results do not depend on ``jobs``. Files are prepared
+    with ``trial_options`` (:class:`core.trials.TrialOptions`). A trial that fails
     with a user-fixable error is reported in its item, not raised.
     """
     sc = Scenario.parse(scenario)
@@ -80,7 +84,7 @@ def fit_many(
     ]  # fmt: skip
     work = [
         (labels[i], t if isinstance(t, ReachProblem) else str(t), criterion, sc, method,
-         {**options, "rng": seed + i})
+         {**options, "rng": seed + i}, trial_options)
         for i, t in enumerate(trials)
     ]  # fmt: skip
     n_jobs = jobs or os.cpu_count() or 1

@@ -17,9 +17,36 @@ from .criteria import ReachProblem
 from .errors import ErgoReachError
 from .kinematics import ANGLE_NAMES
 from .predict import expand_weights, predict
-from .trials import load_reach
+from .trials import TrialOptions, prepare_trial
 
 EXAMPLE_TRIAL = Path(__file__).resolve().parent.parent / "assets" / "example_reach.csv"
+
+
+def trial_options(args: argparse.Namespace) -> TrialOptions:
+    filt = str(args.filter).strip().lower()
+    if filt in ("off", "none", "0"):
+        filter_hz = None
+    else:
+        try:
+            filter_hz = float(filt)
+        except ValueError:
+            raise ErgoReachError(
+                f"--filter {args.filter!r}: give a cutoff in Hz or 'off'"
+            ) from None
+    return TrialOptions(preset=args.markers, mapping=args.map, side=args.side, vertical=args.vertical,
+                        max_gap=args.max_gap, cut=args.cut, filter_hz=filter_hz, rate=args.rate,
+                        segment=args.segment, pelvis=args.pelvis)  # fmt: skip
+
+
+def load_reach(args: argparse.Namespace):
+    """``(times, measured reach, prepared trial)`` for the command's trial and options."""
+    p = Path(args.trial)
+    if not p.is_file():
+        raise ErgoReachError(f"{p}: no such file")
+    prepared = prepare_trial(p, trial_options(args))
+    for msg in prepared.warnings:
+        print(f"warning: {msg}", file=sys.stderr)
+    return prepared.times, prepared.reach, prepared
 
 
 def parse_weights(text: str) -> np.ndarray:
@@ -49,16 +76,14 @@ def _table(rows: list[list[str]]) -> str:
 
 
 def _cmd_angles(args: argparse.Namespace) -> int:
-    times, reach = load_reach(args.trial)
-    for msg in reach.warnings:
-        print(f"warning: {msg}", file=sys.stderr)
+    times, reach, _ = load_reach(args)
     write_angles_csv(args.out, times, reach.theta)
     print(f"wrote {len(times)} frames of 7 angles (degrees) to {args.out}")
     return 0
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
-    times, reach = load_reach(args.trial)
+    times, reach, _ = load_reach(args)
     w = parse_weights(args.weights)
     pred = predict(reach.linkage, reach.theta[0], reach.hand_path, w, closed_loop=args.closed_loop)
     write_angles_csv(args.out, times, pred.theta)
@@ -71,7 +96,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    times, reach = load_reach(args.trial)
+    times, reach, _ = load_reach(args)
     L = reach.linkage
     problem = ReachProblem(L, reach.theta, reach.hand_path)
     print(f"trial {args.trial}: {len(times)} frames at {1.0 / np.median(np.diff(times)):.1f} Hz")
@@ -122,8 +147,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     from .fit import cross_examine, fit_weights
 
-    times, reach = load_reach(args.trial)
-    problem = ReachProblem(reach.linkage, reach.theta, reach.hand_path, name=Path(args.trial).stem)
+    times, reach, prepared = load_reach(args)
+    problem = prepared.problem()
     opts: dict = {"rng": args.seed}
     if args.method == "fast":
         opts["starts"] = args.starts
@@ -164,7 +189,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import fit_many, summarise, summary_table, write_summary_csv
 
     items = fit_many(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
-                     seed=args.seed)  # fmt: skip
+                     seed=args.seed, trial_options=trial_options(args))  # fmt: skip
     for it in items:
         if it.error:
             print(f"warning: {it.name}: {it.error}", file=sys.stderr)
@@ -182,14 +207,90 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .readers import read_trial
+
+    trial = read_trial(args.trial)
+    print(f"file      {args.trial} ({trial.format})")
+    print(f"rate      {trial.rate:g} Hz, {trial.frames} frames ({trial.frames / trial.rate:.2f} s)")
+    print(f"units     {trial.units} (read as metres)")
+    print(f"labels    {len(trial.labels)}: {', '.join(trial.labels)}")
+    for w in trial.warnings:
+        print(f"warning   {w}")
+    prepared = prepare_trial(trial, trial_options(args))
+    lm = prepared.landmarks
+    print(
+        f"preset    {lm.preset} (side {lm.side}, vertical {'xyz'[int(np.argmax(np.abs(lm.vertical)))]})"
+    )
+    for name, src in lm.sources.items():
+        print(f"          {name:<14} <- {src}")
+    gaps = [g for g in prepared.gaps]
+    if gaps:
+        print(f"gaps      {len(gaps)}: " + "; ".join(
+            f"{g.landmark} frames {g.start + 1}-{g.start + g.length} ({'filled' if g.filled else 'not filled'})"
+            for g in gaps[:12]) + (" ..." if len(gaps) > 12 else ""))  # fmt: skip
+    else:
+        print("gaps      none")
+    print(f"segments  {len(prepared.segments)}")
+    for s in prepared.segments:
+        print(f"          {s.describe()}")
+    r = prepared.reach
+    L = r.linkage
+    print(
+        f"linkage   l1 {L.l1:.3f} l2 {L.l2:.3f} l3 {L.l3:.3f} l4 {L.l4:.3f} m, alpha {np.degrees(L.alpha):.1f} deg"
+    )
+    lo, hi = np.degrees(r.theta.min(axis=0)), np.degrees(r.theta.max(axis=0))
+    print(
+        "angles    " + "  ".join(f"t{i + 1} {lo[i]:.0f}..{hi[i]:.0f}" for i in range(7)) + " (deg)"
+    )
+    for w in prepared.warnings[len(trial.warnings) :]:
+        print(f"warning   {w}")
+    return 0
+
+
+def _trial_parent() -> argparse.ArgumentParser:
+    tp = argparse.ArgumentParser(add_help=False)
+    g = tp.add_argument_group("trial options")
+    g.add_argument(
+        "--markers", default="auto", help="preset: auto, paper, plug-in-gait, isb, xsens"
+    )
+    g.add_argument("--map", help="landmarks from labels: NAME=LABEL,... (A+B for a midpoint)")
+    g.add_argument(
+        "--side", default="right", choices=["right", "left"], help="left mirrors onto the model"
+    )
+    g.add_argument("--vertical", default="auto", help="lab up axis: auto, x, y, z, -y ...")
+    g.add_argument("--segment", type=int, help="use reach segment N (see info)")
+    g.add_argument("--filter", default="6", help="low-pass cutoff in Hz, or off")
+    g.add_argument("--rate", type=float, help="resample to this rate (Hz)")
+    g.add_argument("--max-gap", type=int, default=10, help="fill gaps up to this many frames")
+    g.add_argument(
+        "--cut", action="store_true", help="cut to the longest stretch without long gaps"
+    )
+    g.add_argument(
+        "--pelvis",
+        default="auto",
+        choices=["auto", "trial", "frame"],
+        help="one base frame per trial or per frame (auto: per frame if it moves > 2 cm)",
+    )
+    return tp
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m core", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    a = sub.add_parser("angles", help="markers -> 7 angles per frame (degrees)")
+    tp = _trial_parent()
+    i = sub.add_parser(
+        "info", parents=[tp], help="what a trial file holds: rate, labels, preset, gaps, segments"
+    )
+    i.add_argument("trial")
+    i.set_defaults(func=_cmd_info)
+    a = sub.add_parser("angles", parents=[tp], help="markers -> 7 angles per frame (degrees)")
     a.add_argument("trial")
     a.add_argument("--out", required=True)
     a.set_defaults(func=_cmd_angles)
-    p = sub.add_parser("predict", help="predict from the trial's first posture along its hand path")
+    p = sub.add_parser(
+        "predict", parents=[tp], help="predict from the trial's first posture along its hand path"
+    )
     p.add_argument("trial")
     p.add_argument(
         "--weights", required=True, help="4 segment or 7 per-angle weights, comma-separated"
@@ -197,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--closed-loop", action="store_true", help="track the path (hand error < 1 mm)")
     p.set_defaults(func=_cmd_predict)
-    f = sub.add_parser("fit", help="fit the weights to a trial")
+    f = sub.add_parser("fit", parents=[tp], help="fit the weights to a trial")
     f.add_argument("trial")
     f.add_argument("--scenario", default="4", help="4, 7, or 7 comma-separated groups (-1 holds)")
     f.add_argument("--criterion", default="C1", choices=["C1", "C2", "C3", "all"])
@@ -207,7 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--json", help="write the result here")
     f.add_argument("--plot", help="PNG of predicted vs measured angles (needs matplotlib)")
     f.set_defaults(func=_cmd_fit)
-    b = sub.add_parser("batch", help="fit many trials in parallel and summarise like Table 2")
+    b = sub.add_parser(
+        "batch", parents=[tp], help="fit many trials in parallel and summarise like Table 2"
+    )
     b.add_argument("trials", nargs="+")
     b.add_argument("--scenario", default="4")
     b.add_argument("--criterion", default="C1", choices=["C1", "C2", "C3"])
@@ -217,7 +320,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", help="summary CSV")
     b.add_argument("--plot", help="PNG of the segment shares per trial (needs matplotlib)")
     b.set_defaults(func=_cmd_batch)
-    d = sub.add_parser("demo", help="run the core on the bundled example trial and print a table")
+    d = sub.add_parser(
+        "demo", parents=[tp], help="run the core on the bundled example trial and print a table"
+    )
     d.add_argument("trial", nargs="?", default=str(EXAMPLE_TRIAL))
     d.set_defaults(func=_cmd_demo)
     s = sub.add_parser("synth", help="write a synthetic protocol reach as a landmark CSV")

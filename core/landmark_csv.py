@@ -24,7 +24,7 @@ def read_landmark_csv(
     try:
         with p.open(newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
     if not rows:
         raise TrialFormatError(f"{p}: the file is empty")

@@ -63,6 +63,9 @@ class MeasuredReach:
     joints: NDArray[np.float64]
     base_frame: BaseFrame
     warnings: tuple[str, ...] = field(default=())
+    #: ``'trial'``: one base frame (``base_frame``); ``'frame'``: one per frame (``base_frame``
+    #: is then their mean, for placing a mannequin).
+    pelvis: str = "trial"
 
 
 def _wrap(x: float) -> float:
@@ -233,8 +236,17 @@ def angles_from_landmarks(
     landmarks: Mapping[str, ArrayLike],
     vertical: ArrayLike = (0.0, 0.0, 1.0),
     start: ArrayLike | None = None,
+    pelvis: str = "auto",
 ) -> MeasuredReach:
-    """The seven angles and the trial's linkage from lab-frame landmarks (each (T, 3), m)."""
+    """The seven angles and the trial's linkage from lab-frame landmarks (each (T, 3), m).
+
+    ``pelvis='trial'``: one base frame from the mean ASIS positions (the model's assumption of a
+    still, seated pelvis). ``'frame'``: a base frame per frame, so the angles are relative to the
+    moving pelvis (standing or walking trials). ``'auto'`` (default): per trial unless the pelvis
+    moves more than :data:`PELVIS_MOTION_WARN_M`, per frame then; a warning says which.
+    """
+    if pelvis not in ("auto", "trial", "frame"):
+        raise MarkerError(f"pelvis={pelvis!r}: use auto, trial or frame")
     missing = [name for name in LANDMARKS if name not in landmarks]
     if missing:
         raise MarkerError(
@@ -256,14 +268,26 @@ def angles_from_landmarks(
     warnings = []
     mid = (arrays["R_ASIS"] + arrays["L_ASIS"]) / 2.0
     motion = float(np.max(np.linalg.norm(mid - frame.origin, axis=1)))
+    mode = pelvis
+    if pelvis == "auto":
+        mode = "frame" if motion > PELVIS_MOTION_WARN_M else "trial"
     if motion > PELVIS_MOTION_WARN_M:
+        how = ("so each frame gets its own pelvis frame (angles relative to the moving pelvis)"
+               if mode == "frame" else "but one base frame per trial is used, as asked")  # fmt: skip
         warnings.append(
-            f"the pelvis (ASIS midpoint) moves up to {motion * 100:.1f} cm from its mean; the "
-            "model assumes a still pelvis (one base frame per trial)"
+            f"the pelvis (ASIS midpoint) moves up to {motion * 100:.1f} cm from its mean; the model "
+            f"assumes a still pelvis, {how}"
         )
     order = ("SUPRASTERNALE", "R_ACROMION", "R_ELBOW", "R_WRIST")
-    joints = np.stack([frame.to_base(mid)] + [frame.to_base(arrays[k]) for k in order], axis=1)
-    # L5/S1 is the base origin by definition (one frame per trial); measure from it.
+    if mode == "trial":
+        joints = np.stack([frame.to_base(mid)] + [frame.to_base(arrays[k]) for k in order], axis=1)
+    else:
+        rows = []
+        for t in range(n):
+            ft = base_frame_from_pelvis(arrays["R_ASIS"][t], arrays["L_ASIS"][t], vertical)
+            rows.append(np.stack([ft.to_base(mid[t])] + [ft.to_base(arrays[k][t]) for k in order]))
+        joints = np.stack(rows)
+    # L5/S1 is the base origin by definition; measure from it.
     joints[:, 0] = 0.0
     theta, linkage = angles_from_joints(joints, start)
-    return MeasuredReach(theta, linkage, joints[:, 4].copy(), joints, frame, tuple(warnings))
+    return MeasuredReach(theta, linkage, joints[:, 4].copy(), joints, frame, tuple(warnings), mode)

@@ -1,26 +1,137 @@
-"""Loading a trial file into a reach to fit (the readers issue extends the formats)."""
+"""From a trial file to a reach the model can use: read, map landmarks, clean, segment.
+
+The order is fixed: read the file (any format, metres), resolve the six landmarks (preset or
+mapping, vertical axis, side), fill short gaps, low-pass filter, find the reach segments and
+pick one, resample, then extract the angles in the model's base frame.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .cleaning import DEFAULT_CUTOFF_HZ, DEFAULT_MAX_GAP, Gap, fill_gaps, lowpass, resample
 from .criteria import ReachProblem
-from .errors import ErgoReachError
-from .landmark_csv import read_landmark_csv
-from .markers import MeasuredReach, angles_from_landmarks
+from .errors import ErgoReachError, MarkerError
+from .markers import LANDMARKS, MeasuredReach, angles_from_landmarks
+from .presets import Landmarks, resolve_landmarks
+from .readers import Trial, read_trial
+from .segments import Segment, find_reaches
 
 
-def load_reach(path: str | Path) -> tuple[np.ndarray, MeasuredReach]:
+@dataclass(frozen=True)
+class TrialOptions:
+    """How to turn a file into a reach. ``filter_hz=None`` switches the filter off;
+    ``rate=None`` keeps the file's rate; ``segment`` is 1-based (None: the whole trial)."""
+
+    preset: str = "auto"
+    mapping: str | dict | None = None
+    side: str = "right"
+    vertical: str = "auto"
+    max_gap: int = DEFAULT_MAX_GAP
+    cut: bool = False
+    filter_hz: float | None = DEFAULT_CUTOFF_HZ
+    rate: float | None = None
+    segment: int | None = None
+    pelvis: str = "auto"
+
+
+@dataclass(frozen=True)
+class PreparedTrial:
+    """A trial ready for the model, with everything done to it on the way."""
+
+    trial: Trial
+    landmarks: Landmarks
+    positions: dict[str, NDArray[np.float64]]
+    times: NDArray[np.float64]
+    rate: float
+    gaps: tuple[Gap, ...]
+    segments: tuple[Segment, ...]
+    segment: Segment | None
+    reach: MeasuredReach
+    options: TrialOptions
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def name(self) -> str:
+        return Path(self.trial.source).stem
+
+    def problem(self) -> ReachProblem:
+        r = self.reach
+        suffix = f"_seg{self.segment.index}" if self.segment else ""
+        return ReachProblem(r.linkage, r.theta, r.hand_path, name=self.name + suffix)
+
+
+def prepare_trial(
+    source: str | Path | Trial, options: TrialOptions | None = None, **overrides
+) -> PreparedTrial:
+    """Read and prepare a trial; ``overrides`` are :class:`TrialOptions` fields."""
+    opts = replace(options or TrialOptions(), **overrides)
+    trial = source if isinstance(source, Trial) else read_trial(source)
+    warns = list(trial.warnings)
+    lm = resolve_landmarks(trial, opts.preset, opts.mapping, opts.side, opts.vertical)
+    warns += lm.warnings
+    pos, gaps, keep = fill_gaps(lm.positions, trial.rate, opts.max_gap, opts.cut)
+    filled = [g for g in gaps if g.filled]
+    if filled:
+        warns.append(f"filled {len(filled)} gap(s) of up to {max(g.length for g in filled)} frames "
+                     f"({', '.join(sorted({g.landmark for g in filled}))})")  # fmt: skip
+    offset = keep.start
+    if keep.stop - keep.start < trial.frames:
+        warns.append(
+            f"cut to frames {keep.start + 1}-{keep.stop} (the longest stretch with every landmark)"
+        )
+    if opts.filter_hz is not None:
+        pos = {k: lowpass(v, trial.rate, opts.filter_hz) for k, v in pos.items()}
+    segments = tuple(
+        replace(s, start=s.start + offset, end=s.end + offset)
+        for s in find_reaches(pos["R_WRIST"], trial.rate)
+    )
+    chosen = None
+    if opts.segment is not None:
+        if not segments:
+            raise MarkerError(
+                f"{Path(trial.source).name}: no reach movement found to pick segment {opts.segment} from"
+            )
+        if not 1 <= opts.segment <= len(segments):
+            raise MarkerError(
+                f"--segment {opts.segment}: the trial has {len(segments)} segment(s): "
+                + "; ".join(s.describe() for s in segments)
+            )
+        chosen = segments[opts.segment - 1]
+        sl = slice(chosen.start - offset, chosen.end - offset + 1)
+        pos = {k: v[sl] for k, v in pos.items()}
+        offset = chosen.start
+    rate = trial.rate
+    if opts.rate is not None and abs(opts.rate - rate) > 1e-9:
+        pos = {k: resample(v, rate, opts.rate) for k, v in pos.items()}
+        rate = float(opts.rate)
+    n = len(pos["R_WRIST"])
+    if n < 2:
+        raise MarkerError(f"{Path(trial.source).name}: fewer than 2 frames remain after cleaning")
+    times = offset / trial.rate + np.arange(n) / rate
+    reach = angles_from_landmarks(
+        {k: pos[k] for k in LANDMARKS}, vertical=lm.vertical, pelvis=opts.pelvis
+    )
+    warns += reach.warnings
+    return PreparedTrial(
+        trial, lm, pos, times, rate, tuple(gaps), segments, chosen, reach, opts, tuple(warns)
+    )
+
+
+def load_reach(
+    path: str | Path, options: TrialOptions | None = None
+) -> tuple[np.ndarray, MeasuredReach]:
     """``(times (T,), measured reach)`` from a trial file."""
     p = Path(path)
     if not p.is_file():
         raise ErgoReachError(f"{p}: no such file")
-    times, marks = read_landmark_csv(p)
-    return times, angles_from_landmarks(marks)
+    prepared = prepare_trial(p, options)
+    return prepared.times, prepared.reach
 
 
-def load_reach_problem(path: str | Path) -> ReachProblem:
-    _, reach = load_reach(path)
-    return ReachProblem(reach.linkage, reach.theta, reach.hand_path, name=Path(path).stem)
+def load_reach_problem(path: str | Path, options: TrialOptions | None = None) -> ReachProblem:
+    return prepare_trial(path, options).problem()

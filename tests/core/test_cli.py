@@ -95,3 +95,74 @@ def test_core_never_imports_blender():
         assert "import bpy" not in text and "from core" not in text and "import core" not in text, (
             path
         )
+
+
+# --- real files through every command --------------------------------------------------------
+
+
+def test_info_prints_what_the_file_holds(shared_data, capsys):
+    path = shared_data / "pyomeca-irsst-boxlift" / "markers_analogs.c3d"
+    assert main(["info", str(path), "--max-gap", "15"]) == 0
+    out = capsys.readouterr().out
+    for words in ("100 Hz, 580 frames", "mm (read as metres)", "Daphnee:STYLr", "preset    isb", "gaps      3",
+                  "segment 1: frames", "0.36-1.43 s"):  # fmt: skip
+        assert words in out, words
+
+
+def test_box_lift_reach_fits_end_to_end_from_the_command_line(shared_data, tmp_path):
+    path = shared_data / "pyomeca-irsst-boxlift" / "markers_analogs.c3d"
+    out = tmp_path / "fit.json"
+    run = subprocess.run(
+        [sys.executable, "-m", "core", "fit", str(path), "--segment", "1", "--max-gap", "15", "--rate", "25",
+         "--criterion", "C1", "--json", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    import json
+
+    data = json.loads(out.read_text())
+    assert 0 < data["criteria"]["C1"] < 30 and len(data["segment_percent"]) == 4
+    assert "fast fit on C1" in run.stdout
+
+
+@pytest.mark.parametrize(
+    "source, extra",
+    [
+        ("pyomeca-irsst-boxlift/markers.csv", ["--max-gap", "15", "--segment", "1"]),
+        ("pyomeca-irsst-boxlift/markers.trc", []),
+        ("kineticstoolkit/kinematics_tennis_serve.c3d", ["--segment", "2", "--rate", "25"]),
+    ],
+)
+def test_every_command_accepts_every_format(shared_data, tmp_path, source, extra, capsys):
+    path = str(shared_data / source)
+    assert main(["angles", path, "--out", str(tmp_path / "a.csv"), *extra]) == 0
+    assert (
+        main(
+            [
+                "predict",
+                path,
+                "--weights",
+                "2,1,1,1",
+                "--out",
+                str(tmp_path / "p.csv"),
+                "--closed-loop",
+                *extra,
+            ]
+        )
+        == 0
+    )
+    assert main(["fit", path, "--method", "fast", "--starts", "1", *extra]) == 0
+    assert main(["batch", path, "--jobs", "1", *extra]) == 0
+    assert main(["info", path, *extra]) == 0
+
+
+def test_cli_trial_errors_are_clear(shared_data, capsys):
+    racing = str(shared_data / "kineticstoolkit" / "kinematics_racing_full.c3d")
+    assert main(["angles", racing, "--out", "x.csv"]) == 2
+    err = capsys.readouterr().err
+    assert "R_ASIS" in err and "Sternum" in err and "Traceback" not in err
+    box = str(shared_data / "pyomeca-irsst-boxlift" / "markers_analogs.c3d")
+    assert main(["fit", box, "--max-gap", "15", "--segment", "9"]) == 2
+    assert "3 segment(s)" in capsys.readouterr().err
+    assert main(["fit", box, "--filter", "fast"]) == 2
+    assert "--filter" in capsys.readouterr().err

@@ -1,0 +1,233 @@
+"""Marker presets: which labels of a file make the model's six landmarks.
+
+A landmark is one label or the midpoint of several (``"RWRA+RWRB"``). Labels are matched
+without a subject prefix (``Derrick:RASI`` matches ``RASI``) and without regard to case.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import MarkerError
+from .markers import LANDMARKS
+from .readers import Trial
+
+#: Right-arm presets; the left arm's are derived by :func:`_left`.
+PRESETS: dict[str, dict[str, str]] = {
+    "paper": {"R_ASIS": "R_ASIS", "L_ASIS": "L_ASIS", "SUPRASTERNALE": "SUPRASTERNALE",
+              "R_ACROMION": "R_ACROMION", "R_ELBOW": "R_ELBOW", "R_WRIST": "R_WRIST"},
+    "plug-in-gait": {"R_ASIS": "RASI", "L_ASIS": "LASI", "SUPRASTERNALE": "CLAV",
+                     "R_ACROMION": "RSHO", "R_ELBOW": "RELB", "R_WRIST": "RWRA+RWRB"},
+    "isb": {"R_ASIS": "ASISr", "L_ASIS": "ASISl", "SUPRASTERNALE": "STER",
+            "R_ACROMION": "ACRO_tip", "R_ELBOW": "EPICl+EPICm", "R_WRIST": "STYLr+STYLu"},
+    "xsens": {"R_ASIS": "pRightASI", "L_ASIS": "pLeftASI", "SUPRASTERNALE": "pIJ",
+              "R_ACROMION": "pRightAcromion", "R_ELBOW": "jRightElbow", "R_WRIST": "jRightWrist"},
+}  # fmt: skip
+_LEFT = {
+    "paper": {"R_ACROMION": "L_ACROMION", "R_ELBOW": "L_ELBOW", "R_WRIST": "L_WRIST"},
+    "plug-in-gait": {"R_ACROMION": "LSHO", "R_ELBOW": "LELB", "R_WRIST": "LWRA+LWRB"},
+    "xsens": {"R_ACROMION": "pLeftAcromion", "R_ELBOW": "jLeftElbow", "R_WRIST": "jLeftWrist"},
+}
+ARM_LANDMARKS = ("R_ACROMION", "R_ELBOW", "R_WRIST")
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def preset_names() -> tuple[str, ...]:
+    return tuple(PRESETS)
+
+
+def _preset(name: str, side: str) -> dict[str, str]:
+    if name not in PRESETS:
+        raise MarkerError(f"unknown marker preset {name!r}; presets: {', '.join(PRESETS)}, auto")
+    if side == "right":
+        return dict(PRESETS[name])
+    if name not in _LEFT:
+        raise MarkerError(f"preset {name!r} has no left-arm labels; give them with --map")
+    return {**PRESETS[name], **_LEFT[name]}
+
+
+def _key(label: str) -> str:
+    return label.rsplit(":", 1)[-1].strip().lower()
+
+
+def parse_mapping(text: str | Mapping[str, str] | None) -> dict[str, str]:
+    """``"R_WRIST=RWRA+RWRB,R_ELBOW=RELB"`` (or a dict) to a landmark -> label(s) dict."""
+    if not text:
+        return {}
+    items = text.items() if isinstance(text, Mapping) else (
+        tuple(part.split("=", 1)) if "=" in part else (part, "") for part in str(text).split(",") if part.strip())  # fmt: skip
+    out = {}
+    for name, label in items:
+        name, label = name.strip().upper(), label.strip()
+        if name not in LANDMARKS:
+            raise MarkerError(
+                f"--map: {name!r} is not a landmark; landmarks: {', '.join(LANDMARKS)}"
+            )
+        if not label:
+            raise MarkerError(f"--map: {name} needs a label, as in {name}=LABEL or {name}=A+B")
+        out[name] = label
+    return out
+
+
+@dataclass(frozen=True)
+class Landmarks:
+    """The six landmarks (each (T, 3) m, lab frame), where they came from, and the lab's up."""
+
+    positions: dict[str, NDArray[np.float64]]
+    preset: str
+    sources: dict[str, str]
+    vertical: NDArray[np.float64]
+    side: str
+    warnings: tuple[str, ...] = ()
+
+
+def _lookup(trial: Trial) -> dict[str, int]:
+    index: dict[str, int] = {}
+    for i, lab in enumerate(trial.labels):
+        index.setdefault(_key(lab), i)
+    return index
+
+
+def _missing(trial: Trial, mapping: dict[str, str]) -> list[str]:
+    index = _lookup(trial)
+    return [lm if spec == lm else f"{lm} (label {spec})" for lm, spec in mapping.items()
+            if any(_key(s) not in index for s in spec.split("+"))]  # fmt: skip
+
+
+def choose_preset(trial: Trial, side: str = "right") -> str:
+    """The first preset whose labels the trial has all of; else :class:`MarkerError` naming the
+    landmarks the closest preset lacks and listing the file's labels."""
+    best, best_missing = None, None
+    for name in PRESETS:
+        if side == "left" and name not in _LEFT:
+            continue
+        miss = _missing(trial, _preset(name, side))
+        if not miss:
+            return name
+        if best_missing is None or len(miss) < len(best_missing):
+            best, best_missing = name, miss
+    if best_missing is not None and len(best_missing) == len(LANDMARKS):
+        found = f"none of the presets ({', '.join(PRESETS)}) matches any of its landmarks {', '.join(LANDMARKS)}"
+    else:
+        found = f"the closest preset, {best!r}, lacks {', '.join(best_missing or [])}"
+    raise MarkerError(
+        f"{Path_name(trial)}: {found}. The file has: {', '.join(trial.labels)}. "
+        "Pick labels with --map LANDMARK=LABEL (A+B for a midpoint)"
+    )
+
+
+def Path_name(trial: Trial) -> str:  # noqa: N802 - short helper used in messages
+    from pathlib import Path
+
+    return Path(trial.source).name
+
+
+def detect_vertical(torso: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The lab axis (as a unit vector) along which the torso (pelvis -> sternum) points most."""
+    mean = np.nanmean(torso, axis=0)
+    k = int(np.argmax(np.abs(mean)))
+    up = np.zeros(3)
+    up[k] = np.sign(mean[k]) or 1.0
+    return up
+
+
+def parse_vertical(text: str | None) -> NDArray[np.float64] | None:
+    """``'auto'``/None, or ``'x'``, ``'y'``, ``'z'``, ``'-y'`` ..."""
+    if text is None or str(text).lower() == "auto":
+        return None
+    t = str(text).strip().lower()
+    sign = -1.0 if t.startswith("-") else 1.0
+    axis = t.lstrip("+-")
+    if axis not in AXES:
+        raise MarkerError(f"vertical axis {text!r}: use auto, x, y, z, -x, -y or -z")
+    v = np.zeros(3)
+    v[AXES[axis]] = sign
+    return v
+
+
+def resolve_landmarks(
+    trial: Trial,
+    preset: str = "auto",
+    mapping: str | Mapping[str, str] | None = None,
+    side: str = "right",
+    vertical: str | None = "auto",
+) -> Landmarks:
+    """The six landmarks of the model from a trial's markers.
+
+    ``side='left'`` takes the left arm and mirrors it onto the right-arm model: positions are
+    reflected through the pelvis' sagittal plane, so the left arm moves like a right one.
+    """
+    if side not in ("right", "left"):
+        raise MarkerError(f"side {side!r}: use right or left")
+    user = parse_mapping(mapping)
+    if preset == "auto":
+        chosen = "user" if len(user) == len(LANDMARKS) else None
+        if chosen is None:
+            try:
+                chosen = choose_preset(trial, side)
+            except MarkerError:
+                if not user:
+                    raise
+                chosen = "paper"  # user mapping on top of the paper's names
+        base = {} if chosen == "user" else _preset(chosen, side)
+    else:
+        chosen = preset
+        base = _preset(preset, side)
+    spec = {**base, **user}
+    if user and chosen != "user":
+        chosen = f"{chosen}+map"
+    miss = _missing(trial, spec)
+    if miss:
+        raise MarkerError(
+            f"{Path_name(trial)}: missing landmark(s) {', '.join(miss)} for preset {chosen!r}. "
+            f"The file has: {', '.join(trial.labels)}. Map them with --map LANDMARK=LABEL"
+        )
+    index = _lookup(trial)
+    pos: dict[str, NDArray[np.float64]] = {}
+    sources: dict[str, str] = {}
+    for lm in LANDMARKS:
+        parts = spec[lm].split("+")
+        arr = np.mean([trial.positions[:, index[_key(s)]] for s in parts], axis=0)
+        pos[lm] = arr
+        sources[lm] = " + ".join(trial.labels[index[_key(s)]] for s in parts)
+    warns: list[str] = []
+    up = parse_vertical(vertical)
+    if up is None:
+        mid = (pos["R_ASIS"] + pos["L_ASIS"]) / 2.0
+        up = detect_vertical(pos["SUPRASTERNALE"] - mid)
+        if not np.all(np.isfinite(up)):
+            up = np.array([0.0, 0.0, 1.0])
+        if up[2] != 1.0:
+            axis = "xyz"[int(np.argmax(np.abs(up)))]
+            warns.append(
+                f"the lab's vertical is {'-' if up.sum() < 0 else '+'}{axis} (detected from the torso)"
+            )
+    if side == "left":
+        pos = _mirror(pos, up)
+        warns.append("left arm mirrored onto the right-arm model")
+    return Landmarks(pos, chosen, sources, up, side, tuple(warns))
+
+
+def _mirror(
+    pos: dict[str, NDArray[np.float64]], up: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]]:
+    """Reflect through the sagittal plane (normal: the horizontal ASIS line) at the pelvis."""
+    r = np.nanmean(pos["R_ASIS"], axis=0)
+    left = np.nanmean(pos["L_ASIS"], axis=0)
+    n = r - left
+    n = n - np.dot(n, up) * up
+    n = n / np.linalg.norm(n)
+    centre = (r + left) / 2.0
+
+    def reflect(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = (a - centre) @ n
+        return a - 2.0 * d[:, None] * n
+
+    out = {k: reflect(v) for k, v in pos.items()}
+    # The reflected left ASIS now lies on the right.
+    out["R_ASIS"], out["L_ASIS"] = out["L_ASIS"], out["R_ASIS"]
+    return out

@@ -1,0 +1,403 @@
+"""Reading marker trials: C3D, OpenSim TRC, CSV (ours and Vicon Nexus exports), Xsens MVNX.
+
+Every reader returns a :class:`Trial`: labels, positions in metres of shape (frames, markers, 3)
+with NaN for missing samples, the rate in Hz, and what it noticed on the way (warnings). Units
+are converted here, at the boundary, and nowhere else. A file that cannot be read raises
+:class:`TrialFormatError` naming the file and the problem; nothing else escapes a reader, since
+the third-party C3D parser reacts to damaged bytes with assorted exceptions.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import struct
+import warnings as _warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import TrialFormatError
+
+#: Length units we convert, to metres.
+UNIT_SCALE = {"mm": 1e-3, "millimeters": 1e-3, "millimetres": 1e-3, "cm": 1e-2, "m": 1.0,
+              "meters": 1.0, "metres": 1.0, "in": 0.0254, "inches": 0.0254}  # fmt: skip
+FORMATS = {".c3d": "C3D", ".trc": "TRC", ".csv": "CSV", ".mvnx": "MVNX"}
+#: Files larger than this are refused rather than read into memory.
+MAX_FILE_BYTES = 2 * 1024**3
+
+
+@dataclass(frozen=True)
+class Trial:
+    """A marker recording. ``positions`` (frames, markers, 3) m, NaN where missing."""
+
+    labels: tuple[str, ...]
+    positions: NDArray[np.float64]
+    rate: float
+    source: str
+    format: str
+    units: str
+    first_frame: int = 1
+    metadata: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def frames(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        return np.arange(self.frames) / self.rate
+
+    def marker(self, label: str) -> NDArray[np.float64]:
+        return self.positions[:, self.labels.index(label)]
+
+
+def _fail(path: Path, what: str) -> TrialFormatError:
+    return TrialFormatError(f"{path.name}: {what}")
+
+
+def _unit_scale(path: Path, units: str) -> float:
+    u = units.strip().lower()
+    if u not in UNIT_SCALE:
+        raise _fail(
+            path, f"unknown length unit {units.strip()!r}; known: {', '.join(sorted(UNIT_SCALE))}"
+        )
+    return UNIT_SCALE[u]
+
+
+def _check_rate(path: Path, rate: float) -> float:
+    if not (isinstance(rate, float | int) and math.isfinite(rate) and 0 < rate <= 100000):
+        raise _fail(path, f"the frame rate {rate!r} is not a positive number of Hz")
+    return float(rate)
+
+
+def _finish(path: Path, labels, pos: NDArray, rate: float, fmt: str, units: str,
+            first: int = 1, meta: dict | None = None, warns: list[str] | None = None) -> Trial:  # fmt: skip
+    if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[1] != len(labels):
+        raise _fail(path, f"positions have shape {pos.shape} for {len(labels)} labels")
+    if pos.shape[0] == 0:
+        raise _fail(path, "the file holds no frames")
+    if len(labels) == 0:
+        raise _fail(path, "the file holds no markers")
+    w = list(warns or [])
+    empty = [lab for i, lab in enumerate(labels) if not np.any(np.isfinite(pos[:, i, 0]))]
+    if len(empty) == len(labels):
+        raise _fail(path, "every marker is missing in every frame")
+    if empty:
+        w.append(f"{len(empty)} marker(s) are missing in every frame: {', '.join(empty[:8])}"
+                 + (" ..." if len(empty) > 8 else ""))  # fmt: skip
+    return Trial(tuple(labels), pos, _check_rate(path, rate), str(path), fmt, units.strip(), first,
+                 meta or {}, tuple(w))  # fmt: skip
+
+
+def read_c3d(path: str | Path) -> Trial:
+    """A C3D file through the ``c3d`` package: any processor (Intel, DEC, SGI/MIPS), integer or
+    float storage. POINT:SCALE is applied by the parser; POINT:UNITS converts to metres; a
+    negative residual (occluded) and an exact (0, 0, 0) both become NaN. Analog data are not
+    read (their ANALOG:SCALE cannot always be parsed and the model does not need them)."""
+    p = Path(path)
+    try:
+        import c3d
+    except ImportError:
+        raise _fail(p, "reading C3D needs the 'c3d' package (pip install c3d)") from None
+    try:
+        with p.open("rb") as fh, _warnings.catch_warnings():
+            _warnings.simplefilter("ignore")
+            reader = c3d.Reader(fh)
+            # read_frames() computes the analog transform even when told not to apply it, and
+            # some files (Kinetics Toolkit's racing trial) carry an ANALOG:SCALE the parser cannot
+            # decode. We never use analog data: give this reader neutral scales.
+            n_an, per = int(reader.analog_used), max(1, int(reader.analog_per_frame))
+            neutral = (np.ones((n_an, per)), np.zeros((n_an, per), dtype=int))
+            reader.get_analog_transform = lambda: neutral
+            used = int(reader.point_used)
+            labels = [str(s).strip() for s in reader.point_labels][:used]
+            if len(labels) < used:
+                labels += [f"M{i + 1:03d}" for i in range(len(labels), used)]
+            units_param = reader.get("POINT:UNITS")
+            units = units_param.string_value if units_param is not None else "mm"
+            units = units.replace("\x00", "").strip() or "mm"
+            rate = float(reader.point_rate)
+            first = int(reader.first_frame)
+            expected = int(reader.last_frame) - first + 1
+            if expected > 10_000_000:
+                raise ValueError(f"the header claims {expected} frames")
+            # Pre-size from the header, but trust only the frames actually present.
+            frames = []
+            for _, points, _ in reader.read_frames(copy=True, analog_transform=False):
+                frames.append(points[:, :4].astype(float))
+                if len(frames) > expected:
+                    break
+    except TrialFormatError:
+        raise
+    except OSError as exc:
+        raise _fail(p, f"cannot open ({exc.strerror or exc})") from None
+    except Exception as exc:  # the parser raises assorted errors on damaged bytes
+        raise _fail(p, f"not a readable C3D file ({type(exc).__name__}: {exc})") from None
+    if not frames:
+        raise _fail(p, "the file holds no frames of point data")
+    data = np.stack(frames)
+    if data.shape[1] != len(labels):
+        raise _fail(p, f"{data.shape[1]} points per frame but {len(labels)} labels")
+    scale = _unit_scale(p, units)
+    pos = data[:, :, :3] * scale
+    missing = (
+        (data[:, :, 3] < 0)
+        | np.all(data[:, :, :3] == 0.0, axis=2)
+        | ~np.all(np.isfinite(pos), axis=2)
+    )
+    pos[missing] = np.nan
+    warns = []
+    if len(frames) < expected:
+        warns.append(f"the header announces {expected} frames, the file holds {len(frames)}")
+    return _finish(
+        p,
+        labels,
+        pos,
+        rate,
+        "C3D",
+        units,
+        first,
+        {"processor": str(getattr(reader, "proc_type", ""))},
+        warns,
+    )
+
+
+def _sniff_rows(p: Path) -> list[list[str]]:
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise _fail(p, f"cannot open ({exc.strerror or exc})") from None
+    if b"\x00" in raw[:4096]:
+        raise _fail(p, "this is a binary file, not text")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    first = text.split("\n", 1)[0]
+    delim = "\t" if first.count("\t") > first.count(",") else ","
+    try:
+        return [
+            [c.strip() for c in row]
+            for row in csv.reader(io.StringIO(text, newline=""), delimiter=delim)
+        ]
+    except csv.Error as exc:
+        raise _fail(p, f"not a readable CSV/TRC text file ({exc})") from None
+
+
+def _floats(p: Path, rows: list[list[str]], start: int, ncols: int, first_col: int) -> NDArray:
+    out = np.full((len(rows), ncols), np.nan)
+    for i, row in enumerate(rows):
+        for j in range(ncols):
+            k = first_col + j
+            cell = row[k] if k < len(row) else ""
+            if cell and cell.lower() not in ("nan", "-nan"):
+                try:
+                    out[i, j] = float(cell)
+                except ValueError:
+                    raise _fail(p, f"line {start + i + 1}: {cell!r} is not a number") from None
+    return out
+
+
+def read_trc(path: str | Path) -> Trial:
+    """An OpenSim TRC file (tab- or comma-separated). Units from the header; a header that
+    announces more frames than the file holds gives a warning."""
+    p = Path(path)
+    rows = _sniff_rows(p)
+    if len(rows) < 5 or not rows[0] or not rows[0][0].startswith("PathFileType"):
+        raise _fail(p, "not a TRC file (the first line must start with PathFileType)")
+    keys, vals = rows[1], rows[2]
+    head = {k: v for k, v in zip(keys, vals) if k}
+    try:
+        rate = float(head.get("DataRate") or head.get("CameraRate") or "nan")
+        n_frames = int(float(head.get("NumFrames", "0")))
+        n_markers = int(float(head.get("NumMarkers", "0")))
+    except ValueError:
+        raise _fail(p, f"the TRC header values {vals[:5]} are not numbers") from None
+    units = head.get("Units", "mm")
+    names_row = rows[3]
+    labels = [c for c in names_row[2:] if c]
+    if n_markers and len(labels) != n_markers:
+        raise _fail(p, f"the header says {n_markers} markers, the name line has {len(labels)}")
+    # Data start after the X1/Y1/Z1 line and any blank line.
+    body = [r for r in rows[5:] if any(c for c in r)]
+    if not body:
+        raise _fail(p, "the file has a header but no frames")
+    data = _floats(p, body, 5, 3 * len(labels), 2)
+    pos = data.reshape(len(body), len(labels), 3) * _unit_scale(p, units)
+    warns = []
+    if n_frames and n_frames != len(body):
+        warns.append(f"the header announces {n_frames} frames, the file holds {len(body)}")
+    first = int(float(body[0][0])) if body[0] and body[0][0] else 1
+    return _finish(p, labels, pos, rate, "TRC", units, first, {}, warns)
+
+
+def read_vicon_csv(path: str | Path, rows: list[list[str]] | None = None) -> Trial:
+    """The Trajectories section of a Vicon Nexus CSV export (rate line, labels, X/Y/Z, units)."""
+    p = Path(path)
+    rows = rows if rows is not None else _sniff_rows(p)
+    try:
+        start = next(i for i, r in enumerate(rows) if r and r[0] == "Trajectories")
+    except StopIteration:
+        raise _fail(p, "no 'Trajectories' section (is this a Vicon Nexus CSV export?)") from None
+    try:
+        rate = float(rows[start + 1][0])
+    except (IndexError, ValueError):
+        raise _fail(p, "the line after 'Trajectories' must hold the frame rate") from None
+    names = rows[start + 2]
+    cols = [(j, names[j]) for j in range(2, len(names)) if names[j]]
+    units_row = rows[start + 4] if len(rows) > start + 4 else []
+    units = next((u for u in units_row[2:] if u), "mm")
+    body = []
+    for r in rows[start + 5 :]:
+        if not r or not any(r):
+            break  # a blank line ends the section
+        body.append(r)
+    if not body:
+        raise _fail(p, "the Trajectories section has no frames")
+    n = len(body)
+    pos = np.full((n, len(cols), 3), np.nan)
+    for m, (j, _) in enumerate(cols):
+        pos[:, m] = _floats(p, body, start + 5, 3, j)
+    pos *= _unit_scale(p, units)
+    first = int(float(body[0][0])) if body[0][0] else 1
+    return _finish(p, [c for _, c in cols], pos, rate, "Vicon CSV", units, first)
+
+
+def read_csv(path: str | Path) -> Trial:
+    """A CSV: our landmark CSV (``time, NAME_x, NAME_y, NAME_z`` in metres) or a Vicon export."""
+    p = Path(path)
+    rows = _sniff_rows(p)
+    if not rows or not any(rows[0]):
+        raise _fail(p, "the file is empty")
+    if rows[0][0] == "Trajectories" or any(r and r[0] == "Trajectories" for r in rows[:50]):
+        return read_vicon_csv(p, rows)
+    from .landmark_csv import read_landmark_csv
+
+    times, marks = read_landmark_csv(p)
+    if len(times) < 2:
+        raise _fail(p, "a trial needs at least 2 frames to have a frame rate")
+    dt = np.diff(times)
+    rate = 1.0 / float(np.median(dt))
+    warns = []
+    if np.max(np.abs(dt - 1.0 / rate)) > 0.01 / rate:
+        warns.append("the time column is not evenly spaced; the median spacing sets the rate")
+    labels = list(marks)
+    pos = np.stack([marks[k] for k in labels], axis=1)
+    return _finish(p, labels, pos, rate, "landmark CSV", "m", 1, {"times": times}, warns)
+
+
+def _quat_rotate(q: NDArray, v: NDArray) -> NDArray:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4) as (w, x, y, z)."""
+    w, x, y, z = q[..., 0:1], q[..., 1:2], q[..., 2:3], q[..., 3:4]
+    u = np.concatenate([x, y, z], axis=-1)
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def read_mvnx(path: str | Path) -> Trial:
+    """An Xsens MVN export (MVNX XML). Each point of each segment (``pRightASI``,
+    ``jRightElbow``, ...) becomes a marker: the segment's position plus its orientation
+    (quaternion w, x, y, z) applied to the point's offset ``pos_b``. Only frames of type
+    ``normal`` are read (not the calibration poses). MVN works in metres with Z up."""
+    p = Path(path)
+    try:
+        root = ET.parse(p).getroot()
+    except ET.ParseError as exc:
+        raise _fail(p, f"not a valid MVNX (XML) file ({exc})") from None
+    except OSError as exc:
+        raise _fail(p, f"cannot open ({exc.strerror or exc})") from None
+
+    def strip(tag: str) -> str:
+        return tag.rsplit("}", 1)[-1]
+
+    subject = next((e for e in root.iter() if strip(e.tag) == "subject"), None)
+    if subject is None:
+        raise _fail(p, "no <subject> element: not an MVNX export")
+    try:
+        rate = float(subject.get("frameRate", "nan"))
+    except ValueError:
+        raise _fail(p, f"frameRate {subject.get('frameRate')!r} is not a number") from None
+    segments = [e for e in subject.iter() if strip(e.tag) == "segment"]
+    if not segments:
+        raise _fail(p, "no <segment> definitions")
+    labels: list[str] = []
+    seg_index: list[int] = []
+    offsets: list[list[float]] = []
+    for si, seg in enumerate(segments):
+        for pt in seg.iter():
+            if strip(pt.tag) != "point":
+                continue
+            label = pt.get("label", "")
+            pos_b = next((c for c in pt if strip(c.tag) == "pos_b"), None)
+            if not label or pos_b is None or label in labels:
+                continue
+            try:
+                off = [float(v) for v in (pos_b.text or "").split()]
+            except ValueError:
+                raise _fail(
+                    p, f"point {label}: pos_b {pos_b.text!r} is not three numbers"
+                ) from None
+            if len(off) != 3:
+                raise _fail(p, f"point {label}: pos_b needs three numbers, got {len(off)}")
+            labels.append(label)
+            seg_index.append(si)
+            offsets.append(off)
+    if not labels:
+        raise _fail(p, "no segment points (with pos_b offsets) are defined")
+    nseg = len(segments)
+    pos_list, ori_list = [], []
+    for fr in subject.iter():
+        if strip(fr.tag) != "frame" or fr.get("type", "normal") != "normal":
+            continue
+        parts = {strip(c.tag): c.text or "" for c in fr}
+        try:
+            pos = np.array(parts["position"].split(), dtype=float).reshape(nseg, 3)
+            ori = np.array(parts["orientation"].split(), dtype=float).reshape(nseg, 4)
+        except (KeyError, ValueError):
+            raise _fail(
+                p, f"frame {fr.get('index', '?')}: needs {nseg} positions and orientations"
+            ) from None
+        pos_list.append(pos)
+        ori_list.append(ori)
+    if not pos_list:
+        raise _fail(p, "the file holds no frames of type 'normal'")
+    P = np.stack(pos_list)  # (T, S, 3)
+    Q = np.stack(ori_list)  # (T, S, 4)
+    Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
+    idx = np.array(seg_index)
+    pts = P[:, idx] + _quat_rotate(Q[:, idx], np.array(offsets)[None])
+    return _finish(
+        p, labels, pts, rate, "MVNX", "m", 1, {"segments": [s.get("label") for s in segments]}
+    )
+
+
+def read_trial(path: str | Path) -> Trial:
+    """Any supported file, by its extension: .c3d, .trc, .csv, .mvnx."""
+    p = Path(path)
+    if not p.exists():
+        raise TrialFormatError(f"{p}: no such file")
+    if p.is_dir():
+        raise TrialFormatError(f"{p}: is a folder, not a trial file")
+    ext = p.suffix.lower()
+    if ext not in FORMATS:
+        raise TrialFormatError(
+            f"{p.name}: unknown extension {ext or '(none)'!r}; ErgoReach reads "
+            + ", ".join(f"{v} ({k})" for k, v in FORMATS.items())
+        )
+    if p.stat().st_size == 0:
+        raise TrialFormatError(f"{p.name}: the file is empty")
+    if p.stat().st_size > MAX_FILE_BYTES:
+        raise TrialFormatError(
+            f"{p.name}: larger than {MAX_FILE_BYTES // 1024**3} GiB; cut the trial first"
+        )
+    reader = {".c3d": read_c3d, ".trc": read_trc, ".csv": read_csv, ".mvnx": read_mvnx}[ext]
+    try:
+        return reader(p)
+    except (struct.error, MemoryError) as exc:  # from numpy/struct on absurd sizes in text files
+        raise _fail(p, f"damaged file ({type(exc).__name__})") from None
