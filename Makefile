@@ -1,12 +1,17 @@
 # ErgoReach: the two commands a fresh machine needs are `make demo` and `make test`.
-# Each creates the virtual environment it needs on first use (.venv, ignored by git).
+# Each creates the virtual environments it needs on first use (ignored by git):
+#   .venv     Blender 5.0 (bpy 5.0.1) with the core's dependencies and the dev tools
+#   .venv-42  Blender 4.2 LTS (bpy 4.2.23), for the add-on tests on the oldest supported Blender
 
 PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+VENV42 := .venv-42
+PY42 := $(VENV42)/bin/python
+STAMP42 := $(VENV42)/.installed
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv venv42 demo test test-core test-blender lint build bench clean
 
 $(STAMP): requirements.txt requirements-dev.txt
 	$(PYTHON) -m venv $(VENV)
@@ -14,7 +19,15 @@ $(STAMP): requirements.txt requirements-dev.txt
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	touch $(STAMP)
 
+$(STAMP42): requirements-blender42.txt
+	$(PYTHON) -m venv $(VENV42)
+	$(PY42) -m pip install --quiet --upgrade pip
+	$(PY42) -m pip install --quiet -r requirements-blender42.txt
+	touch $(STAMP42)
+
 venv: $(STAMP)
+
+venv42: $(STAMP42)
 
 demo: $(STAMP)
 	$(PY) -m core demo
@@ -24,12 +37,18 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
-test: lint
+# Everything on Blender 5.0, then the add-on tests again on Blender 4.2 LTS.
+test: lint $(STAMP42)
 	$(PY) -m pytest
+	$(PY42) -m pytest tests/blender -p no:cacheprovider
+
+# The release build: one zip per platform in dist/, wheels fetched into wheels/.
+build: $(STAMP)
+	$(PY) .ci/build_extension.py
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
 	$(PY) bench/bench_fit.py
 
 clean:
-	rm -rf $(VENV) out dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(VENV42) out dist build wheels .pytest_cache .mypy_cache .ruff_cache

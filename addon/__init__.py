@@ -6,21 +6,16 @@ unregister in reverse.
 
 from __future__ import annotations
 
-import importlib
+from . import operators, panels, properties
 
-# Modules in registration order; later issues add operators, panels and properties here.
-_MODULE_NAMES: tuple[str, ...] = ()
-
-
-def _modules():
-    return [importlib.import_module(f".{name}", __name__) for name in _MODULE_NAMES]
+_MODULES = (properties, operators, panels)
 
 
 def register() -> None:
-    for module in _modules():
+    for module in _MODULES:
         module.register()
 
 
 def unregister() -> None:
-    for module in reversed(_modules()):
+    for module in reversed(_MODULES):
         module.unregister()

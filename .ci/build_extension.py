@@ -1,0 +1,144 @@
+"""Build the ErgoReach extension zip(s) with Blender's own extension tool.
+
+    python .ci/build_extension.py                      # every platform: the release build
+    python .ci/build_extension.py --platform linux-x64 # one platform (what the tests build)
+
+Downloads the wheels the core needs and Blender lacks (scipy for Python 3.11 and 3.13 per
+platform, the pure-Python c3d reader) into ``wheels/`` (a cache, ignored by git), stages the
+package in ``build/stage`` with a manifest that lists them, validates it and builds into
+``dist/`` with ``blender_ext.py build --split-platforms``. The repository never holds wheels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Blender platform -> pip platform tag.
+PLATFORMS = {
+    "linux-x64": "manylinux_2_28_x86_64",
+    "windows-x64": "win_amd64",
+    "macos-arm64": "macosx_14_0_arm64",
+    "macos-x64": "macosx_12_0_x86_64",
+}
+#: Blender 4.2-5.0 run Python 3.11; 5.1 and later 3.13.
+PYTHONS = ("3.11", "3.13")
+PLATFORM_WHEELS = ("scipy==1.17.1",)
+PURE_WHEELS = ("c3d==0.6.0",)
+#: What ships: the package itself. Tests, CI, tooling and docs stay behind.
+SHIP = ("__init__.py", "blender_manifest.toml", "LICENSE", "README.md", "addon", "core", "assets")
+
+
+def blender_ext() -> Path:
+    """Blender's extension command line, from the bpy module installed here."""
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or not spec.submodule_search_locations:
+        sys.exit("build: the bpy module is not installed (make venv)")
+    base = Path(next(iter(spec.submodule_search_locations)))
+    found = sorted(base.glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
+    if not found:
+        sys.exit(f"build: blender_ext.py not found under {base}")
+    return found[-1]
+
+
+def pip_download(
+    requirement: str, dest: Path, platform: str | None, python: str | None
+) -> list[Path]:
+    before = set(dest.glob("*.whl"))
+    cmd = [sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "--only-binary=:all:",
+           "--dest", str(dest), requirement]  # fmt: skip
+    if platform:
+        cmd += ["--platform", platform, "--python-version", python or "3.11"]
+    subprocess.run(cmd, check=True)
+    name = requirement.split("==")[0].replace("-", "_")
+    version = requirement.split("==")[1]
+    tag_py = f"cp{python.replace('.', '')}" if python else None
+    out = [p for p in dest.glob(f"{name}-{version}-*.whl")
+           if (tag_py is None or f"-{tag_py}-" in p.name) and (platform is None or _matches(p.name, platform))]  # fmt: skip
+    if not out:
+        sys.exit(
+            f"build: no wheel for {requirement} ({platform}, Python {python}) in {dest}: {sorted(set(dest.glob('*.whl')) - before)}"
+        )
+    return out
+
+
+#: Substrings of a wheel's file name that mark it as built for each pip platform tag.
+_WHEEL_TAGS = {
+    "manylinux_2_28_x86_64": ("manylinux", "x86_64"),
+    "win_amd64": ("win_amd64",),
+    "macosx_14_0_arm64": ("macosx", "arm64"),
+    "macosx_12_0_x86_64": ("macosx", "x86_64"),
+}
+
+
+def _matches(wheel: str, platform: str) -> bool:
+    return all(tag in wheel for tag in _WHEEL_TAGS[platform])
+
+
+def stage(platforms: list[str], wheel_dir: Path, stage_dir: Path) -> list[str]:
+    if stage_dir.exists():
+        shutil.rmtree(stage_dir)
+    stage_dir.mkdir(parents=True)
+    for name in SHIP:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(
+                src, stage_dir / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
+            )
+        else:
+            shutil.copy2(src, stage_dir / name)
+    wheels: list[Path] = []
+    for req in PURE_WHEELS:
+        wheels += pip_download(req, wheel_dir, None, None)
+    for plat in platforms:
+        for py in PYTHONS:
+            for req in PLATFORM_WHEELS:
+                wheels += pip_download(req, wheel_dir, PLATFORMS[plat], py)
+    (stage_dir / "wheels").mkdir()
+    listed = []
+    for w in sorted(set(wheels)):
+        shutil.copy2(w, stage_dir / "wheels" / w.name)
+        listed.append(f"./wheels/{w.name}")
+    manifest = (stage_dir / "blender_manifest.toml").read_text()
+    lines = ["wheels = ["] + [f'  "{w}",' for w in listed] + ["]", ""]
+    lines += ["platforms = [" + ", ".join(f'"{p}"' for p in platforms) + "]", ""]
+    manifest = re.sub(
+        r'(blender_version_min = "[^"]+"\n)',
+        lambda m: m.group(1) + "\n" + "\n".join(lines),
+        manifest,
+        count=1,
+    )
+    (stage_dir / "blender_manifest.toml").write_text(manifest)
+    return listed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--platform", action="append", choices=sorted(PLATFORMS), help="repeatable; default: all"
+    )
+    ap.add_argument("--wheels", default=str(ROOT / "wheels"))
+    ap.add_argument("--output-dir", default=str(ROOT / "dist"))
+    args = ap.parse_args()
+    platforms = args.platform or list(PLATFORMS)
+    wheel_dir = Path(args.wheels)
+    wheel_dir.mkdir(parents=True, exist_ok=True)
+    stage_dir = ROOT / "build" / "stage"
+    listed = stage(platforms, wheel_dir, stage_dir)
+    print(f"staged {stage_dir} with {len(listed)} wheels for {', '.join(platforms)}")
+    tool = blender_ext()
+    subprocess.run([sys.executable, str(tool), "validate", str(stage_dir)], check=True)
+    out = Path(args.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    subprocess.run([sys.executable, str(tool), "build", "--source-dir", str(stage_dir), "--output-dir", str(out),
+                    "--split-platforms"], check=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

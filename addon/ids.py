@@ -1,0 +1,12 @@
+"""Every operator id and bone name of the add-on, in one place."""
+
+ADD_MANNEQUIN = "ergoreach.add_mannequin"
+
+#: The seven-angle chain (Rigify's human names) and the locked rest of the body.
+SPINE = "spine"
+CLAVICLE = "shoulder.R"
+UPPER_ARM = "upper_arm.R"
+FOREARM = "forearm.R"
+HAND = "hand.R"
+CHAIN = (SPINE, CLAVICLE, UPPER_ARM, FOREARM, HAND)
+PANEL_CATEGORY = "ErgoReach"

@@ -1,0 +1,77 @@
+"""Operators: thin wrappers that gather inputs, call core (through rig/convert) and report."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, StringProperty
+
+from ..core.errors import ErgoReachError
+from ..core.linkage import Linkage
+from . import ids, rig
+from .properties import SEX_ITEMS
+
+
+class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
+    """Add a seated mannequin whose right arm moves with the model's seven angles"""
+
+    bl_idname = ids.ADD_MANNEQUIN
+    bl_label = "Seated Mannequin (ErgoReach)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    stature: FloatProperty(name="Stature", default=1.75, min=0.5, max=3.0, unit="LENGTH",
+                           description="Standing height; segment lengths scale from it")  # fmt: skip
+    sex: EnumProperty(name="Sex", items=SEX_ITEMS, default="MALE")
+    seat_height: FloatProperty(name="Seat Height", default=0.45, min=0.2, max=1.0, unit="LENGTH")
+    name: StringProperty(name="Name", default="Mannequin")
+    l1: FloatProperty(name="Torso l1", default=0.0, min=0.0, unit="LENGTH",
+                      description="Explicit link lengths (all four, or 0 to use the stature)")  # fmt: skip
+    l2: FloatProperty(name="Clavicle l2", default=0.0, min=0.0, unit="LENGTH")
+    l3: FloatProperty(name="Upper Arm l3", default=0.0, min=0.0, unit="LENGTH")
+    l4: FloatProperty(name="Forearm l4", default=0.0, min=0.0, unit="LENGTH")
+    alpha: FloatProperty(name="Clavicle Angle", default=0.0, min=0.0, subtype="ANGLE",
+                         description="Angle of the clavicle to the torso axis (0: the default)")  # fmt: skip
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        try:
+            lengths = (self.l1, self.l2, self.l3, self.l4)
+            if any(lengths):
+                if not all(lengths):
+                    raise ErgoReachError(
+                        "give all four link lengths l1-l4, or none to scale from the stature"
+                    )
+                linkage = Linkage(*lengths, **({"alpha": self.alpha} if self.alpha else {}))
+            else:
+                linkage = Linkage.from_stature(self.stature, self.sex, alpha=self.alpha or None)
+            obj = rig.build_mannequin(
+                context, linkage, self.stature, self.sex, self.seat_height, self.name
+            )
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        context.scene.ergoreach.last_mannequin = obj.name
+        self.report({"INFO"}, f"Added {obj.name}: l1 {linkage.l1:.3f}, l2 {linkage.l2:.3f}, "
+                              f"l3 {linkage.l3:.3f}, l4 {linkage.l4:.3f} m")  # fmt: skip
+        return {"FINISHED"}
+
+
+def _menu_add(self, context) -> None:
+    self.layout.operator(ids.ADD_MANNEQUIN, icon="ARMATURE_DATA")
+
+
+classes = (ERGOREACH_OT_add_mannequin,)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.VIEW3D_MT_armature_add.append(_menu_add)
+
+
+def unregister() -> None:
+    bpy.types.VIEW3D_MT_armature_add.remove(_menu_add)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

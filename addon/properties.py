@@ -1,0 +1,96 @@
+"""Add-on data on Blender IDs: one PointerProperty per ID type (Scene.ergoreach, Object.ergoreach)."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
+
+from ..core.kinematics import ANGLE_NAMES
+from . import convert
+
+SEX_ITEMS = (
+    ("MALE", "Male", "Male segment proportions"),
+    ("FEMALE", "Female", "Female segment proportions"),
+)
+
+
+def _angle_getter(i: int):
+    def get(self) -> float:
+        obj = self.id_data
+        if not self.is_mannequin or obj.pose is None:
+            return 0.0
+        return float(convert.get_angles(obj)[i])
+
+    return get
+
+
+def _angle_setter(i: int):
+    def set_(self, value: float) -> None:
+        obj = self.id_data
+        if not self.is_mannequin or obj.pose is None:
+            return
+        theta = convert.get_angles(obj)
+        theta[i] = value
+        convert.set_angles(obj, theta)
+
+    return set_
+
+
+def _angle(i: int) -> FloatProperty:
+    return FloatProperty(
+        name=f"θ{i + 1} {ANGLE_NAMES[i]}",
+        description=(f"The paper's θ{i + 1}, {ANGLE_NAMES[i]}. Its sign follows the right-hand rule "
+                     "about the model's axes (X right, Y forward, Z up), not clinical conventions"),  # fmt: skip
+        subtype="ANGLE", unit="ROTATION", get=_angle_getter(i), set=_angle_setter(i),
+    )  # fmt: skip
+
+
+class ERGOREACH_PG_object(bpy.types.PropertyGroup):
+    """A mannequin's anthropometry; the seven angles are views of its pose bones."""
+
+    is_mannequin: BoolProperty(name="Is Mannequin", default=False)
+    stature: FloatProperty(name="Stature", unit="LENGTH", default=1.75)
+    sex: EnumProperty(name="Sex", items=SEX_ITEMS, default="MALE")
+    seat_height: FloatProperty(name="Seat Height", unit="LENGTH", default=0.45)
+    pelvis_height: FloatProperty(
+        name="Pelvis Height", unit="LENGTH", description="L5/S1 above the floor"
+    )
+    l1: FloatProperty(name="Torso l1", unit="LENGTH", description="L5/S1 to suprasternale")
+    l2: FloatProperty(name="Clavicle l2", unit="LENGTH", description="Suprasternale to acromion")
+    l3: FloatProperty(name="Upper Arm l3", unit="LENGTH", description="Acromion to elbow")
+    l4: FloatProperty(name="Forearm l4", unit="LENGTH", description="Elbow to wrist")
+    alpha: FloatProperty(
+        name="Clavicle Angle α", subtype="ANGLE", description="Clavicle to torso axis"
+    )
+    theta1: _angle(0)
+    theta2: _angle(1)
+    theta3: _angle(2)
+    theta4: _angle(3)
+    theta5: _angle(4)
+    theta6: _angle(5)
+    theta7: _angle(6)
+
+
+class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
+    """Scene-wide add-on state."""
+
+    last_mannequin: StringProperty(
+        name="Last Mannequin", description="Name of the mannequin added last"
+    )
+
+
+classes = (ERGOREACH_PG_object, ERGOREACH_PG_scene)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.ergoreach = PointerProperty(type=ERGOREACH_PG_object)
+    bpy.types.Scene.ergoreach = PointerProperty(type=ERGOREACH_PG_scene)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.ergoreach
+    del bpy.types.Object.ergoreach
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,240 @@
+"""Building the seated mannequin: an armature whose right-arm chain is the model's linkage,
+and a procedural mesh body rigidly skinned to it. No binary assets."""
+
+from __future__ import annotations
+
+import math
+
+import bmesh
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..core.kinematics import forward_kinematics
+from ..core.linkage import Linkage
+from . import convert, ids
+
+#: How far the ASIS (the model's L5/S1) sit above the seat when seated, as a share of stature.
+ASIS_ABOVE_SEAT = 0.11 / 1.75
+#: Drillis & Contini segment lengths (fraction of stature) for the locked parts of the body.
+THIGH, SHANK, FOOT, ANKLE_HEIGHT, HIP_WIDTH = 0.245, 0.246, 0.152, 0.039, 0.191
+HEAD, NECK, HAND = 0.130, 0.052, 0.108
+SKIN = (0.80, 0.62, 0.50, 1.0)
+
+
+def _bone(arm, name, head, tail, zaxis, parent=None, connect=False):
+    """An edit bone from ``head`` to ``tail`` (armature space) with its Z towards ``zaxis``."""
+    eb = arm.edit_bones.new(name)
+    h = np.asarray(head, float)
+    y = np.asarray(tail, float) - h
+    length = float(np.linalg.norm(y))
+    y = y / length
+    z = np.asarray(zaxis, float)
+    z = z - np.dot(z, y) * y
+    z = z / np.linalg.norm(z)
+    eb.head = convert.vector(h)
+    eb.tail = convert.vector(h + length * y)
+    eb.align_roll(convert.vector(z))
+    if parent is not None:
+        eb.parent = arm.edit_bones[parent]
+        eb.use_connect = connect
+    return eb
+
+
+def _layout(linkage: Linkage, stature: float, seat_height: float) -> tuple[float, dict]:
+    """Pelvis height and every bone's (head, tail, z axis, parent) in armature space."""
+    s = stature
+    h = seat_height + ASIS_ABOVE_SEAT * s
+    to_arm = lambda p: convert.model_to_armature(np.asarray(p, float), h)  # noqa: E731
+    up = np.array([0.0, 0.0, 1.0])
+    fwd = np.array([0.0, -1.0, 0.0])  # the mannequin faces -Y
+    joints = forward_kinematics(linkage, np.zeros(7))  # L5S1, SS, acromion, elbow, wrist
+    frames = convert.bone_frames_rest(linkage.alpha)
+    arm_q = convert.Q
+
+    def chain(name, a, b, parent, connect=True):
+        z = arm_q @ frames[name][:, 2]
+        return (to_arm(a), to_arm(b), z, parent, connect)
+
+    hand_tip = joints[4] + np.array([0.0, 0.0, -0.8 * HAND * s])
+    bones: dict[str, tuple] = {}
+    hip_mid = to_arm([0.0, -0.02 * s, -0.07 * s])
+    bones["pelvis"] = (hip_mid, to_arm(joints[0]), fwd, None, False)
+    bones[ids.SPINE] = chain(ids.SPINE, joints[0], joints[1], "pelvis")
+    bones[ids.CLAVICLE] = chain(ids.CLAVICLE, joints[1], joints[2], ids.SPINE)
+    bones[ids.UPPER_ARM] = chain(ids.UPPER_ARM, joints[2], joints[3], ids.CLAVICLE)
+    bones[ids.FOREARM] = chain(ids.FOREARM, joints[3], joints[4], ids.UPPER_ARM)
+    bones[ids.HAND] = chain(ids.HAND, joints[4], hand_tip, ids.FOREARM)
+    neck_top = joints[1] + np.array([0.0, 0.0, NECK * s])
+    bones["neck"] = (to_arm(joints[1]), to_arm(neck_top), fwd, ids.SPINE, False)
+    bones["head"] = (to_arm(neck_top), to_arm(neck_top + [0, 0, HEAD * s]), fwd, "neck", True)
+    # The left arm rests on the thigh: upper arm down, forearm forward.
+    l_acr = joints[2] * np.array([-1.0, 1.0, 1.0])
+    l_elb = l_acr + np.array([0.0, 0.0, -linkage.l3])
+    l_wr = l_elb + np.array([0.0, linkage.l4, 0.0])
+    bones["shoulder.L"] = (to_arm(joints[1]), to_arm(l_acr), fwd, ids.SPINE, False)
+    bones["upper_arm.L"] = (to_arm(l_acr), to_arm(l_elb), fwd, "shoulder.L", True)
+    bones["forearm.L"] = (to_arm(l_elb), to_arm(l_wr), up, "upper_arm.L", True)
+    bones["hand.L"] = (to_arm(l_wr), to_arm(l_wr + [0, 0.8 * HAND * s, 0]), up, "forearm.L", True)
+    # Legs: thighs horizontal at hip height, shanks down to the ankles, feet on the floor.
+    for side, sign in (("L", -1.0), ("R", 1.0)):
+        hip = hip_mid + np.array([-sign * HIP_WIDTH * s / 2.0 * 0.9, 0.0, 0.0])
+        knee = hip + np.array([0.0, -THIGH * s, 0.0])
+        drop = knee[2] - ANKLE_HEIGHT * s
+        shank = SHANK * s
+        forward = math.sqrt(max(shank**2 - drop**2, 0.0))
+        ankle = knee + np.array([0.0, -forward, -min(drop, shank)])
+        toe = np.array([ankle[0], ankle[1] - FOOT * s * 0.75, 0.02])
+        bones[f"thigh.{side}"] = (hip, knee, up, "pelvis", False)
+        bones[f"shin.{side}"] = (knee, ankle, fwd, f"thigh.{side}", True)
+        bones[f"foot.{side}"] = (ankle, toe, up, f"shin.{side}", True)
+    return h, bones
+
+
+#: Capsule radius (fraction of stature) of each bone's piece of the body.
+RADIUS = {"pelvis": 0.085, ids.SPINE: 0.075, "neck": 0.03, "head": 0.055, ids.CLAVICLE: 0.03,
+          "shoulder.L": 0.03, ids.UPPER_ARM: 0.026, "upper_arm.L": 0.026, ids.FOREARM: 0.021,
+          "forearm.L": 0.021, ids.HAND: 0.017, "hand.L": 0.017, "thigh.L": 0.042, "thigh.R": 0.042,
+          "shin.L": 0.03, "shin.R": 0.03, "foot.L": 0.022, "foot.R": 0.022}  # fmt: skip
+
+
+def _body_mesh(name: str, bones: dict, stature: float) -> bpy.types.Mesh:
+    """Capsules along every bone, each vertex weighted 1 to its bone (rigid skinning)."""
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    deform = bm.verts.layers.deform.verify()
+    names = list(bones)
+    for gi, bone in enumerate(names):
+        head, tail = np.asarray(bones[bone][0]), np.asarray(bones[bone][1])
+        r = RADIUS.get(bone, 0.03) * stature
+        axis = tail - head
+        length = float(np.linalg.norm(axis))
+        y = axis / length
+        ref = np.array([1.0, 0, 0]) if abs(y[0]) < 0.9 else np.array([0, 1.0, 0])
+        x = np.cross(ref, y)
+        x /= np.linalg.norm(x)
+        z = np.cross(x, y)
+        basis = np.eye(4)
+        # bmesh cones run along local Z: map local Z to the bone axis.
+        basis[:3, 0], basis[:3, 1], basis[:3, 2] = x, z, y
+        basis[:3, 3] = (head + tail) / 2.0
+        mat = convert.matrix_from_numpy(basis)
+        made = bmesh.ops.create_cone(bm, cap_ends=True, segments=16, radius1=r, radius2=r * 0.9,
+                                     depth=length, matrix=mat)["verts"]  # fmt: skip
+        for end, rr in ((head, r), (tail, r * 0.9)):
+            m = Matrix.Translation(convert.vector(end))
+            made += bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=rr, matrix=m)[
+                "verts"
+            ]
+        if bone == "head":
+            m = Matrix.Translation(convert.vector((head + tail) / 2.0))
+            made += bmesh.ops.create_uvsphere(
+                bm, u_segments=20, v_segments=12, radius=0.07 * stature, matrix=m
+            )["verts"]
+        for v in made:
+            v[deform][gi] = 1.0
+    bm.to_mesh(mesh)
+    bm.free()
+    for poly in mesh.polygons:
+        poly.use_smooth = True
+    return mesh
+
+
+def _lock(pb, free_euler=(), axis_angle=False) -> None:
+    pb.lock_location = (True, True, True)
+    pb.lock_scale = (True, True, True)
+    if axis_angle:
+        pb.rotation_mode = "AXIS_ANGLE"
+        pb.lock_rotations_4d = True
+        pb.lock_rotation = (True, True, True)  # the axis stays on Z1
+        pb.lock_rotation_w = False  # the angle is free
+        return
+    pb.rotation_mode = "ZXY" if free_euler else "XYZ"
+    pb.lock_rotation = tuple(i not in free_euler for i in range(3))
+    pb.lock_rotation_w = True
+
+
+def build_mannequin(context, linkage: Linkage, stature: float, sex: str, seat_height: float,
+                    name: str = "Mannequin", location=None) -> bpy.types.Object:  # fmt: skip
+    """Create the armature and its body at ``location`` (default: the 3D cursor); returns the
+    armature object, made active. On any failure nothing is left behind."""
+    created: list = []
+    try:
+        h, bones = _layout(linkage, stature, seat_height)
+        arm = bpy.data.armatures.new(name)
+        created.append(arm)
+        obj = bpy.data.objects.new(name, arm)
+        created.append(obj)
+        context.scene.collection.objects.link(obj)
+        obj.location = location if location is not None else context.scene.cursor.location
+        props = obj.ergoreach
+        props.is_mannequin = True
+        props.stature, props.sex, props.seat_height, props.pelvis_height = (
+            stature,
+            sex,
+            seat_height,
+            h,
+        )
+        props.l1, props.l2, props.l3, props.l4, props.alpha = (
+            linkage.l1,
+            linkage.l2,
+            linkage.l3,
+            linkage.l4,
+            linkage.alpha,
+        )
+        for o in context.view_layer.objects:
+            o.select_set(False)
+        context.view_layer.objects.active = obj
+        obj.select_set(True)
+        bpy.ops.object.mode_set(mode="EDIT")
+        for bone, (head, tail, z, parent, connect) in bones.items():
+            _bone(arm, bone, head, tail, z, parent, connect)
+        bpy.ops.object.mode_set(mode="OBJECT")
+        for pb in obj.pose.bones:
+            _lock(pb)
+        _lock(obj.pose.bones[ids.SPINE], free_euler=(0, 2))
+        _lock(obj.pose.bones[ids.CLAVICLE], axis_angle=True)
+        _lock(obj.pose.bones[ids.UPPER_ARM], free_euler=(0, 2))
+        _lock(obj.pose.bones[ids.FOREARM], free_euler=(0, 2))
+        convert.set_angles(obj, np.zeros(7))
+        mesh = _body_mesh(f"{name} body", bones, stature)
+        created.append(mesh)
+        body = bpy.data.objects.new(f"{name} body", mesh)
+        created.append(body)
+        context.scene.collection.objects.link(body)
+        body.parent = obj
+        for bone in bones:
+            body.vertex_groups.new(name=bone)
+        mod = body.modifiers.new("Armature", "ARMATURE")
+        mod.object = obj
+        mat = bpy.data.materials.new(f"{name} skin")
+        created.append(mat)
+        mat.diffuse_color = SKIN
+        if bpy.app.version < (5, 0, 0):
+            mat.use_nodes = True  # always on (and deprecated) from Blender 5.0
+        bsdf = mat.node_tree.nodes.get("Principled BSDF")
+        if bsdf is not None:
+            bsdf.inputs["Base Color"].default_value = SKIN
+        mesh.materials.append(mat)
+        return obj
+    except Exception:
+        if context.object is not None and context.object.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        for block in reversed(created):
+            _remove(block)
+        raise
+
+
+_COLLECTIONS = (
+    (bpy.types.Object, "objects"),
+    (bpy.types.Mesh, "meshes"),
+    (bpy.types.Armature, "armatures"),
+    (bpy.types.Material, "materials"),
+)
+
+
+def _remove(block) -> None:
+    for kind, coll in _COLLECTIONS:
+        if isinstance(block, kind):
+            getattr(bpy.data, coll).remove(block)
+            return

@@ -1,0 +1,58 @@
+"""Build the Linux zip with Blender's extension tool, install it into a fresh Blender user
+folder in a separate process, enable it and run an operator. A file missing from the zip, an
+absolute import or an unbundled dependency fails here."""
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def built_zip():
+    out = ROOT / "dist"
+    run = subprocess.run([sys.executable, str(ROOT / ".ci" / "build_extension.py"), "--platform", "linux-x64"],
+                         capture_output=True, text=True, timeout=900)  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    zips = sorted(out.glob("ergoreach-*-linux_x64.zip"))
+    assert zips, run.stdout
+    return zips[-1]
+
+
+def test_zip_ships_the_package_and_nothing_else(built_zip):
+    names = zipfile.ZipFile(built_zip).namelist()
+    assert "blender_manifest.toml" in names and "__init__.py" in names and "LICENSE" in names
+    assert any(n.startswith("core/") for n in names) and any(n.startswith("addon/") for n in names)
+    wheels = [n for n in names if n.startswith("wheels/")]
+    assert any("scipy" in w and "cp311" in w for w in wheels) and any(
+        "scipy" in w and "cp313" in w for w in wheels
+    )
+    assert any(w.startswith("wheels/c3d-") for w in wheels)
+    for banned in ("tests/", ".ci/", "bench/", "docs/", "Makefile", "pyproject.toml", ".venv"):
+        assert not any(n.startswith(banned) for n in names), banned
+    manifest = zipfile.ZipFile(built_zip).read("blender_manifest.toml").decode()
+    assert 'platforms = ["linux-x64"]' in manifest and "./wheels/scipy-1.17.1-cp311" in manifest
+
+
+def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "blender-user"))
+    env.pop("PYTHONPATH", None)
+    run = subprocess.run([sys.executable, str(Path(__file__).with_name("install_probe.py")), str(built_zip)],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)  # fmt: skip
+    line = next((ln for ln in run.stdout.splitlines() if ln.startswith("PROBE ")), None)
+    assert run.returncode == 0 and line, run.stdout[-3000:] + run.stderr[-3000:]
+    probe = json.loads(line[len("PROBE ") :])
+    assert probe["scipy_before_install"] is False  # the venv's copy really is hidden
+    assert probe["enabled"] and probe["op"] == ["FINISHED"] and probe["mannequin"]
+    assert (
+        str(tmp_path) in probe["scipy_from"] and str(tmp_path) in probe["c3d_from"]
+    )  # from the bundled wheels
+    assert abs(probe["fit_shares"][0] - 40.0) < 0.5  # weights 2, 1, 1, 1

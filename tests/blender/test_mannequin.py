@@ -1,0 +1,171 @@
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+CHAIN = ("spine", "shoulder.R", "upper_arm.R", "forearm.R", "hand.R")
+
+
+def wrist_world(obj):
+    from ergoreach.addon import convert
+
+    return convert.evaluated_bone_head_world(obj, "hand.R", bpy.context.evaluated_depsgraph_get())
+
+
+def core_wrist_world(obj, theta):
+    from ergoreach.addon import convert
+    from ergoreach.core import Linkage, wrist_position
+
+    p = obj.ergoreach
+    L = Linkage(p.l1, p.l2, p.l3, p.l4, p.alpha)
+    m = convert.model_to_world_matrix(obj)
+    return (m @ np.append(wrist_position(L, theta), 1.0))[:3]
+
+
+def test_add_mannequin_with_defaults_from_a_script(scene):
+    assert bpy.ops.ergoreach.add_mannequin.poll()
+    assert bpy.ops.ergoreach.add_mannequin() == {"FINISHED"}
+    obj = bpy.context.object
+    assert obj.type == "ARMATURE" and obj.ergoreach.is_mannequin
+    names = set(obj.data.bones.keys())
+    assert set(CHAIN) <= names
+    assert {
+        "pelvis",
+        "thigh.L",
+        "thigh.R",
+        "shin.L",
+        "shin.R",
+        "foot.L",
+        "foot.R",
+        "head",
+        "upper_arm.L",
+    } <= names
+    chain = [obj.data.bones[n] for n in CHAIN]
+    assert [b.parent.name for b in chain[1:]] == list(CHAIN[:-1])
+    body = [o for o in scene.objects if o.type == "MESH"]
+    assert len(body) == 1 and body[0].parent == obj and body[0].modifiers["Armature"].object == obj
+    assert len(body[0].data.vertices) > 1000
+    assert scene.ergoreach.last_mannequin == obj.name
+
+
+def test_only_the_seven_angles_are_free(scene):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    free = []
+    for pb in obj.pose.bones:
+        assert all(pb.lock_location) and all(pb.lock_scale), pb.name
+        if pb.rotation_mode == "AXIS_ANGLE":
+            assert pb.lock_rotations_4d and all(pb.lock_rotation)
+            if not pb.lock_rotation_w:
+                free.append((pb.name, "angle"))
+        else:
+            free += [(pb.name, "xyz"[i]) for i in range(3) if not pb.lock_rotation[i]]
+    assert free == [("spine", "x"), ("spine", "z"), ("shoulder.R", "angle"), ("upper_arm.R", "x"),
+                    ("upper_arm.R", "z"), ("forearm.R", "x"), ("forearm.R", "z")]  # fmt: skip
+
+
+def test_angles_are_shown_by_the_papers_names_and_move_the_rig(scene):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    props = obj.ergoreach
+    rna = props.bl_rna.properties
+    assert rna["theta1"].name == "θ1 torso flexion" and rna["theta7"].name == "θ7 elbow flexion"
+    before = wrist_world(obj)
+    props.theta4 = math.radians(60)  # raise the arm forward
+    after = wrist_world(obj)
+    assert props.theta4 == pytest.approx(math.radians(60), abs=1e-6)
+    assert after[2] > before[2] + 0.1 and after[1] < before[1] - 0.1  # up, and forward (-Y)
+
+
+@pytest.mark.parametrize("stature, sex, seed", [(1.75, "MALE", 0), (1.58, "FEMALE", 1)])
+def test_rig_and_core_agree(scene, stature, sex, seed):
+    from ergoreach.addon import convert
+
+    scene.cursor.location = (1.5, -0.7, 0.2)
+    bpy.ops.ergoreach.add_mannequin(stature=stature, sex=sex)
+    obj = bpy.context.object
+    obj.rotation_euler = (0.0, 0.0, 0.6)  # anywhere in the world
+    rng = np.random.default_rng(seed)
+    postures = [np.zeros(7)] + list(rng.uniform(-math.pi, math.pi, (100, 7)))
+    worst = 0.0
+    for theta in postures:
+        convert.set_angles(obj, theta)
+        np.testing.assert_allclose(convert.get_angles(obj), theta, atol=1e-6)
+        worst = max(worst, float(np.linalg.norm(wrist_world(obj) - core_wrist_world(obj, theta))))
+    assert worst < 1e-5, worst
+    # every joint agrees, not only the wrist
+    from ergoreach.core import Linkage, forward_kinematics
+
+    p = obj.ergoreach
+    theta = postures[5]
+    convert.set_angles(obj, theta)
+    dg = bpy.context.evaluated_depsgraph_get()
+    fk = forward_kinematics(Linkage(p.l1, p.l2, p.l3, p.l4, p.alpha), theta)
+    m = convert.model_to_world_matrix(obj)
+    for bone, k in (("spine", 0), ("shoulder.R", 1), ("upper_arm.R", 2), ("forearm.R", 3)):
+        got = convert.evaluated_bone_head_world(obj, bone, dg)
+        np.testing.assert_allclose(got, (m @ np.append(fk[k], 1))[:3], atol=1e-5)
+
+
+def test_zero_pose_is_anatomical_and_faces_minus_y(scene):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    p = obj.ergoreach
+    w = wrist_world(obj)
+    # arm hanging at the right side: right is -X when facing -Y
+    assert w[0] == pytest.approx(-p.l2 * math.sin(p.alpha), abs=1e-6)
+    assert w[1] == pytest.approx(0.0, abs=1e-6)
+    assert w[2] == pytest.approx(
+        p.pelvis_height + p.l1 + p.l2 * math.cos(p.alpha) - p.l3 - p.l4, abs=1e-6
+    )
+    feet = [obj.matrix_world @ obj.pose.bones[f"foot.{s}"].tail for s in "LR"]
+    assert all(0.0 <= f.z < 0.05 for f in feet)  # on the floor
+    knee = obj.matrix_world @ obj.pose.bones["thigh.R"].tail
+    assert knee.y < -0.3  # thighs forward: seated
+
+
+def test_explicit_link_lengths(scene):
+    assert bpy.ops.ergoreach.add_mannequin(l1=0.5, l2=0.2, l3=0.31, l4=0.27) == {"FINISHED"}
+    p = bpy.context.object.ergoreach
+    assert (p.l1, p.l2, p.l3, p.l4) == pytest.approx((0.5, 0.2, 0.31, 0.27))
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(stature=2.9), "stature"),
+        (dict(l1=0.5), "all four"),
+        (dict(l1=5.0, l2=0.2, l3=0.3, l4=0.3), "l1"),
+    ],
+)
+def test_bad_input_cancels_and_leaves_nothing(scene, kwargs, words):
+    before = (
+        len(bpy.data.objects),
+        len(bpy.data.meshes),
+        len(bpy.data.armatures),
+        len(bpy.data.materials),
+    )
+    with pytest.raises(RuntimeError, match=words):
+        bpy.ops.ergoreach.add_mannequin(**kwargs)
+    assert (
+        len(bpy.data.objects),
+        len(bpy.data.meshes),
+        len(bpy.data.armatures),
+        len(bpy.data.materials),
+    ) == before
+
+
+def test_register_unregister_register(ergoreach, scene):
+    ergoreach.unregister()
+    try:
+        assert not hasattr(bpy.types.Object, "ergoreach") and not hasattr(
+            bpy.types.Scene, "ergoreach"
+        )
+        for cls in ("ERGOREACH_OT_add_mannequin", "ERGOREACH_PT_mannequin", "ERGOREACH_PG_object"):
+            assert not hasattr(bpy.types, cls), cls
+    finally:
+        ergoreach.register()
+    assert hasattr(bpy.types.Object, "ergoreach") and hasattr(bpy.types, "ERGOREACH_PT_mannequin")
+    assert bpy.ops.ergoreach.add_mannequin() == {"FINISHED"}
