@@ -29,8 +29,10 @@ venv: $(STAMP)
 
 venv42: $(STAMP42)
 
+# The demo scene: workstation, mannequin, the bundled trial imported and fitted, two reaches
+# baked, out/demo.blend saved and frames rendered with Cycles on the CPU (out/frame_*.png).
 demo: $(STAMP)
-	$(PY) -m core demo
+	$(PY) .ci/blender_command.py demo --out out
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -6,9 +6,9 @@ unregister in reverse.
 
 from __future__ import annotations
 
-from . import operators, panels, properties
+from . import bake_ops, command, operators, panels, properties, trial_ops
 
-_MODULES = (properties, operators, panels)
+_MODULES = (properties, operators, trial_ops, bake_ops, panels, command)
 
 
 def register() -> None:

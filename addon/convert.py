@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
@@ -114,3 +115,148 @@ def matrix_from_numpy(m: np.ndarray) -> Matrix:
 
 def vector(v) -> Vector:
     return Vector([float(x) for x in v])
+
+
+# --- keyframes ---------------------------------------------------------------------------------
+
+
+def _channel_fcurves(obj, action):
+    """The F-curve collection ``action`` writes into for ``obj``: the action itself before
+    Blender 4.4, a slot's channel bag in the layered actions of 4.4 and later (5.0 has only
+    those)."""
+    if not hasattr(action, "layers"):
+        return action.fcurves
+    slot = (
+        action.slots[0] if len(action.slots) else action.slots.new(id_type="OBJECT", name=obj.name)
+    )
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True).fcurves
+
+
+def assign_action(obj, action) -> None:
+    """Make ``action`` the object's active action. The one it replaces keeps a fake user, so
+    the user's animation is never lost."""
+    ad = obj.animation_data or obj.animation_data_create()
+    previous = ad.action
+    if previous is not None and previous != action:
+        previous.use_fake_user = True
+    ad.action = action
+    if hasattr(ad, "action_slot") and len(action.slots):
+        ad.action_slot = action.slots[0]
+
+
+def write_action(obj, name: str, start_frame: int, channels, replace=None):
+    """A new action (or ``replace``) with one keyframe per frame per channel.
+
+    ``channels``: (data path, array index, values (T,), group name). Keys go in with
+    ``foreach_set`` in one pass per channel, linear interpolation, frames ``start_frame`` on.
+    With ``replace``, keys of these channels inside the written frame range are replaced and
+    all other keys (other frames, other channels) are kept: a later reach appends.
+    """
+    action = replace if replace is not None else bpy.data.actions.new(name)
+    fcurves = _channel_fcurves(obj, action)
+    for path, index, values, group in channels:
+        v = np.asarray(values, dtype=np.float64)
+        frames = start_frame + np.arange(len(v), dtype=np.float64)
+        old = next((fc for fc in fcurves if fc.data_path == path and fc.array_index == index), None)
+        if old is not None:
+            co_old = np.empty(2 * len(old.keyframe_points), dtype=np.float64)
+            old.keyframe_points.foreach_get("co", co_old)
+            keep = co_old.reshape(-1, 2)
+            keep = keep[(keep[:, 0] < frames[0] - 0.5) | (keep[:, 0] > frames[-1] + 0.5)]
+            fcurves.remove(old)
+            merged = np.vstack([keep, np.column_stack([frames, v])])
+            merged = merged[np.argsort(merged[:, 0], kind="stable")]
+        else:
+            merged = np.column_stack([frames, v])
+        try:
+            fc = fcurves.new(path, index=index, action_group=group)
+        except TypeError:  # channel bags (Blender 4.4+) take no group here
+            fc = fcurves.new(path, index=index)
+        fc.keyframe_points.add(len(merged))
+        fc.keyframe_points.foreach_set("co", merged.astype(np.float32).ravel())
+        fc.keyframe_points.foreach_set(
+            "interpolation", np.full(len(merged), _LINEAR, dtype=np.int32)
+        )
+        fc.update()
+    assign_action(obj, action)
+    return action
+
+
+def angle_channels(theta: np.ndarray):
+    """Channels of :func:`write_action` that animate the seven angles (T, 7) rad."""
+    t = np.asarray(theta, dtype=float)
+    out = []
+    for i, (bone, prop, index, sign) in enumerate(ANGLE_CHANNELS):
+        out.append((f'pose.bones["{bone}"].{prop}', index, sign * t[:, i], bone))
+    return out
+
+
+def location_channels(points: np.ndarray):
+    p = np.asarray(points, dtype=float)
+    return [("location", k, p[:, k], "Location") for k in range(3)]
+
+
+_LINEAR = 1  # bpy.types.Keyframe.interpolation enum index of 'LINEAR'
+
+
+# --- arrays on ID properties -----------------------------------------------------------------------
+
+
+def store_array(owner, key: str, arr) -> None:
+    """Keep a float array in an ID property of ``owner`` (saved with the .blend)."""
+    a = np.asarray(arr, dtype=float)
+    owner[key] = a.ravel().tolist()
+    owner[key + "_shape"] = list(a.shape)
+
+
+def load_array(owner, key: str) -> np.ndarray:
+    shape = tuple(int(v) for v in owner[key + "_shape"])
+    return np.array(owner[key], dtype=float).reshape(shape)
+
+
+# --- frames ----------------------------------------------------------------------------------
+
+
+def up_to_z(vertical) -> np.ndarray:
+    """The smallest rotation (3x3) taking the lab's up direction to Blender's +Z."""
+    v = np.asarray(vertical, dtype=float)
+    v = v / np.linalg.norm(v)
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(np.dot(v, z))
+    if c > 1 - 1e-12:
+        return np.eye(3)
+    if c < -1 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])
+    axis = np.cross(v, z)
+    s = np.linalg.norm(axis)
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+def model_frame_world(
+    rotation: np.ndarray, origin: np.ndarray, lab_to_world: np.ndarray
+) -> np.ndarray:
+    """4x4 taking model-frame points to world: ``world = W (R^T p + o)`` for a trial's base
+    frame (``base = R (lab - o)``) and the lab-to-world rotation ``W``."""
+    m = np.eye(4)
+    m[:3, :3] = lab_to_world @ np.asarray(rotation, dtype=float).T
+    m[:3, 3] = lab_to_world @ np.asarray(origin, dtype=float)
+    return m
+
+
+def place_mannequin(obj, model_to_world: np.ndarray) -> None:
+    """Move and turn mannequin ``obj`` so that its model frame is ``model_to_world``."""
+    arm = np.eye(4)
+    arm[:3, :3] = Q
+    arm[2, 3] = obj.ergoreach.pelvis_height
+    obj.matrix_world = matrix_from_numpy(np.asarray(model_to_world) @ np.linalg.inv(arm))
+
+
+def world_to_model(obj, points) -> np.ndarray:
+    """World points (..., 3) in mannequin ``obj``'s model frame."""
+    inv = np.linalg.inv(model_to_world_matrix(obj))
+    p = np.asarray(points, dtype=float)
+    return p @ inv[:3, :3].T + inv[:3, 3]

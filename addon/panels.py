@@ -36,7 +36,73 @@ class ERGOREACH_PT_mannequin(bpy.types.Panel):
             box.prop(p, f"theta{i}")
 
 
-classes = (ERGOREACH_PT_mannequin,)
+class ERGOREACH_PT_trials(bpy.types.Panel):
+    """Imported trials and their fits"""
+
+    bl_label = "Trials"
+    bl_idname = "ERGOREACH_PT_trials"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ids.PANEL_CATEGORY
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator(ids.IMPORT_TRIAL, icon="IMPORT")
+        trials = context.scene.ergoreach.trials
+        if not len(trials):
+            layout.label(text="No trial imported yet")
+            return
+        idx = context.scene.ergoreach.active_trial
+        item = trials[idx] if 0 <= idx < len(trials) else trials[len(trials) - 1]
+        box = layout.box()
+        box.label(text=f"{item.name}: {item.frames} frames at {item.rate:g} fps ({item.preset})")
+        for line in item.warnings.splitlines()[:4]:
+            box.label(text=line, icon="ERROR")
+        op = box.operator(ids.FIT_WEIGHTS, icon="PLAY")
+        op.trial = item.name
+        if item.fitted:
+            col = box.column(align=True)
+            col.label(text=f"C1 {item.c1:.2f}°  C2 {item.c2:.2f}°/frame  C3 {item.c3:.2f}°")
+            col.label(text="Shares: " + ", ".join(f"{v:.0f}%" for v in item.segment_percent))
+            for line in item.fit_notes.splitlines()[:3]:
+                col.label(text=line, icon="INFO")
+            row = box.row(align=True)
+            for which in ("MEASURED", "PREDICTED"):
+                o = row.operator(ids.SHOW_ACTION, text=which.title())
+                o.trial, o.which = item.name, which
+            box.operator(ids.SAVE_STRATEGY, icon="FILE_TICK").trial = item.name
+
+
+class ERGOREACH_PT_bake(bpy.types.Panel):
+    """Baking reaches onto the active mannequin"""
+
+    bl_label = "Bake Reach"
+    bl_idname = "ERGOREACH_PT_bake"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ids.PANEL_CATEGORY
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        if obj is None or not obj.ergoreach.is_mannequin:
+            layout.label(text="Select a mannequin")
+            return
+        sel = [o for o in context.selected_objects if o != obj]
+        op = layout.operator(
+            ids.BAKE_REACH,
+            text=f"Reach to {sel[0].name}" if sel else "Bake Reach",
+            icon="CON_KINEMATIC",
+        )
+        if sel:
+            op.source = "CURVE" if sel[0].type == "CURVE" else "TARGET"
+            op.target = sel[0].name
+        row = layout.row(align=True)
+        row.operator(ids.IMPORT_STRATEGIES, text="Import Strategies")
+        row.operator(ids.EXPORT_STRATEGIES, text="Export")
+
+
+classes = (ERGOREACH_PT_mannequin, ERGOREACH_PT_trials, ERGOREACH_PT_bake)
 
 
 def register() -> None:

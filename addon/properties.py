@@ -3,7 +3,16 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from ..core.kinematics import ANGLE_NAMES
 from . import convert
@@ -71,15 +80,55 @@ class ERGOREACH_PG_object(bpy.types.PropertyGroup):
     theta7: _angle(6)
 
 
+class ERGOREACH_PG_trial(bpy.types.PropertyGroup):
+    """An imported trial. Its arrays (angles, hand path, linkage) are ID properties of the item;
+    see ``addon.workflow.trial_problem``."""
+
+    filepath: StringProperty(name="File", subtype="FILE_PATH")
+    file_rate: FloatProperty(name="File Rate", description="Frame rate of the recording, Hz")
+    rate: FloatProperty(name="Rate", description="Rate of the stored angles (the scene's), Hz")
+    frames: IntProperty(name="Frames")
+    start_frame: IntProperty(name="Start Frame")
+    preset: StringProperty(name="Marker Preset")
+    side: StringProperty(name="Side")
+    segment: IntProperty(name="Segment", description="Reach segment used (0: the whole trial)")
+    landmarks: StringProperty(name="Landmarks", description="Landmark <- label(s), one per line")
+    segments: StringProperty(name="Segments", description="Reach segments found, one per line")
+    warnings: StringProperty(name="Warnings", description="One per line")
+    mannequin: StringProperty(name="Mannequin")
+    markers: StringProperty(name="Markers", description="The object holding the landmark empties")
+    measured_action: StringProperty(name="Measured Action")
+    predicted_action: StringProperty(name="Predicted Action")
+    fitted: BoolProperty(name="Fitted")
+    fit_method: StringProperty(name="Method")
+    fit_criterion: StringProperty(name="Criterion")
+    fit_seed: IntProperty(name="Seed")
+    fit_exit: StringProperty(name="Exit")
+    fit_notes: StringProperty(name="Notes")
+    weights: FloatVectorProperty(
+        name="Weights", size=7, description="Per-angle weights (1e30: held)"
+    )
+    segment_percent: FloatVectorProperty(
+        name="Segment %", size=4, description="Torso, clavicle, upper arm, forearm"
+    )
+    c1: FloatProperty(name="C1", description="Mean angle error, deg")
+    c2: FloatProperty(name="C2", description="Mean angle-step error, deg/frame")
+    c3: FloatProperty(name="C3", description="Last-frame angle error, deg")
+    cross_table: FloatVectorProperty(name="Cross-examination", size=9,
+                                     description="Row: fitted with C1-C3; column: scored with C1-C3")  # fmt: skip
+
+
 class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
     """Scene-wide add-on state."""
 
     last_mannequin: StringProperty(
         name="Last Mannequin", description="Name of the mannequin added last"
     )
+    trials: CollectionProperty(type=ERGOREACH_PG_trial)
+    active_trial: IntProperty(name="Active Trial", default=-1)
 
 
-classes = (ERGOREACH_PG_object, ERGOREACH_PG_scene)
+classes = (ERGOREACH_PG_object, ERGOREACH_PG_trial, ERGOREACH_PG_scene)
 
 
 def register() -> None:

@@ -220,8 +220,7 @@ def build_mannequin(context, linkage: Linkage, stature: float, sex: str, seat_he
     except Exception:
         if context.object is not None and context.object.mode != "OBJECT":
             bpy.ops.object.mode_set(mode="OBJECT")
-        for block in reversed(created):
-            _remove(block)
+        remove_blocks(created)
         raise
 
 
@@ -230,11 +229,31 @@ _COLLECTIONS = (
     (bpy.types.Mesh, "meshes"),
     (bpy.types.Armature, "armatures"),
     (bpy.types.Material, "materials"),
+    (bpy.types.Action, "actions"),
 )
 
 
-def _remove(block) -> None:
-    for kind, coll in _COLLECTIONS:
-        if isinstance(block, kind):
-            getattr(bpy.data, coll).remove(block)
-            return
+def remove_blocks(blocks) -> None:
+    """Delete data-blocks made by a failed operation, newest first; already gone is fine."""
+    for block in reversed(list(blocks)):
+        try:
+            name = block.name
+        except ReferenceError:  # freed with its owner already
+            continue
+        for kind, coll_name in _COLLECTIONS:
+            if isinstance(block, kind):
+                coll = getattr(bpy.data, coll_name)
+                if name in coll and coll[name] == block:
+                    coll.remove(block)
+                break
+
+
+def mannequin_blocks(obj) -> list:
+    """Everything :func:`build_mannequin` made for ``obj``, for undoing it."""
+    blocks = [obj, obj.data]
+    for child in obj.children:
+        blocks.append(child)
+        if child.data is not None:
+            blocks.append(child.data)
+            blocks.extend(m for m in getattr(child.data, "materials", []) if m is not None)
+    return blocks

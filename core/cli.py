@@ -118,11 +118,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
-    from .landmark_csv import write_landmark_csv
     from .linkage import Linkage
     from .markers import BaseFrame
     from .paths import PROTOCOL_TRIALS, protocol_paths
     from .synthetic import landmarks_from_angles, synthetic_reach
+    from .writers import write_trial
 
     if args.code not in PROTOCOL_TRIALS:
         raise ErgoReachError(f"--code {args.code!r} is not one of {', '.join(PROTOCOL_TRIALS)}")
@@ -134,8 +134,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     marks = landmarks_from_angles(linkage, reach.theta, frame)
     rng = np.random.default_rng(args.seed)
     noisy = {k: v + rng.normal(0.0, args.noise_mm / 1000.0, v.shape) for k, v in marks.items()}
-    times = np.arange(reach.frames) / args.rate
-    write_landmark_csv(args.out, times, noisy)
+    write_trial(args.out, args.rate, noisy)
     print(
         f"wrote {reach.frames} frames of {args.code} ({args.noise_mm} mm marker noise) to {args.out}"
     )
@@ -325,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("trial", nargs="?", default=str(EXAMPLE_TRIAL))
     d.set_defaults(func=_cmd_demo)
-    s = sub.add_parser("synth", help="write a synthetic protocol reach as a landmark CSV")
+    s = sub.add_parser("synth", help="write a synthetic protocol reach (.csv or .c3d)")
     s.add_argument("out")
     s.add_argument("--code", default="AP13", help="protocol path, AP13 ... UD48")
     s.add_argument("--weights", default="3,1,1.5,1", help="the true segment weights")

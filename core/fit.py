@@ -632,6 +632,13 @@ def cross_examine(
     criterion; the lowest score wins, ties going to C1 (MODEL.md: C1 is the one to trust).
     """
     fits = {c: fit_weights(problem, c, scenario, method, **options) for c in criteria}
+    return choose_cross_examined(fits)
+
+
+def choose_cross_examined(fits: Mapping[str, FitResult]) -> CrossExamination:
+    """The cross-examination of fits already made (criterion name -> fit); see
+    :func:`cross_examine` for the rule."""
+    fits = dict(fits)
     table = np.array([[fits[c].criteria[k] for k in CRITERIA] for c in fits])
     best = np.maximum(table.min(axis=0), 1e-12)
     score = (table / best).sum(axis=1)

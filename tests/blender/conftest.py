@@ -33,9 +33,16 @@ def clear_scene() -> None:
                  bpy.data.cameras, bpy.data.lights, bpy.data.curves, bpy.data.images):  # fmt: skip
         for block in list(coll):
             coll.remove(block)
+    for coll in (bpy.data.collections, bpy.data.worlds):
+        for block in list(coll):
+            coll.remove(block)
     scene = bpy.context.scene
     scene.cursor.location = (0.0, 0.0, 0.0)
     scene.frame_start, scene.frame_end, scene.frame_current = 1, 250, 1
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    if hasattr(scene, "ergoreach"):
+        scene.ergoreach.trials.clear()
+        scene.ergoreach.active_trial = -1
 
 
 @pytest.fixture

@@ -1,0 +1,80 @@
+"""ErgoReach from Blender's Python console or a script.
+
+    from bl_ext.user_default.ergoreach.addon import api
+    api.import_trial("/data/reach.c3d")          # the mannequin, the measured action
+    api.fit()                                    # fit the most recent trial, store, predict
+    api.bake(target="Target", duration=1.0)      # bake a reach to an object
+
+Every function takes explicit arguments, needs no UI context and raises
+:class:`ErgoReachError` (a ``ValueError``) with a message that says what to change.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from ..core.errors import ErgoReachError
+from ..core.linkage import Linkage
+from . import rig, workflow
+
+__all__ = [
+    "ErgoReachError",
+    "add_mannequin",
+    "bake",
+    "fit",
+    "import_trial",
+    "save_strategy",
+    "trials",
+]
+
+
+def add_mannequin(stature: float = 1.75, sex: str = "MALE", seat_height: float = 0.45, name: str = "Mannequin",
+                  location=(0.0, 0.0, 0.0), linkage: Linkage | None = None):  # fmt: skip
+    """Add a seated mannequin (its link lengths from ``linkage`` or the stature); returns it."""
+    L = linkage or Linkage.from_stature(stature, sex)
+    return rig.build_mannequin(
+        bpy.context, L, stature, sex.upper(), seat_height, name, location=location
+    )
+
+
+def import_trial(filepath: str, **options):
+    """Import a marker trial (see ``workflow.import_trial`` for the options); returns its name."""
+    item, _ = workflow.import_trial(bpy.context, filepath, **options)
+    return item.name
+
+
+def fit(trial: str | None = None, **options) -> dict:
+    """Fit a stored trial (default: the most recent). Options: ``scenario`` ('4', '7'),
+    ``criterion`` ('ALL', 'C1', 'C2', 'C3'), ``method`` ('fast', 'anneal'), ``seed``,
+    ``starts``. Returns the result as a dict (weights, segment_percent, criteria, ...)."""
+    item, result = workflow.fit_trial(bpy.context, trial, **options)
+    out = result.as_dict()
+    out["trial"] = item.name
+    out["predicted_action"] = item.predicted_action
+    return out
+
+
+def bake(
+    target: str = "",
+    duration: float = 1.0,
+    source: str = "TARGET",
+    mannequin: str | None = None,
+    **options,
+):
+    """Bake a reach (see ``workflow.bake_reach``); returns the action."""
+    action, _, _ = workflow.bake_reach(bpy.context, mannequin=mannequin, source=source, target=target,
+                                       duration=duration, **options)  # fmt: skip
+    return action
+
+
+def save_strategy(name: str, trial: str | None = None, weights=None) -> None:
+    """Save a fitted trial's weights (or 4/7 typed-in ``weights``) as a named strategy."""
+    from ..core.strategies import Strategy
+
+    mode = "CUSTOM" if weights is not None else "TRIAL"
+    w, described = workflow.resolve_weights(bpy.context.scene, mode, trial=trial, custom=weights)
+    workflow.save_strategy(Strategy(name, w, described))
+
+
+def trials() -> list[str]:
+    return [t.name for t in bpy.context.scene.ergoreach.trials]

@@ -1,0 +1,180 @@
+"""Baking predicted reaches, and saving the strategies that drive them."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    StringProperty,
+)
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from ..core.errors import ErgoReachError
+from . import ids, workflow
+
+SOURCE_ITEMS = (("TARGET", "Target Object", "Minimum-jerk reach from the hand to an object's location"),
+                ("OBJECT_PATH", "Object Path", "Follow an animated object's path over a frame range"),
+                ("CURVE", "Curve", "Follow a curve with minimum-jerk timing"),
+                ("TRIAL", "Trial", "Follow a stored trial's hand path"))  # fmt: skip
+WEIGHT_ITEMS = (("PRESET", "Preset", "A strategy preset by movement type"),
+                ("TRIAL", "Fitted Trial", "The weights fitted to a stored trial"),
+                ("SAVED", "Saved Strategy", "A strategy saved in your user folder"),
+                ("CUSTOM", "Custom", "Four segment weights typed in"))  # fmt: skip
+PRESET_ITEMS = (("AP", "Anterior-Posterior", "Torso moves most"), ("ML", "Medial-Lateral", ""),
+                ("UD", "Up-Down", "Torso nearly still"), ("EQUAL", "Equal", "Equal segment weights"))  # fmt: skip
+
+
+class ERGOREACH_OT_bake_reach(bpy.types.Operator):
+    """Bake a predicted reach onto the active mannequin along a hand path"""
+
+    bl_idname = ids.BAKE_REACH
+    bl_label = "Bake Reach"
+    bl_options = {"REGISTER", "UNDO"}
+
+    source: EnumProperty(name="Hand Path", items=SOURCE_ITEMS, default="TARGET")
+    target: StringProperty(name="Object", description="Target object, animated object or curve")
+    duration: FloatProperty(name="Duration", default=1.0, min=0.05, max=60.0, unit="TIME_ABSOLUTE")
+    frame_start: IntProperty(
+        name="Start Frame", default=-1, description="First frame of the reach (-1: current)"
+    )
+    path_frame_start: IntProperty(
+        name="Path Start", default=-1, description="Object path: first frame (-1: scene's)"
+    )
+    path_frame_end: IntProperty(
+        name="Path End", default=-1, description="Object path: last frame (-1: scene's)"
+    )
+    weights: EnumProperty(name="Weights", items=WEIGHT_ITEMS, default="PRESET")
+    preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default="AP")
+    trial: StringProperty(
+        name="Trial", description="Fitted trial (empty: the most recent) or trial to follow"
+    )
+    strategy: StringProperty(name="Strategy", description="Saved strategy name")
+    custom: FloatVectorProperty(name="Custom Weights", size=4, default=(1.0, 1.0, 1.0, 1.0), min=1e-6,
+                                description="Torso, clavicle, upper arm, forearm")  # fmt: skip
+    closed_loop: BoolProperty(
+        name="Closed Loop", default=True, description="Keep the hand on the path"
+    )
+    replace: BoolProperty(
+        name="Replace Action", default=False, description="Write into the active action"
+    )
+    allow_clamp: BoolProperty(name="Stop Short if Out of Reach", default=False)
+    mannequin: StringProperty(name="Mannequin", description="Empty: the active object")
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        try:
+            action, pred, described = workflow.bake_reach(
+                context, mannequin=self.mannequin or None, source=self.source, target=self.target,
+                duration=self.duration, frame_start=None if self.frame_start < 0 else self.frame_start,
+                path_frame_start=None if self.path_frame_start < 0 else self.path_frame_start,
+                path_frame_end=None if self.path_frame_end < 0 else self.path_frame_end,
+                weights=self.weights, preset=self.preset, trial=self.trial or None,
+                custom=tuple(self.custom), strategy=self.strategy, closed_loop=self.closed_loop,
+                replace=self.replace, allow_clamp=self.allow_clamp,
+            )  # fmt: skip
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for w in pred.warnings:
+            self.report({"WARNING"}, w)
+        self.report({"INFO"}, f"Baked {len(pred.theta)} frames into {action.name} ({described}); "
+                              f"hand within {pred.max_hand_error * 1000:.1f} mm of the path")  # fmt: skip
+        return {"FINISHED"}
+
+
+class ERGOREACH_OT_save_strategy(bpy.types.Operator):
+    """Save a strategy (a fitted trial's weights, or typed-in ones) for use in any file"""
+
+    bl_idname = ids.SAVE_STRATEGY
+    bl_label = "Save Strategy"
+
+    name: StringProperty(name="Name", default="My strategy")
+    trial: StringProperty(
+        name="Trial", description="Fitted trial to take the weights from (empty: most recent)"
+    )
+    use_custom: BoolProperty(name="Custom Weights", default=False)
+    custom: FloatVectorProperty(
+        name="Custom Weights", size=4, default=(1.0, 1.0, 1.0, 1.0), min=1e-6
+    )
+
+    def execute(self, context):
+        from ..core.strategies import Strategy
+
+        try:
+            mode = "CUSTOM" if self.use_custom else "TRIAL"
+            w, described = workflow.resolve_weights(
+                context.scene, mode, trial=self.trial or None, custom=tuple(self.custom)
+            )
+            if not self.name.strip():
+                raise ErgoReachError("a strategy needs a name")
+            workflow.save_strategy(Strategy(self.name.strip(), w, described))
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Saved strategy {self.name!r} ({described})")
+        return {"FINISHED"}
+
+
+class ERGOREACH_OT_export_strategies(bpy.types.Operator, ExportHelper):
+    """Write your saved strategies to a JSON file"""
+
+    bl_idname = ids.EXPORT_STRATEGIES
+    bl_label = "Export Strategies"
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def execute(self, context):
+        from ..core.strategies import save_strategies
+
+        try:
+            strategies = workflow.saved_strategies()
+            if not strategies:
+                raise ErgoReachError("no strategies saved yet: save one first")
+            save_strategies(self.filepath, strategies)
+        except (ErgoReachError, OSError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Wrote {len(strategies)} strategies to {self.filepath}")
+        return {"FINISHED"}
+
+
+class ERGOREACH_OT_import_strategies(bpy.types.Operator, ImportHelper):
+    """Add the strategies of a JSON file to your saved ones (same names are replaced)"""
+
+    bl_idname = ids.IMPORT_STRATEGIES
+    bl_label = "Import Strategies"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def execute(self, context):
+        from ..core.strategies import load_strategies
+
+        try:
+            incoming = load_strategies(self.filepath)
+            for s in incoming:
+                workflow.save_strategy(s)
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Imported {len(incoming)} strategies")
+        return {"FINISHED"}
+
+
+classes = (ERGOREACH_OT_bake_reach, ERGOREACH_OT_save_strategy, ERGOREACH_OT_export_strategies,
+           ERGOREACH_OT_import_strategies)  # fmt: skip
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

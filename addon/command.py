@@ -1,0 +1,210 @@
+"""``blender -b scene.blend --command ergoreach <subcommand> ...`` (Blender 4.2 and later).
+
+bake   reaches of a mannequin to targets (objects, coordinates or a CSV), save, render
+fit    fit trial files and write a summary CSV (the paper's Table 2 statistics)
+demo   build the demo workstation scene, fit, bake, save and render
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import bpy
+
+from ..core.errors import ErgoReachError
+from . import workflow
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="blender -b [FILE] --command ergoreach", description=__doc__.splitlines()[0]
+    )
+    sub = ap.add_subparsers(dest="sub", required=True)
+    b = sub.add_parser("bake", help="bake reaches to targets, save the .blend, optionally render")
+    b.add_argument("--mannequin", help="mannequin object (default: the only or active one)")
+    b.add_argument(
+        "--target", action="append", default=[], help="object name, or x,y,z in metres (repeatable)"
+    )
+    b.add_argument("--targets", help="CSV with columns name or x,y,z, and optional duration")
+    b.add_argument("--duration", type=float, default=1.0)
+    b.add_argument("--preset", default="AP", help="strategy preset: AP, ML, UD, EQUAL")
+    b.add_argument("--weights", help="4 or 7 comma-separated weights (instead of the preset)")
+    b.add_argument("--strategy", help="a saved strategy's name (instead of the preset)")
+    b.add_argument("--pause", type=int, default=10, help="frames between successive reaches")
+    b.add_argument("--out", help="save the scene to this .blend")
+    b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
+    b.add_argument("--render-dir", default="render")
+    f = sub.add_parser("fit", help="fit trial files, write a summary CSV")
+    f.add_argument("trials", nargs="+")
+    f.add_argument("--out", default="summary.csv")
+    f.add_argument("--criterion", default="C1")
+    f.add_argument("--scenario", default="4")
+    f.add_argument("--method", default="fast")
+    f.add_argument("--jobs", type=int, default=1)
+    f.add_argument("--max-gap", type=int, default=10)
+    d = sub.add_parser("demo", help="build, fit, bake, save and render the demo scene")
+    d.add_argument("--out", default="out", help="folder for demo.blend and the frames")
+    d.add_argument("--trial", help="trial file (default: the bundled example)")
+    d.add_argument("--samples", type=int, default=16)
+    d.add_argument("--size", type=int, default=480)
+    d.add_argument("--frames", type=int, default=3, help="how many frames to render")
+    return ap
+
+
+def _targets(args, scene) -> list[tuple[str, tuple[float, float, float] | None, float]]:
+    out = []
+    for t in args.target:
+        parts = t.split(",")
+        if len(parts) == 3:
+            try:
+                out.append(
+                    (f"Target {len(out) + 1}", tuple(float(v) for v in parts), args.duration)
+                )
+                continue
+            except ValueError:
+                pass
+        out.append((t, None, args.duration))
+    if args.targets:
+        with open(args.targets, newline="", encoding="utf-8") as fh:
+            for i, row in enumerate(csv.DictReader(fh)):
+                dur = float(row.get("duration") or args.duration)
+                if row.get("x") not in (None, ""):
+                    xyz = (float(row["x"]), float(row["y"]), float(row["z"]))
+                    out.append((row.get("name") or f"Target {len(out) + 1}", xyz, dur))
+                elif row.get("name"):
+                    out.append((row["name"], None, dur))
+                else:
+                    raise ErgoReachError(f"{args.targets}: row {i + 2} needs a name or x, y, z")
+    if not out:
+        raise ErgoReachError("give targets with --target NAME|x,y,z or --targets file.csv")
+    return out
+
+
+def _frames(spec: str, last: int) -> list[int]:
+    if spec == "last":
+        return [last]
+    try:
+        return [int(v) for v in spec.split(",") if v.strip()]
+    except ValueError:
+        raise ErgoReachError(
+            f"--render {spec!r}: give frame numbers like 1,25,50 or 'last'"
+        ) from None
+
+
+def render_frames(scene, frames: list[int], folder: Path) -> list[Path]:
+    if scene.camera is None:
+        raise ErgoReachError(
+            f"scene {scene.name!r} has no active camera to render with: add one or drop --render"
+        )
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for f in frames:
+        scene.frame_set(f)
+        scene.render.filepath = str(folder / f"frame_{f:04d}.png")
+        bpy.ops.render.render(write_still=True)
+        out.append(Path(scene.render.filepath))
+    return out
+
+
+def _bake(args) -> int:
+    context = bpy.context
+    scene = context.scene
+    name = args.mannequin
+    if not name:
+        found = [o for o in scene.objects if o.ergoreach.is_mannequin]
+        if len(found) != 1 and workflow.active_mannequin(context) is None:
+            raise ErgoReachError(
+                f"the scene has {len(found)} mannequins: name one with --mannequin"
+            )
+        name = (workflow.active_mannequin(context) or found[0]).name
+    weights = {"weights": "PRESET", "preset": args.preset}
+    if args.weights:
+        weights = {"weights": "CUSTOM", "custom": [float(v) for v in args.weights.split(",")]}
+    elif args.strategy:
+        weights = {"weights": "SAVED", "strategy": args.strategy}
+    frame = scene.frame_current
+    for i, (label, xyz, dur) in enumerate(_targets(args, scene)):
+        if xyz is not None:
+            empty = bpy.data.objects.new(label, None)
+            scene.collection.objects.link(empty)
+            empty.location = xyz
+            label = empty.name
+        action, pred, described = workflow.bake_reach(context, mannequin=name, source="TARGET", target=label,
+                                                      duration=dur, frame_start=frame, replace=i > 0, **weights)  # fmt: skip
+        print(f"baked {label}: frames {frame}-{frame + len(pred.theta) - 1} into {action.name} ({described}), "
+              f"hand error {pred.max_hand_error * 1000:.2f} mm")  # fmt: skip
+        frame += len(pred.theta) - 1 + args.pause
+    scene.frame_end = max(scene.frame_end, frame - args.pause)
+    if args.out:
+        bpy.ops.wm.save_as_mainfile(filepath=str(Path(args.out).resolve()))
+        print(f"saved {args.out}")
+    if args.render:
+        for p in render_frames(scene, _frames(args.render, scene.frame_end), Path(args.render_dir)):
+            print(f"rendered {p}")
+    return 0
+
+
+def _fit(args) -> int:
+    from ..core.batch import fit_many, summarise, summary_table, write_summary_csv
+    from ..core.trials import TrialOptions
+
+    items = fit_many(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
+                     trial_options=TrialOptions(max_gap=args.max_gap))  # fmt: skip
+    for it in items:
+        if it.error:
+            print(f"warning: {it.name}: {it.error}", file=sys.stderr)
+    if all(it.result is None for it in items):
+        raise ErgoReachError("no trial could be fitted (see the warnings above)")
+    summary = summarise(items)
+    print(summary_table(summary))
+    write_summary_csv(args.out, items, summary)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _demo(args) -> int:
+    from . import demo
+
+    demo.run(
+        Path(args.out), trial=args.trial, samples=args.samples, size=args.size, frames=args.frames
+    )
+    return 0
+
+
+def main(argv: list[str]) -> int:
+    """The command's entry point: ``argv`` are the words after ``--command ergoreach``."""
+    # "--target -0.3,-0.4,0.9": a coordinate may start with a minus sign; bind it to --target.
+    words: list[str] = []
+    it = iter(argv)
+    for w in it:
+        words.append(f"--target={next(it, '')}" if w == "--target" else w)
+    try:
+        args = _parser().parse_args(words)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        return {"bake": _bake, "fit": _fit, "demo": _demo}[args.sub](args)
+    except ErgoReachError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+_handle = None
+
+
+def register() -> None:
+    global _handle
+    if hasattr(bpy.utils, "register_cli_command"):
+        from . import ids
+
+        _handle = bpy.utils.register_cli_command(ids.CLI_COMMAND, main)
+
+
+def unregister() -> None:
+    global _handle
+    if _handle is not None:
+        bpy.utils.unregister_cli_command(_handle)
+        _handle = None

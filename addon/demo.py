@@ -1,0 +1,173 @@
+"""The demo scene: a seated workstation (chair, desk, shelf, button panel), the bundled trial
+imported onto a mannequin and fitted, reaches to two targets baked with the fitted weights,
+saved as ``demo.blend`` and a few frames rendered with Cycles on the CPU."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import convert, workflow
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "assets" / "example_reach.c3d"
+
+
+def _box(name, size, location, color, collection):
+    mesh = bpy.data.meshes.new(name)
+    sx, sy, sz = (s / 2.0 for s in size)
+    verts = [(x * sx, y * sy, z * sz) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    mesh.from_pydata(verts, [], faces)
+    mat = bpy.data.materials.get(f"demo {name}") or bpy.data.materials.new(f"demo {name}")
+    mat.diffuse_color = (*color, 1.0)
+    if mat.node_tree is not None and "Principled BSDF" in mat.node_tree.nodes:
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*color, 1.0)
+    mesh.materials.append(mat)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    collection.objects.link(obj)
+    return obj
+
+
+def build_workstation(scene, mannequin) -> dict:
+    """Furniture around ``mannequin`` (world positions from its model frame); returns targets."""
+    coll = bpy.data.collections.new("Workstation")
+    scene.collection.children.link(coll)
+    m = convert.model_to_world_matrix(mannequin)
+
+    def at(p):  # model frame (X right, Y forward, Z up at L5/S1) to world
+        return tuple((m @ np.append(np.asarray(p, float), 1.0))[:3])
+
+    floor_z = -mannequin.ergoreach.pelvis_height
+    seat = mannequin.ergoreach.seat_height
+    wood, grey, dark = (0.55, 0.38, 0.22), (0.6, 0.6, 0.62), (0.15, 0.15, 0.17)
+    yaw = math.atan2(m[1, 1], m[0, 1]) - math.pi / 2  # the model's forward axis in world
+    parts = [
+        ("Seat", (0.46, 0.44, 0.05), at((0.0, 0.1, floor_z + seat - 0.025)), dark),
+        ("Backrest", (0.44, 0.04, 0.5), at((0.0, -0.14, floor_z + seat + 0.3)), dark),
+        (
+            "Chair post",
+            (0.05, 0.05, seat - 0.05),
+            at((0.0, 0.08, floor_z + (seat - 0.05) / 2)),
+            grey,
+        ),
+        ("Desk", (1.4, 0.7, 0.04), at((0.1, 0.62, floor_z + 0.72)), wood),
+        ("Desk leg FL", (0.04, 0.04, 0.7), at((-0.56, 0.32, floor_z + 0.35)), grey),
+        ("Desk leg FR", (0.04, 0.04, 0.7), at((0.76, 0.32, floor_z + 0.35)), grey),
+        ("Desk leg BL", (0.04, 0.04, 0.7), at((-0.56, 0.92, floor_z + 0.35)), grey),
+        ("Desk leg BR", (0.04, 0.04, 0.7), at((0.76, 0.92, floor_z + 0.35)), grey),
+        ("Shelf", (0.8, 0.25, 0.03), at((0.15, 0.85, floor_z + 1.15)), wood),
+        ("Shelf post L", (0.03, 0.03, 0.43), at((-0.22, 0.95, floor_z + 0.95)), grey),
+        ("Shelf post R", (0.03, 0.03, 0.43), at((0.52, 0.95, floor_z + 0.95)), grey),
+        ("Button panel", (0.22, 0.05, 0.16), at((0.42, 0.5, floor_z + 0.82)), grey),
+    ]
+    for name, size, loc, color in parts:
+        _box(name, size, loc, color, coll).rotation_euler = (0.0, 0.0, yaw)
+    button = _box(
+        "Button", (0.05, 0.02, 0.05), at((0.42, 0.47, floor_z + 0.84)), (0.85, 0.1, 0.1), coll
+    )
+    jar = _box(
+        "Shelf item", (0.07, 0.07, 0.1), at((0.05, 0.78, floor_z + 1.22)), (0.2, 0.4, 0.8), coll
+    )
+    floor = _box(
+        "Floor", (6.0, 6.0, 0.02), at((0.0, 0.4, floor_z - 0.01)), (0.75, 0.75, 0.72), coll
+    )
+    floor.rotation_euler = (0.0, 0.0, yaw)
+    # The hand aims at the near face of each target.
+    t1 = bpy.data.objects.new("Target button", None)
+    t1.location = at((0.42, 0.42, floor_z + 0.84))
+    t2 = bpy.data.objects.new("Target shelf", None)
+    t2.location = at((0.05, 0.72, floor_z + 1.22))
+    for t in (t1, t2):
+        t.empty_display_type = "SPHERE"
+        t.empty_display_size = 0.03
+        coll.objects.link(t)
+    return {"button": t1, "shelf": t2, "targets_objects": (button, jar)}
+
+
+def setup_render(scene, mannequin, samples: int, size: int) -> None:
+    m = convert.model_to_world_matrix(mannequin)
+
+    def at(p):
+        return np.asarray((m @ np.append(np.asarray(p, float), 1.0))[:3])
+
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = convert.vector(at((1.75, 0.05, 0.7)))  # at the person's right side
+    look = at((0.1, 0.45, 0.3)) - np.asarray(cam.location)
+    cam.rotation_euler = convert.vector(look).to_track_quat("-Z", "Y").to_euler()
+    cam.data.lens = 30
+    scene.camera = cam
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (math.radians(35), math.radians(10), math.radians(-40))
+    scene.collection.objects.link(sun)
+    world = bpy.data.worlds.new("Demo world")
+    world.color = (0.45, 0.5, 0.55)
+    if world.node_tree is None and bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    if world.node_tree is not None and "Background" in world.node_tree.nodes:
+        world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.45, 0.5, 0.55, 1.0)
+        world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.8
+    scene.world = world
+    r = scene.render
+    r.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    r.resolution_x = r.resolution_y = size
+    r.resolution_percentage = 100
+    r.image_settings.file_format = "PNG"
+
+
+def run(
+    out: Path, trial: str | None = None, samples: int = 16, size: int = 480, frames: int = 3
+) -> dict:
+    """Build, fit, bake, save and render; returns what it did (paths, criteria, timings)."""
+    from .command import render_frames
+
+    t0 = time.perf_counter()
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    context = bpy.context
+    scene = context.scene
+    scene.render.fps, scene.render.fps_base = 25, 1.0
+    scene.frame_start = 1
+    item, warnings = workflow.import_trial(context, str(trial or EXAMPLE), adjust_scene=True)
+    obj = bpy.data.objects[item.mannequin]
+    context.view_layer.objects.active = obj
+    _, fit = workflow.fit_trial(context, item.name)
+    targets = build_workstation(scene, obj)
+    frame = item.start_frame + item.frames + 10
+    baked = []
+    for key in ("button", "shelf"):
+        action, pred, described = workflow.bake_reach(
+            context, mannequin=obj.name, source="TARGET", target=targets[key].name, duration=1.2,
+            frame_start=frame, weights="TRIAL", trial=item.name, replace=bool(baked),
+        )  # fmt: skip
+        baked.append((key, frame, frame + len(pred.theta) - 1, pred.max_hand_error))
+        frame += len(pred.theta) - 1 + 12
+    scene.frame_end = frame
+    setup_render(scene, obj, samples, size)
+    blend = out / "demo.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    t_build = time.perf_counter() - t0
+    picks = [baked[0][2], baked[1][2], baked[1][1] + (baked[1][2] - baked[1][1]) // 2][:frames]
+    pngs = render_frames(scene, picks, out)
+    summary = {"blend": str(blend), "frames": [str(p) for p in pngs], "trial": item.name,
+               "criteria": dict(fit.criteria), "segment_percent": list(fit.segment_percent), "baked": baked,
+               "build_s": t_build, "total_s": time.perf_counter() - t0, "warnings": warnings}  # fmt: skip
+    print(f"demo: fitted {item.name}: C1 {fit.criteria['C1']:.3f} deg, shares "
+          + ", ".join(f"{v:.1f}%" for v in fit.segment_percent))  # fmt: skip
+    for key, f0, f1, err in baked:
+        print(
+            f"demo: reach to the {key}: frames {f0}-{f1}, hand within {err * 1000:.2f} mm of its path"
+        )
+    print(
+        f"demo: saved {blend}; rendered {', '.join(p.name for p in pngs)} in {summary['total_s']:.0f} s"
+    )
+    return summary

@@ -1,0 +1,271 @@
+"""Importing marker trials and fitting their weights."""
+
+from __future__ import annotations
+
+import threading
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from ..core.errors import ErgoReachError
+from . import ids, workflow
+
+PRESET_ITEMS = (("auto", "Automatic", "The first preset whose labels the file has"),
+                ("paper", "Paper", "R_ASIS, L_ASIS, SUPRASTERNALE, R_ACROMION, R_ELBOW, R_WRIST"),
+                ("plug-in-gait", "Vicon Plug-in-Gait", "RASI, LASI, CLAV, RSHO, RELB, RWRA+RWRB"),
+                ("isb", "ISB", "ASISr, ASISl, STER, ACRO_tip, EPICl+EPICm, STYLr+STYLu"),
+                ("xsens", "Xsens MVN", "pRightASI, pLeftASI, pIJ, pRightAcromion, jRightElbow, jRightWrist"))  # fmt: skip
+SCENARIO_ITEMS = (("4", "Four Segments", "One weight per segment (the paper's eq. 14)"),
+                  ("7", "Seven Angles", "One weight per angle"))  # fmt: skip
+CRITERION_ITEMS = (("ALL", "Cross-Examine", "Fit with C1, C2 and C3 and keep the best overall (the paper's way)"),
+                   ("C1", "C1", "Mean angle error over the reach"),
+                   ("C2", "C2", "Mean one-step angle error"),
+                   ("C3", "C3", "Angle error at the last frame"))  # fmt: skip
+METHOD_ITEMS = (("fast", "Fast", "Least squares from several seeded starts"),
+                ("anneal", "Annealing", "The paper's simulated annealing"))  # fmt: skip
+
+
+class ERGOREACH_OT_import_trial(bpy.types.Operator, ImportHelper):
+    """Import a marker trial (C3D, TRC, CSV, MVNX): landmark empties, the measured angles as an action on the mannequin"""
+
+    bl_idname = ids.IMPORT_TRIAL
+    bl_label = "Import Marker Trial"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.c3d;*.trc;*.csv;*.mvnx", options={"HIDDEN"})
+    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    markers: EnumProperty(name="Markers", items=PRESET_ITEMS, default="auto")
+    mapping: StringProperty(
+        name="Mapping", description="Your own labels: NAME=LABEL,... (A+B for a midpoint)"
+    )
+    side: EnumProperty(
+        name="Side",
+        items=(("right", "Right", ""), ("left", "Left", "Mirrored onto the model")),
+        default="right",
+    )
+    segment: IntProperty(
+        name="Segment", min=0, default=0, description="Reach segment to use (0: the whole trial)"
+    )
+    filter_hz: FloatProperty(
+        name="Low-pass (Hz)",
+        min=0.0,
+        default=6.0,
+        description="Butterworth cutoff; 0 switches it off",
+    )
+    max_gap: IntProperty(
+        name="Max Gap", min=0, default=10, description="Fill gaps up to this many frames"
+    )
+    cut: BoolProperty(name="Cut to Clean Stretch", default=False)
+    adjust_scene: BoolProperty(name="Set Scene Rate and Range", default=False,
+                               description="Set the scene's frame rate to the trial's and its range to the trial")  # fmt: skip
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return context.mode == "OBJECT"
+
+    def invoke(self, context, event):
+        if self.filepath:  # dropped on the viewport: a file handler set it
+            return self.execute(context)
+        return ImportHelper.invoke(self, context, event)
+
+    def execute(self, context):
+        try:
+            item, warnings = workflow.import_trial(
+                context, self.filepath, markers=self.markers, mapping=self.mapping, side=self.side,
+                segment=self.segment, filter_hz=self.filter_hz, max_gap=self.max_gap, cut=self.cut,
+                adjust_scene=self.adjust_scene,
+            )  # fmt: skip
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for w in warnings:
+            self.report({"WARNING"}, w)
+        self.report(
+            {"INFO"},
+            f"Imported {item.name}: {item.frames} frames at {item.rate:g} fps, preset {item.preset}",
+        )
+        return {"FINISHED"}
+
+
+class ERGOREACH_FH_trial(bpy.types.FileHandler):
+    bl_idname = "ERGOREACH_FH_trial"
+    bl_label = "ErgoReach marker trial"
+    bl_import_operator = ids.IMPORT_TRIAL
+    bl_file_extensions = ".c3d;.trc;.csv;.mvnx"
+
+    @classmethod
+    def poll_drop(cls, context) -> bool:
+        return context.area is not None and context.area.type == "VIEW_3D"
+
+
+class ERGOREACH_OT_fit_weights(bpy.types.Operator):
+    """Fit the weights to a stored trial and write the prediction as a second action"""
+
+    bl_idname = ids.FIT_WEIGHTS
+    bl_label = "Fit Weights"
+    bl_options = {"REGISTER", "UNDO"}
+
+    trial: StringProperty(name="Trial", description="Stored trial (empty: the most recent)")
+    scenario: EnumProperty(name="Scenario", items=SCENARIO_ITEMS, default="4")
+    criterion: EnumProperty(name="Criterion", items=CRITERION_ITEMS, default="ALL")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="fast")
+    seed: IntProperty(name="Seed", default=0, min=0)
+    starts: IntProperty(
+        name="Starts", default=3, min=1, max=50, description="Seeded starts of the fast fitter"
+    )
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return len(context.scene.ergoreach.trials) > 0
+
+    def _options(self) -> dict:
+        return {"scenario": self.scenario, "criterion": self.criterion, "method": self.method,
+                "seed": self.seed, "starts": self.starts}  # fmt: skip
+
+    def execute(self, context):
+        """Synchronous: scripts and background mode."""
+        try:
+            item, result = workflow.fit_trial(context, self.trial or None, **self._options())
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self._report_result(item, result)
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window_manager is None or context.window is None:
+            return self.execute(context)
+        try:
+            self._item = workflow.find_trial(context.scene, self.trial or None)
+            problem = workflow.trial_problem(self._item)
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self._progress = {
+            "fraction": 0.0,
+            "best": float("nan"),
+            "cancel": False,
+            "out": None,
+            "error": None,
+        }
+        progress = self._progress
+
+        def report(fraction, best):
+            progress["fraction"], progress["best"] = fraction, best
+            return progress["cancel"]
+
+        def work():
+            try:
+                progress["out"] = workflow.run_fit(problem, callback=report, **self._options())
+            except ErgoReachError as exc:  # core only: the thread touches no Blender data
+                progress["error"] = str(exc)
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        p = self._progress
+        if event.type == "ESC":
+            p["cancel"] = True
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        context.window_manager.progress_update(int(100 * p["fraction"]))
+        context.workspace.status_text_set(
+            f"Fitting {self._item.name}: best {p['best']:.3f} deg (Esc keeps it)"
+        )
+        if self._thread.is_alive():
+            return {"RUNNING_MODAL"}
+        self._finish(context)
+        if p["error"]:
+            self.report({"ERROR"}, p["error"])
+            return {"CANCELLED"}
+        result, table = p["out"]
+        workflow.store_fit(context, self._item, result, table)
+        self._report_result(self._item, result, cancelled=p["cancel"])
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._progress["cancel"] = True
+        self._thread.join()
+        self._finish(context)
+
+    def _finish(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def _report_result(self, item, result, cancelled=False):
+        shares = ", ".join(f"{v:.0f}%" for v in result.segment_percent)
+        how = (
+            " (stopped early: best so far kept)"
+            if cancelled or result.exit_reason == "callback"
+            else ""
+        )
+        self.report(
+            {"INFO"}, f"{item.name}: C1 {result.criteria['C1']:.2f} deg, shares {shares}{how}"
+        )
+        for note in result.notes:
+            self.report({"WARNING"}, note)
+
+
+class ERGOREACH_OT_show_action(bpy.types.Operator):
+    """Show the measured or the predicted motion of a trial on its mannequin"""
+
+    bl_idname = ids.SHOW_ACTION
+    bl_label = "Show Trial Motion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    trial: StringProperty(name="Trial")
+    which: EnumProperty(
+        name="Motion", items=(("MEASURED", "Measured", ""), ("PREDICTED", "Predicted", ""))
+    )
+
+    def execute(self, context):
+        from . import convert
+
+        try:
+            item = workflow.find_trial(context.scene, self.trial or None)
+        except ErgoReachError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        name = item.measured_action if self.which == "MEASURED" else item.predicted_action
+        obj = bpy.data.objects.get(item.mannequin)
+        action = bpy.data.actions.get(name) if name else None
+        if obj is None or action is None:
+            self.report({"ERROR"}, f"{item.name} has no {self.which.lower()} motion yet")
+            return {"CANCELLED"}
+        convert.assign_action(obj, action)
+        return {"FINISHED"}
+
+
+def _menu_import(self, context) -> None:
+    self.layout.operator(
+        ids.IMPORT_TRIAL, text="Marker Trial (ErgoReach) (.c3d, .trc, .csv, .mvnx)"
+    )
+
+
+classes = (
+    ERGOREACH_OT_import_trial,
+    ERGOREACH_FH_trial,
+    ERGOREACH_OT_fit_weights,
+    ERGOREACH_OT_show_action,
+)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+
+
+def unregister() -> None:
+    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,460 @@
+"""The Blender workflow as plain functions: import a trial, fit it, bake reaches.
+
+Operators, the console API and the ``--command`` line all call these. They take explicit
+arguments (no UI context needed) and raise :class:`ErgoReachError` for user-fixable problems,
+leaving nothing half-made behind.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from ..core.criteria import ReachProblem
+from ..core.errors import ErgoReachError
+from ..core.linkage import Linkage
+from ..core.markers import LANDMARKS
+from ..core.readers import read_trial
+from ..core.trials import TrialOptions, prepare_trial
+from . import convert, rig
+
+
+def scene_rate(scene) -> float:
+    return scene.render.fps / scene.render.fps_base
+
+
+def active_mannequin(context, name: str | None = None):
+    """The named mannequin, else the active object if it is one, else None."""
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None or not obj.ergoreach.is_mannequin:
+            names = [o.name for o in bpy.data.objects if o.ergoreach.is_mannequin]
+            raise ErgoReachError(
+                f"no mannequin named {name!r}; mannequins: {', '.join(names) or 'none'}"
+            )
+        return obj
+    obj = context.view_layer.objects.active if context.view_layer else None
+    return obj if obj is not None and obj.ergoreach.is_mannequin else None
+
+
+def _unique(coll, base: str) -> str:
+    if base not in coll:
+        return base
+    i = 1
+    while f"{base}.{i:03d}" in coll:
+        i += 1
+    return f"{base}.{i:03d}"
+
+
+def trial_linkage(item) -> Linkage:
+    v = convert.load_array(item, "linkage")
+    return Linkage(*[float(x) for x in v])
+
+
+def trial_problem(item) -> ReachProblem:
+    """The stored trial as a core :class:`ReachProblem` (angles, hand path in the model frame)."""
+    return ReachProblem(trial_linkage(item), convert.load_array(item, "theta"),
+                        convert.load_array(item, "hand"), name=item.name)  # fmt: skip
+
+
+def find_trial(scene, name: str | None = None):
+    """The named stored trial, else the most recently imported one."""
+    trials = scene.ergoreach.trials
+    if not len(trials):
+        raise ErgoReachError(
+            "no trial has been imported yet: import one first (File > Import > Marker Trial)"
+        )
+    if name:
+        if name not in trials:
+            raise ErgoReachError(
+                f"no trial named {name!r}; trials: {', '.join(t.name for t in trials)}"
+            )
+        return trials[name]
+    idx = scene.ergoreach.active_trial
+    return trials[idx] if 0 <= idx < len(trials) else trials[len(trials) - 1]
+
+
+def import_trial(
+    context,
+    filepath: str,
+    *,
+    markers: str = "auto",
+    mapping: str = "",
+    side: str = "right",
+    segment: int = 0,
+    filter_hz: float = 6.0,
+    max_gap: int = 10,
+    cut: bool = False,
+    vertical: str = "auto",
+    adjust_scene: bool = False,
+    mannequin: str | None = None,
+):
+    """Import a marker trial: landmark empties, the stored trial, the measured action on the
+    mannequin (a new one with the trial's link lengths if none is active), placed at the
+    trial's pelvis. Returns ``(trial item, warnings)``."""
+    scene = context.scene
+    path = Path(bpy.path.abspath(filepath))
+    raw = read_trial(path)
+    if adjust_scene:
+        fps = max(1, int(round(raw.rate)))
+        scene.render.fps, scene.render.fps_base = fps, 1.0
+    rate = scene_rate(scene)
+    opts = TrialOptions(preset=markers, mapping=mapping or None, side=side, vertical=vertical,
+                        max_gap=max_gap, cut=cut, filter_hz=filter_hz if filter_hz > 0 else None,
+                        rate=rate, segment=segment or None)  # fmt: skip
+    prepared = prepare_trial(raw, opts)
+    reach = prepared.reach
+    target = active_mannequin(context, mannequin)
+    created: list = []
+    try:
+        name = _unique(bpy.data.objects, path.stem)
+        W = convert.up_to_z(prepared.landmarks.vertical)
+        start = scene.frame_start
+        root = bpy.data.objects.new(name, None)
+        created.append(root)
+        root.empty_display_type = "ARROWS"
+        root.empty_display_size = 0.1
+        scene.collection.objects.link(root)
+        for lm in LANDMARKS:
+            empty = bpy.data.objects.new(f"{name} {lm}", None)
+            created.append(empty)
+            empty.empty_display_type = "SPHERE"
+            empty.empty_display_size = 0.015
+            scene.collection.objects.link(empty)
+            empty.parent = root
+            world = prepared.positions[lm] @ W.T
+            act = convert.write_action(
+                empty, f"{name} {lm}", start, convert.location_channels(world)
+            )
+            created.append(act)
+        if target is None:
+            L = reach.linkage
+            stature = (L.l3 + L.l4) / (0.186 + 0.146)  # Drillis & Contini arm proportions
+            target = rig.build_mannequin(
+                context,
+                L,
+                stature,
+                "MALE",
+                0.45,
+                name=_unique(bpy.data.objects, f"{name} mannequin"),
+            )
+            created.extend(rig.mannequin_blocks(target))
+        bf = reach.base_frame
+        convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W))
+        measured = convert.write_action(
+            target, f"{name} measured", start, convert.angle_channels(reach.theta)
+        )
+        created.append(measured)
+        item = scene.ergoreach.trials.add()
+        item.name = name
+        item.filepath = str(path)
+        item.file_rate, item.rate, item.frames, item.start_frame = (
+            raw.rate,
+            rate,
+            len(reach.theta),
+            start,
+        )
+        item.preset, item.side, item.segment = prepared.landmarks.preset, side, segment
+        item.landmarks = "\n".join(f"{k} <- {v}" for k, v in prepared.landmarks.sources.items())
+        item.segments = "\n".join(s.describe() for s in prepared.segments)
+        item.warnings = "\n".join(prepared.warnings)
+        item.mannequin, item.markers, item.measured_action = target.name, root.name, measured.name
+        L = reach.linkage
+        convert.store_array(item, "linkage", [L.l1, L.l2, L.l3, L.l4, L.alpha])
+        convert.store_array(item, "theta", reach.theta)
+        convert.store_array(item, "hand", reach.hand_path)
+        scene.ergoreach.active_trial = len(scene.ergoreach.trials) - 1
+        if adjust_scene:
+            scene.frame_end = start + len(reach.theta) - 1
+        return item, list(prepared.warnings)
+    except Exception:
+        rig.remove_blocks(created)
+        raise
+
+
+# --- fitting -------------------------------------------------------------------------------------
+
+
+def run_fit(problem: ReachProblem, *, scenario: str = "4", criterion: str = "ALL", method: str = "fast",
+            seed: int = 0, starts: int = 3, callback=None):  # fmt: skip
+    """Fit in core. ``criterion='ALL'`` is the paper's cross-examination. ``callback(fraction,
+    best_value) -> bool`` reports progress (0..1) and returns True to stop; the best so far is
+    kept. Returns ``(FitResult, 3x3 table or None)``. Safe to run off the main thread: it touches
+    no Blender data."""
+    from ..core.fit import choose_cross_examined, fit_weights
+
+    crits = ["C1", "C2", "C3"] if criterion == "ALL" else [criterion]
+    state = {"k": 0, "stop": False}
+
+    def on_progress(i, best_w, best_v):
+        total = 2000 if method == "anneal" else max(1, starts)
+        frac = (state["k"] + min(i / total, 1.0)) / len(crits)
+        if callback is not None and callback(frac, best_v):
+            state["stop"] = True
+        return state["stop"]
+
+    opts = {"rng": seed, "callback": on_progress}
+    if method == "fast":
+        opts["starts"] = starts
+    if criterion != "ALL":
+        return fit_weights(problem, criterion, scenario, method, **opts), None
+    fits = {}
+    for k, c in enumerate(crits):
+        state["k"] = k
+        if state["stop"]:
+            break
+        fits[c] = fit_weights(problem, c, scenario, method, **opts)
+    if len(fits) < 3:  # cancelled part-way: keep the best fit made so far
+        best = min(fits.values(), key=lambda r: r.criteria["C1"])
+        return best, None
+    xe = choose_cross_examined(fits)
+    return xe.result, xe.table
+
+
+def store_fit(context, item, result, table, *, write_prediction: bool = True):
+    """Keep a fit on the trial and write the open-loop prediction as ``<trial> predicted``."""
+    item.fitted = True
+    item.fit_method, item.fit_criterion = result.method, result.criterion
+    item.fit_seed = int(result.seed or 0)
+    item.fit_exit = result.exit_reason
+    item.fit_notes = "\n".join(result.notes)
+    item.weights = [float(w) if math.isfinite(w) else 1e30 for w in result.weights]
+    item.segment_percent = [float(v) if math.isfinite(v) else 0.0 for v in result.segment_percent]
+    item.c1, item.c2, item.c3 = result.criteria["C1"], result.criteria["C2"], result.criteria["C3"]
+    item.cross_table = [
+        float(v) for v in (table.ravel() if table is not None else np.full(9, np.nan))
+    ]
+    if not write_prediction:
+        return None
+    obj = bpy.data.objects.get(item.mannequin)
+    if obj is None or not obj.ergoreach.is_mannequin:
+        raise ErgoReachError(
+            f"trial {item.name}: its mannequin {item.mannequin!r} is gone; import the trial again"
+        )
+    problem = trial_problem(item)
+    w = np.where(np.isinf(result.weights), 1e12, result.weights)
+    theta = problem.predict_open_loop(w)
+    previous = bpy.data.actions.get(item.predicted_action) if item.predicted_action else None
+    action = convert.write_action(obj, f"{item.name} predicted", item.start_frame, convert.angle_channels(theta),
+                                  replace=previous)  # fmt: skip
+    item.predicted_action = action.name
+    return action
+
+
+def fit_trial(context, trial: str | None = None, **options):
+    """Fit a stored trial (default: the most recent) synchronously and store the result."""
+    item = find_trial(context.scene, trial)
+    result, table = run_fit(trial_problem(item), **options)
+    store_fit(context, item, result, table)
+    return item, result
+
+
+# --- baking reaches --------------------------------------------------------------------------------
+
+SOURCES = ("TARGET", "OBJECT_PATH", "CURVE", "TRIAL")
+#: Time (s) the hand takes to reach the start of an object's path or a curve when it is not there.
+APPROACH_S = 0.5
+
+
+def mannequin_linkage(obj) -> Linkage:
+    p = obj.ergoreach
+    return Linkage(p.l1, p.l2, p.l3, p.l4, p.alpha)
+
+
+def resolve_weights(scene, weights: str = "PRESET", preset: str = "AP", trial: str | None = None,
+                    custom=None, strategy: str = "") -> tuple[np.ndarray, str]:  # fmt: skip
+    """Per-angle weights (7,) and a description: a strategy preset, a fitted trial, a saved
+    strategy, or typed in."""
+    from ..core.predict import expand_weights
+    from ..core.strategies import preset as get_preset
+
+    if weights == "PRESET":
+        s = get_preset(preset)
+        return s.weights, s.source
+    if weights == "TRIAL":
+        item = find_trial(scene, trial)
+        if not item.fitted:
+            raise ErgoReachError(
+                f"trial {item.name} has not been fitted yet: run Fit Weights first"
+            )
+        w = np.array(item.weights, dtype=float)
+        return np.where(w >= 1e29, 1e12, w), f"fitted to {item.name}"
+    if weights == "SAVED":
+        s = saved_strategy(strategy)
+        return np.where(np.isinf(s.weights), 1e12, s.weights), f"saved strategy {s.name}"
+    if weights == "CUSTOM":
+        if custom is None:
+            raise ErgoReachError("custom weights need 4 segment or 7 per-angle values")
+        return expand_weights(custom), "typed in"
+    raise ErgoReachError(f"weights {weights!r}: use PRESET, TRIAL, SAVED or CUSTOM")
+
+
+def _object_world_path(scene, obj, frame_start: int, frame_end: int) -> np.ndarray:
+    if frame_end <= frame_start:
+        raise ErgoReachError(
+            f"frame range {frame_start}-{frame_end} is empty: the end must follow the start"
+        )
+    keep = scene.frame_current
+    pts = []
+    for f in range(frame_start, frame_end + 1):
+        scene.frame_set(f)
+        pts.append(np.array(obj.matrix_world.translation, dtype=float))
+    scene.frame_set(keep)
+    return np.array(pts)
+
+
+def _curve_world_points(context, obj) -> np.ndarray:
+    dg = context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    mesh = ev.to_mesh()
+    try:
+        co = np.empty(3 * len(mesh.vertices), dtype=np.float64)
+        mesh.vertices.foreach_get("co", co)
+    finally:
+        ev.to_mesh_clear()
+    if len(co) < 6:
+        raise ErgoReachError(f"curve {obj.name} has fewer than 2 points to follow")
+    local = co.reshape(-1, 3)
+    m = np.array(obj.matrix_world)
+    return local @ m[:3, :3].T + m[:3, 3]
+
+
+def _with_approach(hand: np.ndarray, path: np.ndarray, rate: float) -> np.ndarray:
+    """Prefix a minimum-jerk move from the hand to the path's start when it is elsewhere."""
+    from ..core.paths import minimum_jerk_path
+
+    if np.linalg.norm(path[0] - hand) < 0.005:
+        return path
+    lead = minimum_jerk_path(hand, path[0], APPROACH_S, rate)
+    return np.vstack([lead[:-1], path])
+
+
+def bake_reach(
+    context,
+    *,
+    mannequin: str | None = None,
+    source: str = "TARGET",
+    target: str = "",
+    duration: float = 1.0,
+    frame_start: int | None = None,
+    path_frame_start: int | None = None,
+    path_frame_end: int | None = None,
+    weights: str = "PRESET",
+    preset: str = "AP",
+    trial: str | None = None,
+    custom=None,
+    strategy: str = "",
+    closed_loop: bool = True,
+    replace: bool = False,
+    allow_clamp: bool = False,
+):
+    """Bake a predicted reach onto a mannequin (default: the active one). Returns
+    ``(action, Prediction, description)``. The reach starts at ``frame_start`` (default: the
+    current frame) from the pose the mannequin has there."""
+    from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength
+    from ..core.predict import predict
+
+    scene = context.scene
+    obj = active_mannequin(context, mannequin)
+    if obj is None:
+        raise ErgoReachError(
+            "no mannequin is active: add one (Add > Armature > Seated Mannequin) or name it"
+        )
+    if source not in SOURCES:
+        raise ErgoReachError(f"source {source!r} is not one of {', '.join(SOURCES)}")
+    rate = scene_rate(scene)
+    start = scene.frame_current if frame_start is None else int(frame_start)
+    scene.frame_set(start)
+    theta0 = convert.get_angles(obj)
+    L = mannequin_linkage(obj)
+    from ..core.kinematics import wrist_position
+
+    hand = wrist_position(L, theta0)
+    w, described = resolve_weights(scene, weights, preset, trial, custom, strategy)
+
+    def target_object(kind: str):
+        t = bpy.data.objects.get(target) if target else None
+        if t is None:
+            raise ErgoReachError(
+                f"{kind} {target!r} not found; objects: {', '.join(o.name for o in bpy.data.objects)}"
+            )
+        return t
+
+    if source == "TARGET":
+        t = target_object("target object")
+        goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
+        path = minimum_jerk_path(hand, goal, duration, rate)
+    elif source == "OBJECT_PATH":
+        t = target_object("animated object")
+        fs = scene.frame_start if path_frame_start is None else path_frame_start
+        fe = scene.frame_end if path_frame_end is None else path_frame_end
+        path = _with_approach(
+            hand, convert.world_to_model(obj, _object_world_path(scene, t, fs, fe)), rate
+        )
+    elif source == "CURVE":
+        t = target_object("curve")
+        if t.type != "CURVE":
+            raise ErgoReachError(f"{t.name} is a {t.type.lower()}, not a curve")
+        pts = convert.world_to_model(obj, _curve_world_points(context, t))
+        path = _with_approach(hand, resample_by_arclength(pts, frame_count(duration, rate)), rate)
+    else:
+        item = find_trial(scene, trial)
+        path = convert.load_array(item, "hand")
+    scene.frame_set(start)
+    pred = predict(
+        L,
+        theta0,
+        path,
+        w,
+        closed_loop=closed_loop,
+        on_unreachable="clamp" if allow_clamp else "raise",
+    )
+    old = obj.animation_data.action if (replace and obj.animation_data) else None
+    action = convert.write_action(
+        obj, f"{obj.name} reach", start, convert.angle_channels(pred.theta), replace=old
+    )
+    return action, pred, described
+
+
+# --- saved strategies -------------------------------------------------------------------------------
+
+STRATEGY_FILE = "strategies.json"
+
+
+def user_dir():
+    """The extension's own user folder (kept across Blender versions), never its install folder."""
+    from pathlib import Path as _P
+
+    package = __package__.rsplit(".", 1)[0]
+    try:
+        return _P(bpy.utils.extension_path_user(package, path="", create=True))
+    except ValueError:  # imported as a plain package (development, tests): a config folder
+        return _P(bpy.utils.user_resource("CONFIG", path="ergoreach", create=True))
+
+
+def saved_strategies() -> list:
+    from ..core.strategies import load_strategies
+
+    path = user_dir() / STRATEGY_FILE
+    return load_strategies(path) if path.exists() else []
+
+
+def save_strategy(strategy) -> None:
+    """Add ``strategy`` to the user's saved strategies (replacing one of the same name)."""
+    from ..core.strategies import save_strategies
+
+    kept = [s for s in saved_strategies() if s.name != strategy.name]
+    save_strategies(user_dir() / STRATEGY_FILE, kept + [strategy])
+
+
+def saved_strategy(name: str):
+    for s in saved_strategies():
+        if s.name == name:
+            return s
+    names = [s.name for s in saved_strategies()]
+    raise ErgoReachError(
+        f"no saved strategy {name!r}; saved: {', '.join(names) or 'none (save one first)'}"
+    )

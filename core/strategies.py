@@ -1,0 +1,106 @@
+"""Reach strategies: named weight sets, presets by movement type, and their JSON files.
+
+The presets express the paper's qualitative finding (Figure 10 and its discussion): "the torso
+is very much involved in the anterior-posterior movements as its average percentage is
+relatively lower, but virtually motionless during the up-down movement as its percentage is
+dominantly high; the reverse situation appears to be true for the clavicle movements", with
+medial-lateral reaches in between. The paper does not print the shares, so the numbers below
+are ours, chosen to have that ordering; fit your own trials for real values.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ErgoReachError
+from .fit import FitResult, segment_percent
+from .predict import expand_weights
+
+FORMAT = "ergoreach-strategies"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """``weights`` (7,) per angle (only ratios matter); ``source`` says where they came from."""
+
+    name: str
+    weights: NDArray[np.float64]
+    source: str = ""
+    criteria: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def segment_percent(self) -> NDArray[np.float64]:
+        return segment_percent(self.weights)
+
+    def as_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "weights": [None if not math.isfinite(w) else float(w) for w in self.weights],
+            "segment_percent": [float(v) for v in self.segment_percent],
+            "source": self.source,
+            "criteria": {k: float(v) for k, v in self.criteria.items()},
+        }
+
+
+def _make(name: str, shares: ArrayLike, source: str) -> Strategy:
+    return Strategy(name, expand_weights(shares), source)
+
+
+PRESETS: dict[str, Strategy] = {
+    "AP": _make("AP", [10, 45, 25, 20], "preset: anterior-posterior reach (torso moves most)"),
+    "ML": _make("ML", [30, 30, 20, 20], "preset: medial-lateral reach"),
+    "UD": _make("UD", [60, 10, 15, 15], "preset: up-down reach (torso nearly still)"),
+    "EQUAL": _make("EQUAL", [1, 1, 1, 1], "preset: equal segment weights"),
+}
+
+
+def preset(name: str) -> Strategy:
+    key = name.upper()
+    if key not in PRESETS:
+        raise ErgoReachError(f"unknown strategy preset {name!r}; presets: {', '.join(PRESETS)}")
+    return PRESETS[key]
+
+
+def strategy_from_fit(name: str, result: FitResult, source: str = "") -> Strategy:
+    return Strategy(name, np.asarray(result.weights, dtype=float), source or f"{result.method} fit on {result.criterion}",
+                    dict(result.criteria))  # fmt: skip
+
+
+def save_strategies(path: str | Path, strategies: list[Strategy]) -> None:
+    """Write strategies to a JSON file (held angles, with infinite weight, as null)."""
+    data = {"format": FORMAT, "version": VERSION, "strategies": [s.as_dict() for s in strategies]}
+    Path(path).write_text(json.dumps(data, indent=2), encoding="utf-8")
+
+
+def load_strategies(path: str | Path) -> list[Strategy]:
+    """Read a strategies JSON file; a clear error names what is wrong with it."""
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ErgoReachError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ErgoReachError(f"{p.name}: not a strategies JSON file ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ErgoReachError(
+            f'{p.name}: not an ErgoReach strategies file (no "format": "{FORMAT}")'
+        )
+    out = []
+    for i, s in enumerate(data.get("strategies", [])):
+        try:
+            w = np.array([math.inf if v is None else float(v) for v in s["weights"]])
+            if w.shape != (7,) or not np.all(w > 0):
+                raise ValueError("weights must be 7 positive numbers")
+            out.append(
+                Strategy(str(s["name"]), w, str(s.get("source", "")), dict(s.get("criteria", {})))
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ErgoReachError(f"{p.name}: strategy {i + 1} is malformed ({exc})") from None
+    return out

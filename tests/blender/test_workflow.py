@@ -1,0 +1,431 @@
+"""Importing trials, fitting, baking reaches, strategies and the command line, headless."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+
+def evaluated_wrist(obj):
+    from ergoreach.addon import convert
+
+    return convert.evaluated_bone_head_world(obj, "hand.R", bpy.context.evaluated_depsgraph_get())
+
+
+def write_paper_c3d(path, noise_mm=0.5, seed=0, drop=None):
+    """A C3D with the paper's labels: the synthetic AP13 reach of `python -m core synth`."""
+    from ergoreach.core import Linkage, protocol_paths
+    from ergoreach.core.markers import BaseFrame
+    from ergoreach.core.synthetic import landmarks_from_angles, synthetic_reach
+    from ergoreach.core.writers import write_c3d
+
+    L = Linkage.from_stature(1.75)
+    reach = synthetic_reach(L, protocol_paths(L, 1.2, 25.0)[0].path, [3, 1, 1.5, 1])
+    frame = BaseFrame(np.array([0.2, -0.3, 0.55]), np.diag([-1.0, -1.0, 1.0]))
+    marks = landmarks_from_angles(L, reach.theta, frame)
+    rng = np.random.default_rng(seed)
+    marks = {k: v + rng.normal(0, noise_mm / 1000, v.shape) for k, v in marks.items()}
+    if drop:
+        del marks[drop]
+    write_c3d(path, 25.0, marks)
+    return marks
+
+
+@pytest.fixture
+def trial_file(tmp_path):
+    path = tmp_path / "reach.c3d"
+    write_paper_c3d(path)
+    return path
+
+
+def counts():
+    return (len(bpy.data.objects), len(bpy.data.actions), len(bpy.data.meshes), len(bpy.data.armatures),
+            len(bpy.context.scene.ergoreach.trials))  # fmt: skip
+
+
+# --- import ----------------------------------------------------------------------------------------
+
+
+def test_import_trial_with_defaults(scene, trial_file):
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core import forward_kinematics
+
+    scene.render.fps = 25
+    assert bpy.ops.ergoreach.import_trial(filepath=str(trial_file)) == {"FINISHED"}
+    item = scene.ergoreach.trials["reach"]
+    assert item.frames == 31 and item.rate == 25 and item.preset == "paper" and item.file_rate == 25
+    root = bpy.data.objects["reach"]
+    empties = [o for o in root.children]
+    assert len(empties) == 6 and all(o.type == "EMPTY" and o.animation_data.action for o in empties)
+    wrist = next(o for o in empties if "WRIST" in o.name)
+    obj = bpy.data.objects[item.mannequin]
+    assert obj.ergoreach.is_mannequin and obj.animation_data.action.name == "reach measured"
+    L = workflow.trial_linkage(item)
+    assert obj.ergoreach.l3 == pytest.approx(L.l3) and obj.ergoreach.alpha == pytest.approx(L.alpha)
+    # The hand moves over the wrist marker, within the model's own error: the distance
+    # between the marker and the wrist of the measured angles with the trial's mean lengths.
+    theta = convert.load_array(item, "theta")
+    hand = convert.load_array(item, "hand")
+    own = np.linalg.norm(forward_kinematics(L, theta)[:, 4] - hand, axis=1)
+    for k in range(0, item.frames, 5):
+        scene.frame_set(item.start_frame + k)
+        marker = np.array(wrist.matrix_world.translation)
+        rig = evaluated_wrist(obj)
+        assert np.linalg.norm(rig - marker) <= own[k] + 2e-4, k
+    assert own.max() < 0.005  # 0.5 mm marker noise, filtered
+
+
+def test_import_resamples_to_the_scene_rate_or_sets_it(scene, trial_file):
+    scene.render.fps = 24
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    assert scene.ergoreach.trials[0].frames == 29  # 1.2 s at 24 fps
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file), adjust_scene=True)
+    second = scene.ergoreach.trials[1]
+    assert scene.render.fps == 25 and second.frames == 31
+    assert scene.frame_end == second.start_frame + 30
+
+
+def test_import_uses_the_active_mannequin(scene, trial_file):
+    bpy.ops.ergoreach.add_mannequin(name="Anna", stature=1.62, sex="FEMALE")
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    item = scene.ergoreach.trials[0]
+    assert item.mannequin == "Anna"
+    assert len([o for o in bpy.data.objects if o.ergoreach.is_mannequin]) == 1
+
+
+def test_import_with_a_missing_landmark_leaves_the_scene_unchanged(scene, tmp_path):
+    path = tmp_path / "no_elbow.c3d"
+    write_paper_c3d(path, drop="R_ELBOW")
+    bpy.ops.ergoreach.add_mannequin()
+    before = counts()
+    with pytest.raises(RuntimeError, match="R_ELBOW") as info:
+        bpy.ops.ergoreach.import_trial(filepath=str(path))
+    assert "R_WRIST" in str(info.value)  # the labels the file has
+    assert counts() == before
+    with pytest.raises(RuntimeError, match="no such file"):
+        bpy.ops.ergoreach.import_trial(filepath=str(tmp_path / "nothing.c3d"))
+    assert counts() == before
+
+
+def test_importing_over_an_animated_mannequin_keeps_the_users_action(scene, trial_file):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    obj.keyframe_insert("location", frame=1)
+    mine = obj.animation_data.action
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    assert obj.animation_data.action.name == "reach measured"
+    assert mine.name in bpy.data.actions and mine.use_fake_user
+
+
+# --- fit -------------------------------------------------------------------------------------------
+
+
+def test_fit_weights_with_no_arguments(scene, trial_file):
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core import forward_kinematics
+
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    assert bpy.ops.ergoreach.fit_weights() == {"FINISHED"}
+    item = scene.ergoreach.trials[0]
+    assert item.fitted and item.fit_criterion in ("C1", "C2", "C3") and item.fit_method == "fast"
+    problem = workflow.trial_problem(item)
+    w = np.array(item.weights)
+    core = problem.criteria(w)
+    assert item.c1 == pytest.approx(core["C1"], rel=1e-5)  # the stored C1 is the core's
+    assert np.array(item.cross_table).reshape(3, 3)[0, 0] == pytest.approx(
+        min(np.array(item.cross_table).reshape(3, 3)[:, 0]), rel=0.05
+    )
+    # true weights 3, 1, 1.5, 1 -> shares 46.2, 15.4, 23.1, 15.4 %
+    np.testing.assert_allclose(item.segment_percent, [46.2, 15.4, 23.1, 15.4], atol=2.5)
+    obj = bpy.data.objects[item.mannequin]
+    assert obj.animation_data.action.name == "reach predicted"
+    assert "reach measured" in bpy.data.actions
+    pred = problem.predict_open_loop(w)
+    L = workflow.trial_linkage(item)
+    m = convert.model_to_world_matrix(obj)
+    for k in (0, 10, item.frames - 1):
+        scene.frame_set(item.start_frame + k)
+        expected = (m @ np.append(forward_kinematics(L, pred[k])[4], 1))[:3]
+        np.testing.assert_allclose(evaluated_wrist(obj), expected, atol=1e-4)
+    # the measured and predicted curves can be switched
+    bpy.ops.ergoreach.show_action(which="MEASURED")
+    assert obj.animation_data.action.name == "reach measured"
+
+
+def test_fit_options_and_errors(scene, trial_file):
+    assert not bpy.ops.ergoreach.fit_weights.poll()  # nothing imported yet
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    assert bpy.ops.ergoreach.fit_weights(criterion="C3", method="anneal", seed=4, scenario="7") == {
+        "FINISHED"
+    }
+    item = scene.ergoreach.trials[0]
+    assert item.fit_method == "anneal" and item.fit_criterion == "C3" and item.fit_seed == 4
+    assert math.isnan(item.cross_table[0])  # no cross-examination asked
+    with pytest.raises(RuntimeError, match="no trial named"):
+        bpy.ops.ergoreach.fit_weights(trial="nope")
+
+
+def test_cancelling_a_fit_keeps_a_valid_result(scene, trial_file):
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    item = scene.ergoreach.trials[0]
+    calls = []
+
+    def stop_soon(fraction, best):
+        calls.append(fraction)
+        return len(calls) >= 30  # Esc after 30 progress reports
+
+    result, table = workflow.run_fit(
+        workflow.trial_problem(item), method="anneal", criterion="C1", callback=stop_soon
+    )
+    assert result.exit_reason == "callback" and result.iterations == 30
+    workflow.store_fit(bpy.context, item, result, table)
+    assert item.fitted and np.all(np.isfinite(item.weights)) and item.predicted_action
+    assert item.c1 == pytest.approx(
+        workflow.trial_problem(item).criteria(np.array(item.weights))["C1"], rel=1e-5
+    )
+    # cancelled during a cross-examination: the best finished fit is kept
+    calls.clear()
+    result, table = workflow.run_fit(
+        workflow.trial_problem(item), criterion="ALL", callback=lambda f, b: f > 0.4
+    )
+    assert table is None and np.all(np.isfinite(result.weights))
+
+
+# --- bake ------------------------------------------------------------------------------------------
+
+
+def add_target(scene, name, location):
+    t = bpy.data.objects.new(name, None)
+    scene.collection.objects.link(t)
+    t.location = location
+    return t
+
+
+def test_bake_reach_to_a_target_from_a_script(scene):
+    from ergoreach.core import minimum_jerk_path
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    scene.render.fps = 25
+    target = add_target(scene, "Target", (-0.25, -0.45, 1.05))
+    start = evaluated_wrist(obj)
+    assert bpy.ops.ergoreach.bake_reach(source="TARGET", target="Target", duration=1.0) == {
+        "FINISHED"
+    }
+    action = obj.animation_data.action
+    assert action.name == "Mannequin reach"
+    expected = minimum_jerk_path(start, np.array(target.location), 1.0, 25)
+    errors = []
+    for k in range(len(expected)):
+        scene.frame_set(1 + k)
+        errors.append(np.linalg.norm(evaluated_wrist(obj) - expected[k]))
+    assert errors[-1] < 0.005 and max(errors) < 0.005
+    assert max(errors) < 1e-4  # what it achieves
+    fcurves = (
+        action.layers[0].strips[0].channelbags[0].fcurves
+        if hasattr(action, "layers")
+        else action.fcurves
+    )
+    assert len(fcurves) == 7 and all(len(fc.keyframe_points) == 26 for fc in fcurves)
+
+
+def test_bake_from_object_path_curve_and_trial(scene, trial_file):
+    from ergoreach.addon import convert
+
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    item = scene.ergoreach.trials[0]
+    obj = bpy.data.objects[item.mannequin]
+    bpy.context.view_layer.objects.active = obj
+    scene.frame_set(1)
+    hand = evaluated_wrist(obj)
+    # an animated object
+    mover = add_target(scene, "Mover", tuple(hand))
+    mover.keyframe_insert("location", frame=1)
+    mover.location = tuple(hand + np.array([0.0, -0.2, 0.15]))
+    mover.keyframe_insert("location", frame=30)
+    # from frame 1 the hand is already at the path's start: no approach move, 30 frames
+    assert bpy.ops.ergoreach.bake_reach(source="OBJECT_PATH", target="Mover", path_frame_start=1, path_frame_end=30,
+                                        frame_start=1) == {"FINISHED"}  # fmt: skip
+    scene.frame_set(15)
+    np.testing.assert_allclose(
+        evaluated_wrist(obj), np.array(mover.matrix_world.translation), atol=0.005
+    )
+    scene.frame_set(30)
+    np.testing.assert_allclose(evaluated_wrist(obj), hand + [0, -0.2, 0.15], atol=0.005)
+    # a curve
+    curve = bpy.data.curves.new("Path", "CURVE")
+    spline = curve.splines.new("POLY")
+    pts = [hand + [0.0, -0.1, 0.1], hand + [0.1, -0.2, 0.2], hand + [0.15, -0.25, 0.1]]
+    spline.points.add(len(pts) - 1)
+    for p, q in zip(spline.points, pts):
+        p.co = (*q, 1.0)
+    cobj = bpy.data.objects.new("Path", curve)
+    scene.collection.objects.link(cobj)
+    assert bpy.ops.ergoreach.bake_reach(
+        source="CURVE", target="Path", duration=1.0, frame_start=200, replace=True
+    ) == {"FINISHED"}
+    last = 200 + round(0.5 * scene.render.fps) + round(1.0 * scene.render.fps)
+    scene.frame_set(last)
+    np.testing.assert_allclose(evaluated_wrist(obj), pts[-1], atol=0.005)
+    # the reach ending at frame 30 survived the replace (other frames are kept)
+    scene.frame_set(30)
+    np.testing.assert_allclose(evaluated_wrist(obj), hand + [0, -0.2, 0.15], atol=0.005)
+    # the trial's own hand path, with its fitted weights
+    bpy.ops.ergoreach.fit_weights()
+    bpy.context.view_layer.objects.active = obj
+    # (fitting made the predicted action active: frame 1 is the trial's start posture)
+    scene.frame_set(1)
+    hand0 = evaluated_wrist(obj)
+    assert bpy.ops.ergoreach.bake_reach(source="TRIAL", weights="TRIAL", frame_start=1) == {
+        "FINISHED"
+    }
+    hand_path = convert.load_array(item, "hand")
+    scene.frame_set(1 + item.frames - 1)
+    moved = convert.world_to_model(obj, evaluated_wrist(obj)) - convert.world_to_model(obj, hand0)
+    np.testing.assert_allclose(moved, hand_path[-1] - hand_path[0], atol=0.005)
+
+
+def test_bake_errors_are_clear_and_change_nothing(scene):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "Far", (0.0, -3.0, 1.0))
+    before = counts()
+    with pytest.raises(RuntimeError, match=r"out of reach by \d+ mm"):
+        bpy.ops.ergoreach.bake_reach(source="TARGET", target="Far")
+    with pytest.raises(RuntimeError, match="not found"):
+        bpy.ops.ergoreach.bake_reach(source="TARGET", target="Nowhere")
+    with pytest.raises(RuntimeError, match="not been fitted|no trial"):
+        bpy.ops.ergoreach.bake_reach(source="TARGET", target="Far", weights="TRIAL")
+    assert counts() == before and obj.animation_data is None
+    # clamped on request: finite, and the hand stops short
+    assert bpy.ops.ergoreach.bake_reach(source="TARGET", target="Far", allow_clamp=True) == {
+        "FINISHED"
+    }
+    bpy.ops.object.select_all(action="DESELECT")
+    bpy.context.view_layer.objects.active = None
+    with pytest.raises(RuntimeError, match="no mannequin"):
+        bpy.ops.ergoreach.bake_reach(source="TARGET", target="Far")
+
+
+def test_bake_through_the_straight_arm_singularity(scene):
+    from ergoreach.addon import convert
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    convert.set_angles(obj, np.radians([0, 0, 0, 90, 0, 0, 0]))  # arm straight forward
+    hand = evaluated_wrist(obj)
+    add_target(scene, "Up", tuple(hand + [0.0, 0.0, 0.1]))
+    assert bpy.ops.ergoreach.bake_reach(
+        source="TARGET", target="Up", weights="CUSTOM", custom=(1, 1, 1, 1)
+    ) == {"FINISHED"}
+    scene.frame_set(1 + 24)
+    np.testing.assert_allclose(evaluated_wrist(obj), hand + [0.0, 0.0, 0.1], atol=0.005)
+
+
+def test_new_action_unless_replace(scene):
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "T", (-0.25, -0.45, 1.0))
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="T")
+    first = obj.animation_data.action
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="T", frame_start=40)
+    second = obj.animation_data.action
+    assert second != first and first.use_fake_user and first.name in bpy.data.actions
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="T", frame_start=80, replace=True)
+    assert obj.animation_data.action == second
+
+
+# --- strategies, API, command line -----------------------------------------------------------------
+
+
+def test_strategies_save_export_import(scene, trial_file, tmp_path):
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    bpy.ops.ergoreach.fit_weights()
+    assert bpy.ops.ergoreach.save_strategy(name="Mine") == {"FINISHED"}
+    assert "Mine" in [s.name for s in workflow.saved_strategies()]
+    out = tmp_path / "strategies.json"
+    assert bpy.ops.ergoreach.export_strategies(filepath=str(out)) == {"FINISHED"}
+    data = json.loads(out.read_text())
+    assert data["format"] == "ergoreach-strategies" and data["strategies"][-1]["name"] == "Mine"
+    data["strategies"].append({"name": "Imported", "weights": [2, 2, 1, 1, 1, 1, 1]})
+    out.write_text(json.dumps(data))
+    assert bpy.ops.ergoreach.import_strategies(filepath=str(out)) == {"FINISHED"}
+    bpy.context.view_layer.objects.active = bpy.data.objects[scene.ergoreach.trials[0].mannequin]
+    add_target(scene, "T", (0.0, 0.0, 0.0))
+    t = bpy.data.objects["T"]
+    m = bpy.context.view_layer.objects.active
+    from ergoreach.addon import convert
+
+    t.location = tuple(
+        evaluated_wrist(m) + convert.model_to_world_matrix(m)[:3, :3] @ [0.0, 0.15, 0.1]
+    )
+    assert bpy.ops.ergoreach.bake_reach(
+        source="TARGET", target="T", weights="SAVED", strategy="Imported"
+    ) == {"FINISHED"}
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    with pytest.raises(RuntimeError, match="not an ErgoReach strategies file"):
+        bpy.ops.ergoreach.import_strategies(filepath=str(bad))
+
+
+def test_console_api_in_three_lines(scene, trial_file):
+    from ergoreach.addon import api
+
+    name = api.import_trial(str(trial_file))
+    result = api.fit()
+    assert result["trial"] == name and len(result["weights"]) == 7 and result["predicted_action"]
+    add_target(scene, "Target", (0.0, 0.0, 0.0))
+    obj = bpy.data.objects[scene.ergoreach.trials[name].mannequin]
+    bpy.context.view_layer.objects.active = obj
+    from ergoreach.addon import convert
+
+    bpy.data.objects["Target"].location = tuple(
+        convert.model_to_world_matrix(obj)[:3, :3] @ [0.0, 0.2, 0.1] + evaluated_wrist(obj)
+    )
+    action = api.bake(target="Target", duration=0.8, weights="TRIAL")
+    assert action.name.endswith("reach")
+    with pytest.raises(api.ErgoReachError):
+        api.bake(target="Missing")
+
+
+def test_command_line_bake_and_fit(scene, tmp_path, trial_file, capsys):
+    from ergoreach.addon import command
+
+    bpy.ops.ergoreach.add_mannequin()
+    assert command.main(["bake", "--target", "-0.3,-0.4,0.9", "--render", "1"]) == 2
+    assert "no active camera" in capsys.readouterr().err
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    cam.location = (-2.0, -2.5, 1.2)
+    scene.camera = cam
+    scene.render.resolution_x = scene.render.resolution_y = 32
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    targets = tmp_path / "targets.csv"
+    targets.write_text("name,x,y,z,duration\nnear,-0.25,-0.45,1.0,0.8\nfar,-0.1,-0.55,1.1,1.0\n")
+    out = tmp_path / "baked.blend"
+    code = command.main(["bake", "--targets", str(targets), "--target", "-0.3,-0.4,0.9", "--out", str(out),
+                         "--render", "last", "--render-dir", str(tmp_path / "frames")])  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert text.count("baked ") == 3 and out.exists() and list((tmp_path / "frames").glob("*.png"))
+    assert text.count("into Mannequin reach.001 ") == 3  # one action, three reaches
+    summary = tmp_path / "summary.csv"
+    assert command.main(["fit", str(trial_file), str(trial_file), "--out", str(summary)]) == 0
+    assert summary.read_text().count("trial,") == 2
+    assert command.main(["bake", "--target", "Nowhere"]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert command.main(["nonsense"]) == 2
+
+
+def test_cli_command_is_registered(ergoreach):
+    from ergoreach.addon import command
+
+    assert command._handle is not None
