@@ -51,6 +51,7 @@ build: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
 	$(PY) bench/bench_fit.py
+	$(PY) bench/bench_blender.py
 
 clean:
 	rm -rf $(VENV) $(VENV42) out dist build wheels .pytest_cache .mypy_cache .ruff_cache

@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -429,3 +430,20 @@ def test_cli_command_is_registered(ergoreach):
     from ergoreach.addon import command
 
     assert command._handle is not None
+
+
+def test_demo_scene(ergoreach, tmp_path):
+    from ergoreach.addon import convert, demo
+
+    summary = demo.run(tmp_path, samples=1, size=48, frames=1)
+    assert (tmp_path / "demo.blend").exists() and all(Path(p).exists() for p in summary["frames"])
+    assert summary["criteria"]["C1"] < 1.0 and len(summary["baked"]) == 2
+    scene = bpy.context.scene
+    obj = bpy.data.objects[scene.ergoreach.trials[0].mannequin]
+    assert [b[0] for b in summary["baked"]] == ["button", "shelf"]
+    for key, _start, end, err in summary["baked"]:
+        assert err < 1e-3
+        scene.frame_set(end)
+        target = np.array(bpy.data.objects[f"Target {key}"].matrix_world.translation)
+        assert np.linalg.norm(evaluated_wrist(obj) - target) < 0.005, key
+    assert convert.load_array(scene.ergoreach.trials[0], "theta").shape[1] == 7
