@@ -169,3 +169,20 @@ def test_register_unregister_register(ergoreach, scene):
         ergoreach.register()
     assert hasattr(bpy.types.Object, "ergoreach") and hasattr(bpy.types, "ERGOREACH_PT_mannequin")
     assert bpy.ops.ergoreach.add_mannequin() == {"FINISHED"}
+
+
+def test_every_operators_poll_on_an_empty_scene(scene):
+    ops = bpy.ops.ergoreach
+    assert ops.add_mannequin.poll() and ops.import_trial.poll() and ops.bake_reach.poll()
+    assert not ops.fit_weights.poll()  # nothing to fit before a trial is imported
+    assert (
+        ops.save_strategy.poll() and ops.export_strategies.poll() and ops.import_strategies.poll()
+    )
+    assert ops.show_action.poll()
+    # the ones that need more than an empty scene say what is missing
+    with pytest.raises(RuntimeError, match="no mannequin"):
+        ops.bake_reach(source="TARGET", target="x")
+    with pytest.raises(RuntimeError, match="no trial"):
+        ops.show_action()
+    with pytest.raises(RuntimeError, match="no strategies saved|no trial"):
+        ops.save_strategy(name="x")
