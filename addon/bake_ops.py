@@ -15,6 +15,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core.errors import ErgoReachError
 from . import ids, workflow
+from .reporting import reports_errors
 
 SOURCE_ITEMS = (("TARGET", "Target Object", "Minimum-jerk reach from the hand to an object's location"),
                 ("OBJECT_PATH", "Object Path", "Follow an animated object's path over a frame range"),
@@ -68,20 +69,17 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
     def poll(cls, context) -> bool:
         return context.mode == "OBJECT"
 
+    @reports_errors
     def execute(self, context):
-        try:
-            action, pred, described = workflow.bake_reach(
-                context, mannequin=self.mannequin or None, source=self.source, target=self.target,
-                duration=self.duration, frame_start=None if self.frame_start < 0 else self.frame_start,
-                path_frame_start=None if self.path_frame_start < 0 else self.path_frame_start,
-                path_frame_end=None if self.path_frame_end < 0 else self.path_frame_end,
-                weights=self.weights, preset=self.preset, trial=self.trial or None,
-                custom=tuple(self.custom), strategy=self.strategy, closed_loop=self.closed_loop,
-                replace=self.replace, allow_clamp=self.allow_clamp,
-            )  # fmt: skip
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        action, pred, described = workflow.bake_reach(
+            context, mannequin=self.mannequin or None, source=self.source, target=self.target,
+            duration=self.duration, frame_start=None if self.frame_start < 0 else self.frame_start,
+            path_frame_start=None if self.path_frame_start < 0 else self.path_frame_start,
+            path_frame_end=None if self.path_frame_end < 0 else self.path_frame_end,
+            weights=self.weights, preset=self.preset, trial=self.trial or None,
+            custom=tuple(self.custom), strategy=self.strategy, closed_loop=self.closed_loop,
+            replace=self.replace, allow_clamp=self.allow_clamp,
+        )  # fmt: skip
         for w in pred.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, f"Baked {len(pred.theta)} frames into {action.name} ({described}); "
@@ -104,20 +102,17 @@ class ERGOREACH_OT_save_strategy(bpy.types.Operator):
         name="Custom Weights", size=4, default=(1.0, 1.0, 1.0, 1.0), min=1e-6
     )
 
+    @reports_errors
     def execute(self, context):
         from ..core.strategies import Strategy
 
-        try:
-            mode = "CUSTOM" if self.use_custom else "TRIAL"
-            w, described = workflow.resolve_weights(
-                context.scene, mode, trial=self.trial or None, custom=tuple(self.custom)
-            )
-            if not self.name.strip():
-                raise ErgoReachError("a strategy needs a name")
-            workflow.save_strategy(Strategy(self.name.strip(), w, described))
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        mode = "CUSTOM" if self.use_custom else "TRIAL"
+        w, described = workflow.resolve_weights(
+            context.scene, mode, trial=self.trial or None, custom=tuple(self.custom)
+        )
+        if not self.name.strip():
+            raise ErgoReachError("a strategy needs a name")
+        workflow.save_strategy(Strategy(self.name.strip(), w, described))
         self.report({"INFO"}, f"Saved strategy {self.name!r} ({described})")
         return {"FINISHED"}
 
@@ -130,17 +125,14 @@ class ERGOREACH_OT_export_strategies(bpy.types.Operator, ExportHelper):
     filename_ext = ".json"
     filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
 
+    @reports_errors
     def execute(self, context):
         from ..core.strategies import save_strategies
 
-        try:
-            strategies = workflow.saved_strategies()
-            if not strategies:
-                raise ErgoReachError("no strategies saved yet: save one first")
-            save_strategies(self.filepath, strategies)
-        except (ErgoReachError, OSError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        strategies = workflow.saved_strategies()
+        if not strategies:
+            raise ErgoReachError("no strategies saved yet: save one first")
+        save_strategies(self.filepath, strategies)
         self.report({"INFO"}, f"Wrote {len(strategies)} strategies to {self.filepath}")
         return {"FINISHED"}
 
@@ -152,16 +144,13 @@ class ERGOREACH_OT_import_strategies(bpy.types.Operator, ImportHelper):
     bl_label = "Import Strategies"
     filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
 
+    @reports_errors
     def execute(self, context):
         from ..core.strategies import load_strategies
 
-        try:
-            incoming = load_strategies(self.filepath)
-            for s in incoming:
-                workflow.save_strategy(s)
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        incoming = load_strategies(self.filepath)
+        for s in incoming:
+            workflow.save_strategy(s)
         self.report({"INFO"}, f"Imported {len(incoming)} strategies")
         return {"FINISHED"}
 
@@ -170,11 +159,4 @@ classes = (ERGOREACH_OT_bake_reach, ERGOREACH_OT_save_strategy, ERGOREACH_OT_exp
            ERGOREACH_OT_import_strategies)  # fmt: skip
 
 
-def register() -> None:
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -148,20 +148,11 @@ def _bake(args) -> int:
 
 
 def _fit(args) -> int:
-    from ..core.batch import fit_many, summarise, summary_table, write_summary_csv
+    from ..core.batch import run_batch
     from ..core.trials import TrialOptions
 
-    items = fit_many(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
-                     trial_options=TrialOptions(max_gap=args.max_gap))  # fmt: skip
-    for it in items:
-        if it.error:
-            print(f"warning: {it.name}: {it.error}", file=sys.stderr)
-    if all(it.result is None for it in items):
-        raise ErgoReachError("no trial could be fitted (see the warnings above)")
-    summary = summarise(items)
-    print(summary_table(summary))
-    write_summary_csv(args.out, items, summary)
-    print(f"wrote {args.out}")
+    run_batch(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
+              trial_options=TrialOptions(max_gap=args.max_gap), out=args.out)  # fmt: skip
     return 0
 
 

@@ -9,6 +9,7 @@ from ..core.errors import ErgoReachError
 from ..core.linkage import Linkage
 from . import ids, rig
 from .properties import SEX_ITEMS
+from .reporting import reports_errors
 
 
 class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
@@ -35,23 +36,20 @@ class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
     def poll(cls, context) -> bool:
         return context.mode == "OBJECT"
 
+    @reports_errors
     def execute(self, context):
-        try:
-            lengths = (self.l1, self.l2, self.l3, self.l4)
-            if any(lengths):
-                if not all(lengths):
-                    raise ErgoReachError(
-                        "give all four link lengths l1-l4, or none to scale from the stature"
-                    )
-                linkage = Linkage(*lengths, **({"alpha": self.alpha} if self.alpha else {}))
-            else:
-                linkage = Linkage.from_stature(self.stature, self.sex, alpha=self.alpha or None)
-            obj = rig.build_mannequin(
-                context, linkage, self.stature, self.sex, self.seat_height, self.name
-            )
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        lengths = (self.l1, self.l2, self.l3, self.l4)
+        if any(lengths):
+            if not all(lengths):
+                raise ErgoReachError(
+                    "give all four link lengths l1-l4, or none to scale from the stature"
+                )
+            linkage = Linkage(*lengths, **({"alpha": self.alpha} if self.alpha else {}))
+        else:
+            linkage = Linkage.from_stature(self.stature, self.sex, alpha=self.alpha or None)
+        obj = rig.build_mannequin(
+            context, linkage, self.stature, self.sex, self.seat_height, self.name
+        )
         context.scene.ergoreach.last_mannequin = obj.name
         self.report({"INFO"}, f"Added {obj.name}: l1 {linkage.l1:.3f}, l2 {linkage.l2:.3f}, "
                               f"l3 {linkage.l3:.3f}, l4 {linkage.l4:.3f} m")  # fmt: skip
@@ -65,13 +63,14 @@ def _menu_add(self, context) -> None:
 classes = (ERGOREACH_OT_add_mannequin,)
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register() -> None:
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.VIEW3D_MT_armature_add.append(_menu_add)
 
 
 def unregister() -> None:
     bpy.types.VIEW3D_MT_armature_add.remove(_menu_add)
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

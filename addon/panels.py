@@ -9,14 +9,19 @@ import bpy
 from . import ids
 
 
-class ERGOREACH_PT_mannequin(bpy.types.Panel):
+class _Sidebar:
+    """Where every ErgoReach panel lives: the 3D viewport's sidebar, tab ErgoReach."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ids.PANEL_CATEGORY
+
+
+class ERGOREACH_PT_mannequin(_Sidebar, bpy.types.Panel):
     """The active mannequin's anthropometry and seven angles"""
 
     bl_label = "Mannequin"
     bl_idname = "ERGOREACH_PT_mannequin"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ids.PANEL_CATEGORY
 
     def draw(self, context):
         layout = self.layout
@@ -36,14 +41,11 @@ class ERGOREACH_PT_mannequin(bpy.types.Panel):
             box.prop(p, f"theta{i}")
 
 
-class ERGOREACH_PT_trials(bpy.types.Panel):
+class ERGOREACH_PT_trials(_Sidebar, bpy.types.Panel):
     """Imported trials and their fits"""
 
     bl_label = "Trials"
     bl_idname = "ERGOREACH_PT_trials"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ids.PANEL_CATEGORY
 
     def draw(self, context):
         layout = self.layout
@@ -73,14 +75,11 @@ class ERGOREACH_PT_trials(bpy.types.Panel):
             box.operator(ids.SAVE_STRATEGY, icon="FILE_TICK").trial = item.name
 
 
-class ERGOREACH_PT_bake(bpy.types.Panel):
+class ERGOREACH_PT_bake(_Sidebar, bpy.types.Panel):
     """Baking reaches onto the active mannequin"""
 
     bl_label = "Bake Reach"
     bl_idname = "ERGOREACH_PT_bake"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ids.PANEL_CATEGORY
 
     def draw(self, context):
         layout = self.layout
@@ -105,11 +104,4 @@ class ERGOREACH_PT_bake(bpy.types.Panel):
 classes = (ERGOREACH_PT_mannequin, ERGOREACH_PT_trials, ERGOREACH_PT_bake)
 
 
-def register() -> None:
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

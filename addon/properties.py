@@ -131,9 +131,11 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
 classes = (ERGOREACH_PG_object, ERGOREACH_PG_trial, ERGOREACH_PG_scene)
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register() -> None:
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.Object.ergoreach = PointerProperty(type=ERGOREACH_PG_object)
     bpy.types.Scene.ergoreach = PointerProperty(type=ERGOREACH_PG_scene)
 
@@ -141,5 +143,4 @@ def register() -> None:
 def unregister() -> None:
     del bpy.types.Scene.ergoreach
     del bpy.types.Object.ergoreach
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

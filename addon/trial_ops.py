@@ -10,6 +10,7 @@ from bpy_extras.io_utils import ImportHelper
 
 from ..core.errors import ErgoReachError
 from . import ids, workflow
+from .reporting import reports_errors
 
 PRESET_ITEMS = (("auto", "Automatic", "The first preset whose labels the file has"),
                 ("paper", "Paper", "R_ASIS, L_ASIS, SUPRASTERNALE, R_ACROMION, R_ELBOW, R_WRIST"),
@@ -69,16 +70,13 @@ class ERGOREACH_OT_import_trial(bpy.types.Operator, ImportHelper):
             return self.execute(context)
         return ImportHelper.invoke(self, context, event)
 
+    @reports_errors
     def execute(self, context):
-        try:
-            item, warnings = workflow.import_trial(
-                context, self.filepath, markers=self.markers, mapping=self.mapping, side=self.side,
-                segment=self.segment, filter_hz=self.filter_hz, max_gap=self.max_gap, cut=self.cut,
-                adjust_scene=self.adjust_scene,
-            )  # fmt: skip
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        item, warnings = workflow.import_trial(
+            context, self.filepath, markers=self.markers, mapping=self.mapping, side=self.side,
+            segment=self.segment, filter_hz=self.filter_hz, max_gap=self.max_gap, cut=self.cut,
+            adjust_scene=self.adjust_scene,
+        )  # fmt: skip
         for w in warnings:
             self.report({"WARNING"}, w)
         self.report(
@@ -123,13 +121,10 @@ class ERGOREACH_OT_fit_weights(bpy.types.Operator):
         return {"scenario": self.scenario, "criterion": self.criterion, "method": self.method,
                 "seed": self.seed, "starts": self.starts}  # fmt: skip
 
+    @reports_errors
     def execute(self, context):
         """Synchronous: scripts and background mode."""
-        try:
-            item, result = workflow.fit_trial(context, self.trial or None, **self._options())
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        item, result = workflow.fit_trial(context, self.trial or None, **self._options())
         self._report_result(item, result)
         return {"FINISHED"}
 
@@ -227,14 +222,11 @@ class ERGOREACH_OT_show_action(bpy.types.Operator):
         name="Motion", items=(("MEASURED", "Measured", ""), ("PREDICTED", "Predicted", ""))
     )
 
+    @reports_errors
     def execute(self, context):
         from . import convert
 
-        try:
-            item = workflow.find_trial(context.scene, self.trial or None)
-        except ErgoReachError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        item = workflow.find_trial(context.scene, self.trial or None)
         name = item.measured_action if self.which == "MEASURED" else item.predicted_action
         obj = bpy.data.objects.get(item.mannequin)
         action = bpy.data.actions.get(name) if name else None
@@ -259,13 +251,14 @@ classes = (
 )
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register() -> None:
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.TOPBAR_MT_file_import.append(_menu_import)
 
 
 def unregister() -> None:
     bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

@@ -183,3 +183,34 @@ def write_summary_csv(
                 shares = row["segment_percent"] if stat == "mean" else [""] * 4
                 w.writerow(["summary", g, g, stat, *[f"{row[c][stat]:.6f}" for c in CRITERIA],
                             *[f"{v:.3f}" if v != "" else "" for v in shares], ""])  # fmt: skip
+
+
+def run_batch(
+    trials: Sequence[ReachProblem | str | Path],
+    criterion: str = "C1",
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    *,
+    jobs: int | None = None,
+    seed: int = 0,
+    trial_options=None,
+    out: str | Path | None = None,
+) -> tuple[list[BatchItem], dict[str, dict]]:
+    """Fit, warn on stderr about each trial that failed, print the Table 2 summary and write
+    it to ``out`` if given. Raises :class:`ErgoReachError` if no trial could be fitted."""
+    import sys
+
+    items = fit_many(
+        trials, criterion, scenario, method, jobs=jobs, seed=seed, trial_options=trial_options
+    )
+    for it in items:
+        if it.error:
+            print(f"warning: {it.name}: {it.error}", file=sys.stderr)
+    if all(it.result is None for it in items):
+        raise ErgoReachError("no trial could be fitted (see the warnings above)")
+    summary = summarise(items)
+    print(summary_table(summary))
+    if out:
+        write_summary_csv(out, items, summary)
+        print(f"wrote {out}")
+    return items, summary

@@ -185,20 +185,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from .batch import fit_many, summarise, summary_table, write_summary_csv
+    from .batch import run_batch
 
-    items = fit_many(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
-                     seed=args.seed, trial_options=trial_options(args))  # fmt: skip
-    for it in items:
-        if it.error:
-            print(f"warning: {it.name}: {it.error}", file=sys.stderr)
-    if all(it.result is None for it in items):
-        raise ErgoReachError("no trial could be fitted (see the warnings above)")
-    summary = summarise(items)
-    print(summary_table(summary))
-    if args.out:
-        write_summary_csv(args.out, items, summary)
-        print(f"wrote {args.out}")
+    items, _ = run_batch(args.trials, args.criterion, args.scenario, args.method, jobs=args.jobs,
+                         seed=args.seed, trial_options=trial_options(args), out=args.out)  # fmt: skip
     if args.plot:
         from .plots import plot_shares
 

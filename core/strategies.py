@@ -76,7 +76,10 @@ def strategy_from_fit(name: str, result: FitResult, source: str = "") -> Strateg
 def save_strategies(path: str | Path, strategies: list[Strategy]) -> None:
     """Write strategies to a JSON file (held angles, with infinite weight, as null)."""
     data = {"format": FORMAT, "version": VERSION, "strategies": [s.as_dict() for s in strategies]}
-    Path(path).write_text(json.dumps(data, indent=2), encoding="utf-8")
+    try:
+        Path(path).write_text(json.dumps(data, indent=2), encoding="utf-8")
+    except OSError as exc:
+        raise ErgoReachError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def load_strategies(path: str | Path) -> list[Strategy]:
