@@ -31,10 +31,6 @@ def model_to_armature(points: np.ndarray, pelvis_height: float) -> np.ndarray:
     return np.asarray(points, dtype=float) @ Q.T + np.array([0.0, 0.0, pelvis_height])
 
 
-def armature_to_model(points: np.ndarray, pelvis_height: float) -> np.ndarray:
-    return (np.asarray(points, dtype=float) - np.array([0.0, 0.0, pelvis_height])) @ Q
-
-
 def model_to_world_matrix(obj) -> np.ndarray:
     """4x4 matrix taking homogeneous model-frame points of mannequin ``obj`` to world space."""
     m = np.eye(4)

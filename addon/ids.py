@@ -8,7 +8,6 @@ CLAVICLE = "shoulder.R"
 UPPER_ARM = "upper_arm.R"
 FOREARM = "forearm.R"
 HAND = "hand.R"
-CHAIN = (SPINE, CLAVICLE, UPPER_ARM, FOREARM, HAND)
 PANEL_CATEGORY = "ErgoReach"
 IMPORT_TRIAL = "ergoreach.import_trial"
 FIT_WEIGHTS = "ergoreach.fit_weights"

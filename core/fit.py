@@ -434,18 +434,12 @@ def fit_fast(
     prior_log = None
     if prior is not None and prior_strength > 0:
         pw = np.asarray(prior, dtype=float).ravel()
+        if pw.shape == (4,) and len(sc.names) != 4:
+            pw = expand_weights(pw)  # segment weights to per-angle weights
         if pw.shape == (7,) and len(sc.names) != 7:
-            pw = np.array(
-                [
-                    np.mean(pw[[i for i in range(7) if sc.groups[i] == g]])
-                    for g in range(len(sc.names))
-                ]
-            )
-        pw = (
-            expand_weights(pw)[[0, 2, 3, 5]]
-            if pw.shape == (4,) and len(sc.names) == 7 and False
-            else pw
-        )
+            # per-angle weights to the scenario's groups: the mean within each group
+            groups = range(len(sc.names))
+            pw = np.array([np.mean(pw[[i for i in range(7) if sc.groups[i] == g]]) for g in groups])
         if pw.shape != (len(sc.names),) or not np.all(pw > 0):
             raise FitError(f"prior needs {len(sc.names)} positive weights for groups {sc.names}")
         prior_log = np.log(pw[free])
@@ -555,11 +549,8 @@ def fit_fast(
             "identified by this trial"
         )
     on_bound = []
-    if (
-        np.ptp(np.concatenate([best_x, fixed_logs])) >= hi * 0.999
-        if len(best_x) > 1 or fixed_logs
-        else False
-    ):
+    all_logs = np.concatenate([best_x, fixed_logs])
+    if len(all_logs) > 1 and np.ptp(all_logs) >= hi * 0.999:  # the weights span the whole range
         for g, xv in zip(free, best_x):
             if xv <= lo_b[0] + 1e-3 * hi or xv >= hi_b[0] - 1e-3 * hi:
                 on_bound.append(sc.names[g])

@@ -65,10 +65,6 @@ def resample_path(times: ArrayLike, path: ArrayLike, rate: float) -> tuple[NDArr
     return new_t, spline(new_t)
 
 
-def path_length(path: ArrayLike) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(np.asarray(path, dtype=float), axis=0), axis=1)))
-
-
 def resample_by_arclength(path: ArrayLike, n: int) -> NDArray[np.float64]:
     """``n`` points along a polyline (T, 3) at minimum-jerk spacing in arc length."""
     p = np.asarray(path, dtype=float)

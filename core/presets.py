@@ -36,10 +36,6 @@ ARM_LANDMARKS = ("R_ACROMION", "R_ELBOW", "R_WRIST")
 AXES = {"x": 0, "y": 1, "z": 2}
 
 
-def preset_names() -> tuple[str, ...]:
-    return tuple(PRESETS)
-
-
 def _preset(name: str, side: str) -> dict[str, str]:
     if name not in PRESETS:
         raise MarkerError(f"unknown marker preset {name!r}; presets: {', '.join(PRESETS)}, auto")

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ErgoReachError
-from .fit import FitResult, segment_percent
+from .fit import segment_percent
 from .predict import expand_weights
 
 FORMAT = "ergoreach-strategies"
@@ -66,11 +66,6 @@ def preset(name: str) -> Strategy:
     if key not in PRESETS:
         raise ErgoReachError(f"unknown strategy preset {name!r}; presets: {', '.join(PRESETS)}")
     return PRESETS[key]
-
-
-def strategy_from_fit(name: str, result: FitResult, source: str = "") -> Strategy:
-    return Strategy(name, np.asarray(result.weights, dtype=float), source or f"{result.method} fit on {result.criterion}",
-                    dict(result.criteria))  # fmt: skip
 
 
 def save_strategies(path: str | Path, strategies: list[Strategy]) -> None:

@@ -201,6 +201,16 @@ def test_prior_pulls_towards_a_strategy_and_states_its_cost(noisy_trials):
     assert note and f"{pulled.value:.3f} with it" in note[0]
 
 
+def test_prior_of_segment_weights_for_the_seven_angle_scenario(noisy_trials):
+    prob = noisy_trials[6]
+    free = fit_fast(prob, "C1", "7")
+    pulled = fit_fast(prob, "C1", "7", prior=[1.0, 1.0, 1.0, 1.0], prior_strength=5.0)
+    assert np.ptp(np.log(pulled.weights)) < np.ptp(np.log(free.weights))
+    assert any("prior costs" in n for n in pulled.notes)
+    with pytest.raises(FitError, match="prior needs"):
+        fit_fast(prob, "C1", "4", prior=[1.0, 2.0], prior_strength=1.0)
+
+
 def test_fast_fitter_is_seeded(noisy_trials):
     a = fit_fast(noisy_trials[1], "C1", rng=3)
     b = fit_fast(noisy_trials[1], "C1", rng=3)
