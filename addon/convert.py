@@ -31,12 +31,16 @@ def model_to_armature(points: np.ndarray, pelvis_height: float) -> np.ndarray:
     return np.asarray(points, dtype=float) @ Q.T + np.array([0.0, 0.0, pelvis_height])
 
 
-def model_to_world_matrix(obj) -> np.ndarray:
-    """4x4 matrix taking homogeneous model-frame points of mannequin ``obj`` to world space."""
+def _model_to_armature_matrix(pelvis_height: float) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = Q
-    m[2, 3] = obj.ergoreach.pelvis_height
-    return np.array(obj.matrix_world) @ m
+    m[2, 3] = pelvis_height
+    return m
+
+
+def model_to_world_matrix(obj) -> np.ndarray:
+    """4x4 matrix taking homogeneous model-frame points of mannequin ``obj`` to world space."""
+    return np.array(obj.matrix_world) @ _model_to_armature_matrix(obj.ergoreach.pelvis_height)
 
 
 def bone_frames_rest(alpha: float) -> dict[str, np.ndarray]:
@@ -64,30 +68,8 @@ def clavicle_axis(alpha: float) -> tuple[float, float, float]:
     return (-math.sin(alpha), math.cos(alpha), 0.0)
 
 
-def set_angles(obj, theta) -> None:
-    """Pose mannequin ``obj`` at the seven angles ``theta`` (7,) in radians."""
-    t = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
-    if len(t) != 7:
-        raise ValueError(f"need 7 angles, got {len(t)}")
-    pb = obj.pose.bones
-    pb[ids.SPINE].rotation_euler = (t[0], 0.0, -t[1])
-    ax = clavicle_axis(obj.ergoreach.alpha)
-    pb[ids.CLAVICLE].rotation_axis_angle = (t[2], *ax)
-    pb[ids.UPPER_ARM].rotation_euler = (t[3], 0.0, t[4])
-    pb[ids.FOREARM].rotation_euler = (t[6], 0.0, t[5])
-
-
-def get_angles(obj) -> np.ndarray:
-    """The seven angles (7,) rad of mannequin ``obj``'s current pose (not the evaluated one)."""
-    pb = obj.pose.bones
-    s = pb[ids.SPINE].rotation_euler
-    c = pb[ids.CLAVICLE].rotation_axis_angle
-    u = pb[ids.UPPER_ARM].rotation_euler
-    f = pb[ids.FOREARM].rotation_euler
-    return np.array([s[0], -s[2], c[0], u[0], u[2], f[2], f[0]], dtype=float)
-
-
-#: (bone, data path, array index, sign) of each angle, for keyframes and drivers.
+#: (bone, data path, array index, sign) of each angle: the one table that maps the seven angles
+#: onto the pose bones, for posing, reading and keyframes.
 ANGLE_CHANNELS = (
     (ids.SPINE, "rotation_euler", 0, 1.0),
     (ids.SPINE, "rotation_euler", 2, -1.0),
@@ -97,6 +79,29 @@ ANGLE_CHANNELS = (
     (ids.FOREARM, "rotation_euler", 2, 1.0),
     (ids.FOREARM, "rotation_euler", 0, 1.0),
 )
+
+
+def set_angles(obj, theta) -> None:
+    """Pose mannequin ``obj`` at the seven angles ``theta`` (7,) in radians."""
+    t = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
+    if len(t) != 7:
+        raise ValueError(f"need 7 angles, got {len(t)}")
+    # Locked components stay 0; the clavicle's axis-angle keeps its axis on Z1.
+    values: dict[tuple[str, str], list[float]] = {
+        (ids.CLAVICLE, "rotation_axis_angle"): [0.0, *clavicle_axis(obj.ergoreach.alpha)]
+    }
+    for (bone, prop, index, sign), v in zip(ANGLE_CHANNELS, t):
+        values.setdefault((bone, prop), [0.0, 0.0, 0.0])[index] = sign * v
+    for (bone, prop), v in values.items():
+        setattr(obj.pose.bones[bone], prop, v)
+
+
+def get_angles(obj) -> np.ndarray:
+    """The seven angles (7,) rad of mannequin ``obj``'s current pose (not the evaluated one)."""
+    pb = obj.pose.bones
+    return np.array(
+        [sign * getattr(pb[bone], prop)[index] for bone, prop, index, sign in ANGLE_CHANNELS]
+    )
 
 
 def evaluated_bone_head_world(obj, bone: str, depsgraph) -> np.ndarray:
@@ -245,10 +250,14 @@ def model_frame_world(
 
 def place_mannequin(obj, model_to_world: np.ndarray) -> None:
     """Move and turn mannequin ``obj`` so that its model frame is ``model_to_world``."""
-    arm = np.eye(4)
-    arm[:3, :3] = Q
-    arm[2, 3] = obj.ergoreach.pelvis_height
+    arm = _model_to_armature_matrix(obj.ergoreach.pelvis_height)
     obj.matrix_world = matrix_from_numpy(np.asarray(model_to_world) @ np.linalg.inv(arm))
+
+
+def model_to_world(obj, points) -> np.ndarray:
+    """Model-frame points (..., 3) of mannequin ``obj`` in world space."""
+    m = model_to_world_matrix(obj)
+    return np.asarray(points, dtype=float) @ m[:3, :3].T + m[:3, 3]
 
 
 def world_to_model(obj, points) -> np.ndarray:

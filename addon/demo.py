@@ -40,7 +40,7 @@ def build_workstation(scene, mannequin) -> dict:
     m = convert.model_to_world_matrix(mannequin)
 
     def at(p):  # model frame (X right, Y forward, Z up at L5/S1) to world
-        return tuple((m @ np.append(np.asarray(p, float), 1.0))[:3])
+        return tuple(convert.model_to_world(mannequin, p))
 
     floor_z = -mannequin.ergoreach.pelvis_height
     seat = mannequin.ergoreach.seat_height
@@ -90,10 +90,8 @@ def build_workstation(scene, mannequin) -> dict:
 
 
 def setup_render(scene, mannequin, samples: int, size: int) -> None:
-    m = convert.model_to_world_matrix(mannequin)
-
     def at(p):
-        return np.asarray((m @ np.append(np.asarray(p, float), 1.0))[:3])
+        return convert.model_to_world(mannequin, p)
 
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
