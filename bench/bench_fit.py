@@ -47,10 +47,56 @@ def run_dual_annealing(prob, criterion: str, seed: int):
     return time.perf_counter() - t0, obj.evaluations, float(res.fun)
 
 
+def resampled(path: np.ndarray, frames: int) -> np.ndarray:
+    """The path at ``frames`` evenly spaced samples (linear interpolation)."""
+    t = np.linspace(0.0, len(path) - 1.0, frames)
+    return np.stack([np.interp(t, np.arange(len(path)), path[:, k]) for k in range(3)], axis=1)
+
+
+def time_table(n: int = 12) -> None:
+    """The default fit against the paper's 2000 annealing iterations on the same trial, at 25
+    and 150 frames: per trial the ratio of their times, then medians (issue 12's target: at
+    most 0.04x at 25 frames and 0.1x at 150)."""
+    L = Linkage.from_stature(1.75)
+    paths = protocol_paths(L)
+    print("default fit (C1) vs anneal C1 2000 it., same trial; medians over", n, "trials")
+    head = (f"{'frames':>6} {'method':<26} {'time ms':>9} {'evals':>7} {'anneal ms':>10} "
+            f"{'ratio':>7} {'C1 vs anneal':>13}")  # fmt: skip
+    print(head)
+    print("-" * len(head))
+    for frames in (25, 150):
+        probs = [synthetic_reach(L, resampled(paths[i % 12].path, frames), W, noise_deg=0.5,
+                                 rng=300 + i) for i in range(n)]  # fmt: skip
+        ann_t, ann_v = [], []
+        for p in probs:
+            t0 = time.perf_counter()
+            a = anneal(p, "C1", early_stop=False, rng=0)
+            ann_t.append(time.perf_counter() - t0)
+            ann_v.append(a.value)
+        for name, opts in (("fast (exact derivatives)", {}),
+                           ("fast before (finite diff.)", {"derivatives": "finite"})):  # fmt: skip
+            times, evals, rel = [], [], []
+            for p, av in zip(probs, ann_v):
+                t0 = time.perf_counter()
+                r = fit_fast(p, "C1", **opts)
+                times.append(time.perf_counter() - t0)
+                evals.append(r.evaluations)
+                rel.append(r.value / av)
+            ratio = statistics.median([t / a for t, a in zip(times, ann_t)])
+            print(f"{frames:>6} {name:<26} {statistics.median(times) * 1e3:>9.1f} "
+                  f"{statistics.median(evals):>7.0f} {statistics.median(ann_t) * 1e3:>10.1f} "
+                  f"{ratio:>6.3f}x {statistics.median(rel):>13.3f}")  # fmt: skip
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batch", type=int, default=1000)
+    ap.add_argument("--times-only", action="store_true", help="only the time table")
     args = ap.parse_args()
+    time_table()
+    if args.times_only:
+        return
     probs = trials(12)
     methods = {
         "anneal C3 (paper, 2000 it.)": ("C3", lambda p: anneal(p, "C3", early_stop=False, rng=0)),

@@ -4,10 +4,11 @@ Two methods:
 
 * :func:`anneal`: simulated annealing exactly as the paper's Appendix B (MODEL.md section 5),
   every constant a parameter with the paper's value as its default;
-* :func:`fit_fast`: bounded least squares on the log-weights from several seeded starts, then
-  a short derivative-free polish on the criterion itself. The paper held that gradient methods
-  do not apply; they do, since C1 and C3 are means of residuals of a smooth function of the
-  weights (C2 too, one step at a time).
+* :func:`fit_fast`: a screen of many candidates evaluated at once, then local solves of the
+  criterion itself from the best distinct ones, with the exact derivatives of the recursion
+  (``core.sensitivity``). The paper held that gradient methods do not apply; they do, since
+  C1 and C3 are means of absolute residuals of a smooth function of the weights (C2 too, one
+  step at a time).
 
 Only weight ratios matter. :class:`Scenario` says which angles share a weight (the paper's four
 segment weights, seven per-angle weights, or any grouping), which are held still (infinite
@@ -18,17 +19,20 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import differential_evolution, least_squares, minimize
+from scipy.stats import qmc
 
 from .criteria import CRITERIA, PAPER_THRESHOLDS, ReachProblem
 from .errors import FitError
 from .kinematics import SEGMENT_NAMES, SEGMENT_OF_ANGLE
 from .predict import expand_weights
+from .sensitivity import one_step_batch, open_loop_batch, open_loop_sensitivity, step_derivatives
 
 #: Largest ratio between two fitted weights in :func:`fit_fast` (documented range 1:1000).
 RATIO_RANGE = 1000.0
@@ -170,6 +174,8 @@ class FitResult:
     unidentified: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     history: dict[str, NDArray[np.float64]] | None = None
+    #: Only one of several starts reached the optimum: a better one may exist.
+    possibly_local: bool = False
 
     def as_dict(self) -> dict:
         """A JSON-ready summary (``inf``/``nan`` become ``None``)."""
@@ -204,6 +210,7 @@ class FitResult:
             "on_bound": list(self.on_bound),
             "unidentified": list(self.unidentified),
             "notes": list(self.notes),
+            "possibly_local": self.possibly_local,
         }
         if self.starts:
             out["starts"] = list(self.starts)
@@ -453,9 +460,15 @@ def _prior_log(sc: Scenario, prior: ArrayLike | None, prior_strength: float) -> 
     return np.log(pw[list(sc.free_groups)])
 
 
+#: The reweighting floor, as a fraction of the mean |error|: first and last (see descend).
+EPS_START, EPS_END, EPS_SHRINK = 0.5, 1e-4, 0.25
+
+
 class _FastObjective:
-    """The fast fitter's objective on the free log-weights ``x``: residuals for least squares,
-    the penalised criterion, one least-squares solve and the Nelder-Mead polish."""
+    """The fast fitter's objective on the free log-weights ``x``: the penalised criterion, the
+    residuals and their exact Jacobian (``core.sensitivity``), a batched screen of many
+    candidates, the local solve, and the older least-squares solve and Nelder-Mead polish that
+    fits within a range of motion still use (its steps have no closed-form derivative)."""
 
     def __init__(self, obj: _Objective, sc: Scenario, lo: NDArray, hi: NDArray,
                  fixed_logs: list[float], prior_log: NDArray | None, prior_strength: float,
@@ -465,6 +478,10 @@ class _FastObjective:
         self.polish_on = polish
         self.k = len(lo)
         self.size = len(obj.residuals(self.weights((lo + hi) / 2)))
+        free = sc.free_groups
+        #: (7, k): angle i's log-weight moves with free parameter j
+        self.groups = np.array([[1.0 if g == f else 0.0 for f in free] for g in sc.groups])
+        self.exact = obj.problem.limits is None  # the sensitivities know no active set
 
     def weights(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.sc.full(np.exp(x))
@@ -472,6 +489,11 @@ class _FastObjective:
     def _prior_gap(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         assert self.prior_log is not None
         return (x - x.mean()) - (self.prior_log - self.prior_log.mean())
+
+    def _prior_term(self, x: NDArray[np.float64]) -> float:
+        if self.prior_log is None:
+            return 0.0
+        return float(np.sum((self.prior_strength * self._prior_gap(x)) ** 2))
 
     def residuals(self, x: NDArray[np.float64], with_prior: bool) -> NDArray[np.float64]:
         r = self.obj.residuals(self.weights(x)) / math.sqrt(self.size)
@@ -484,9 +506,134 @@ class _FastObjective:
     def penalised(self, x: NDArray[np.float64], with_prior: bool) -> float:
         xc = np.clip(x, self.lo, self.hi)
         v = self.obj.value(self.weights(xc))
+        return v + self._prior_term(xc) if with_prior else v
+
+    # -- the exact path: screen, residuals with their Jacobian, iteratively reweighted solve --
+
+    def _q_batch(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``q = 1/w^2`` (M, 7) for candidates X (M, k); 0 for held angles."""
+        logs = np.array([self.weights(x) for x in X])  # (M, groups)
+        w = np.log(logs)
+        z = np.where(np.array(self.sc.groups) >= 0, w[:, np.maximum(self.sc.groups, 0)], np.inf)
+        z = z - np.min(np.where(np.isfinite(z), z, np.inf), axis=1, keepdims=True)
+        return np.exp(-2.0 * z)
+
+    def screen(self, X: NDArray[np.float64], with_prior: bool = True) -> NDArray[np.float64]:
+        """The penalised criterion of each candidate X (M, k), all at once."""
+        p = self.obj.problem
+        q = self._q_batch(X)
+        inc = np.diff(p.hand_path, axis=0)
+        c = self.obj.criterion
+        self.obj.evaluations += len(X)
+        if c == "C2":
+            d = one_step_batch(p.linkage, p.theta[:-1], inc, q)
+            err = d - np.diff(p.theta, axis=0)[None]
+        else:
+            th = open_loop_batch(p.linkage, p.theta[0], inc, q)
+            err = th[:, -1:] - p.theta[-1:] if c == "C3" else th[:, 1:] - p.theta[1:]
+        v = np.mean(np.abs(err), axis=(1, 2)) * _DEG
+        v = np.where(np.isfinite(v), v, np.inf)
         if with_prior and self.prior_log is not None:
-            v += float(np.sum((self.prior_strength * self._prior_gap(xc)) ** 2))
+            v = v + np.array([self._prior_term(x) for x in X])
         return v
+
+    def forward(self, x: NDArray[np.float64]) -> tuple[NDArray, NDArray | None]:
+        """Signed errors r (m,) in degrees whose mean |r| is the criterion, and (for C1 and
+        C3) the predicted trajectory (T, 7) the Jacobian needs."""
+        p = self.obj.problem
+        q = self.sc.q(self.weights(x))
+        self.obj.evaluations += 1
+        if self.obj.criterion == "C2":
+            r = np.array(p.one_step_increments(q)) - np.diff(p.theta, axis=0)
+            th = None
+        else:
+            th = np.array(p.open_loop_q(q))
+            r = th[-1:] - p.theta[-1:] if self.obj.criterion == "C3" else th[1:] - p.theta[1:]
+        r = r.reshape(-1) * _DEG
+        if not np.all(np.isfinite(r)):
+            raise FloatingPointError("diverging prediction")
+        return r, th
+
+    def jacobian(self, x: NDArray[np.float64], th: NDArray | None) -> NDArray[np.float64]:
+        """``dr/dx`` (m, k), exact, for the errors of :meth:`forward` at ``x``."""
+        p = self.obj.problem
+        q = self.sc.q(self.weights(x))
+        inc = np.diff(p.hand_path, axis=0)
+        if th is None:  # C2: one step from each measured posture
+            R = step_derivatives(p.linkage, p.theta[:-1], inc, q)[1] @ self.groups
+        else:
+            S = open_loop_sensitivity(p.linkage, th, inc, q, groups=self.groups)
+            R = S[-1:] if self.obj.criterion == "C3" else S[1:]
+        R = R.reshape(-1, self.k) * _DEG
+        if not np.all(np.isfinite(R)):
+            raise FloatingPointError("diverging prediction")
+        return R
+
+    def _recentre(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Only ratios matter: without fixed weights, centre the logs' range in the box."""
+        if not self.fixed_logs:
+            x = x - (x.max() + x.min()) / 2 + (self.lo[0] + self.hi[0]) / 2
+        return np.clip(x, self.lo, self.hi)
+
+    def descend(self, x0: NDArray[np.float64], with_prior: bool, iterations: int,
+                tol: float = 1e-6, abandon: float = math.inf,
+                ) -> tuple[NDArray[np.float64], float, bool]:  # fmt: skip
+        """Minimise the penalised mean |r| by iteratively reweighted least squares (each
+        step minimises the quadratic majoriser ``sum r^2 / (2 m |r_0|)``) with Levenberg-
+        Marquardt damping and the exact Jacobian. A start still above ``abandon`` after
+        :data:`ABANDON_AFTER` iterations is given up (it is in a worse basin). Returns x,
+        value, converged."""
+        x = self._recentre(np.asarray(x0, dtype=float))
+        try:
+            r, th = self.forward(x)
+            R = self.jacobian(x, th)
+        except FloatingPointError:
+            return x, math.inf, False
+        m = len(r)
+        use_prior = with_prior and self.prior_log is not None
+        v = float(np.mean(np.abs(r))) + (self._prior_term(x) if use_prior else 0.0)
+        mu = 0.0  # plain reweighted steps until one fails
+        for it in range(iterations):
+            a = np.abs(r)
+            # The floor under |r| starts wide and narrows: reweighting with a tight floor from
+            # the start pins residuals that cross zero early and can stall short of the optimum.
+            floor = max(1e-9, float(a.mean()) * max(EPS_END, EPS_START * EPS_SHRINK**it))
+            w = 1.0 / (m * np.maximum(a, floor))
+            H = (R.T * w) @ R
+            g = (R.T * w) @ r
+            if use_prior:
+                P = self.prior_strength * (np.eye(self.k) - 1.0 / self.k)
+                H = H + 2.0 * P.T @ P
+                g = g + 2.0 * P.T @ (self.prior_strength * self._prior_gap(x))
+            scale = np.diag(H) + 1e-12 * (np.trace(H) / self.k + 1e-30)
+            while True:
+                try:
+                    step = np.linalg.solve(H + mu * np.diag(scale), -g)
+                except np.linalg.LinAlgError:
+                    step = np.zeros(self.k)
+                xn = self._recentre(x + step)
+                try:
+                    rn, thn = self.forward(xn)
+                    vn = float(np.mean(np.abs(rn))) + (self._prior_term(xn) if use_prior else 0.0)
+                except FloatingPointError:
+                    vn = math.inf
+                if vn < v:
+                    break
+                mu = max(8.0 * mu, 1e-3)
+                if mu > 1e8:
+                    return x, v, True
+            gain = v - vn
+            x, v, r = xn, vn, rn
+            if it + 1 >= ABANDON_AFTER and v > abandon:
+                return x, v, False
+            mu = mu / 4.0 if mu > 1e-6 else 0.0
+            if gain <= tol * max(v, 1e-12):
+                return x, v, True
+            try:
+                R = self.jacobian(x, thn)
+            except FloatingPointError:
+                return x, v, False
+        return x, v, False
 
     def solve(self, x_init: NDArray[np.float64], with_prior: bool, tol: float = 1e-6,
               budget: int = 40) -> tuple[NDArray[np.float64], float]:  # fmt: skip
@@ -588,12 +735,78 @@ def _diagnose(fo: _FastObjective, results: list[tuple[float, NDArray]], best_x: 
                       tuple(start_rows), tuple(notes))  # fmt: skip
 
 
+#: Candidates the fast fitter screens (all at once) before its local solves.
+SCREEN_CANDIDATES = 128
+#: (iterations, relative tolerance) of the first local solve and of the others, which only
+#: need to show whether another basin is better.
+LOCAL_BUDGET = ((30, 2e-4), (10, 2e-3))
+#: A start still this many times the best value after ABANDON_AFTER iterations is given up.
+ABANDON, ABANDON_AFTER = 1.5, 3
+#: A start that ended apart from the best and within this fraction of it makes the criterion
+#: rugged (see fit_fast).
+RUGGED = 0.25
+#: The population search on a rugged criterion: members, generations.
+DE_POPULATION, DE_GENERATIONS = 64, 20
+#: A loosely solved start this close (relative) to the best is solved fully before comparing.
+CONTENDER = 0.1
+#: Local solves that end within this fraction of the best count as having found it.
+AGREEMENT = 0.01
+
+
+def _screen_candidates(fo: _FastObjective, n: int, gen: np.random.Generator) -> NDArray:
+    """Equal weights, then ``n`` points of a scrambled Sobol sequence over the box of
+    log-weights (balanced when ``n`` is a power of 2)."""
+    mid = (fo.lo + fo.hi) / 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # n not a power of 2: still well spread
+        sobol = qmc.Sobol(d=fo.k, scramble=True, seed=gen).random(n)
+    return np.vstack([mid, fo.lo + sobol * (fo.hi - fo.lo)])
+
+
+def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray] = ()) -> list:
+    """The best candidates at least a factor of 2 apart in some weight ratio, best first."""
+
+    def centred(x: NDArray) -> NDArray:
+        return x - x.mean()
+
+    chosen: list[NDArray] = []
+    others = [centred(t) for t in taken]
+    for i in np.argsort(V, kind="stable"):
+        if len(chosen) >= count or not math.isfinite(V[i]):
+            break
+        c = centred(X[i])
+        if all(np.max(np.abs(c - o)) > math.log(2.0) for o in others):
+            chosen.append(X[i])
+            others.append(c)
+    return chosen
+
+
+def _population_search(fo: _FastObjective, known: Sequence[NDArray],
+                       gen: np.random.Generator) -> tuple[NDArray, float]:  # fmt: skip
+    """Differential evolution over the box of log-weights, each generation evaluated at once
+    (:meth:`_FastObjective.screen`), the first generation the ``known`` points (best first)
+    topped up by a Sobol sequence. Returns the best point and its value."""
+    k = fo.k
+    init = [np.clip(x, fo.lo, fo.hi) for x in known[: DE_POPULATION // 2]]
+    fill = _screen_candidates(fo, DE_POPULATION - len(init), gen)[1:]
+    pop = np.vstack([*init, fill])[:DE_POPULATION]
+    if k == 1:  # one free weight: the population is the search
+        v = fo.screen(pop)
+        return pop[int(np.argmin(v))], float(np.min(v))
+    res = differential_evolution(
+        lambda X: fo.screen(X.T), list(zip(fo.lo, fo.hi)), init=pop, maxiter=DE_GENERATIONS,
+        vectorized=True, updating="deferred", polish=False, tol=0.0, seed=gen,
+    )  # fmt: skip
+    return np.asarray(res.x, dtype=float), float(res.fun)
+
+
 def fit_fast(
     problem: ReachProblem,
     criterion: str = "C1",
     scenario: Scenario | str | int = "4",
     *,
     starts: int = 3,
+    screen: int = SCREEN_CANDIDATES,
     rng: int | np.random.Generator | None = 0,
     ratio_range: float = RATIO_RANGE,
     prior: ArrayLike | None = None,
@@ -601,9 +814,34 @@ def fit_fast(
     polish: bool = True,
     equal_tolerance: float = 0.02,
     callback: Callback | None = None,
+    derivatives: str = "exact",
+    search: str = "auto",
 ) -> FitResult:
-    """Least-squares fit of the log-weights from ``starts`` seeded starts (the first at equal
-    weights), each polished by Nelder-Mead on the criterion itself (a mean of absolute values).
+    """Fit the log-weights: a global screen, then local solves from the best distinct
+    candidates, each with the exact derivatives of the recursion.
+
+    1. ``screen`` candidates (equal weights, then a seeded scrambled Sobol sequence over the
+       box of log-weights) are evaluated at once (``core.sensitivity.open_loop_batch``).
+    2. From equal weights and the ``starts - 1`` best candidates that differ from it and from
+       each other by at least a factor of 2 in some weight ratio, the criterion itself (a mean of absolute errors) is minimised by
+       iteratively reweighted least squares with Levenberg-Marquardt damping, its Jacobian the
+       exact forward sensitivities of the recursion.
+    3. The check (``search='auto'``): when another basin competes (a start that ended apart
+       from the best within :data:`RUGGED` of its value, or only one start that reached it),
+       the criterion is rugged, as on real recordings whose model error leaves narrow valleys:
+       a population search (differential evolution, :data:`DE_POPULATION` members for
+       :data:`DE_GENERATIONS` generations, each generation evaluated at once, seeded with the
+       local solutions and the screen's best) runs, and the local solve continues from its
+       best. If it improved on every local start, the result says the optimum may not be
+       global (``possibly_local`` and a note); so does a result that only one of several
+       starts reached. ``search='local'`` never runs the population search, ``'global'``
+       always does.
+
+    Within a range of motion (``problem.limits``) the steps are an active set without a
+    closed-form derivative, and with ``derivatives='finite'`` (the method before the exact
+    derivatives, kept for comparison): no screen; ``starts`` starts (equal weights, then
+    seeded uniform ones), each a bounded least-squares solve on finite differences, the best
+    polished by Nelder-Mead on the criterion (``polish``).
 
     Every weight stays within ``ratio_range`` of every other. A solution with a weight on that
     bound is flagged in ``on_bound``: such a weight is not identified by the trial. Solutions of
@@ -612,11 +850,12 @@ def fit_fast(
     ``identifiable`` and ``spread_percent`` gives the range per segment.
 
     ``prior`` (group weights, e.g. a preset or another fit) with ``prior_strength`` > 0 pulls
-    the log-weight ratios towards it (residuals ``prior_strength * (log w - log prior)``, in
-    degrees per unit of log-weight); the note then states the criterion this costs against the
-    unregularised fit. Each weight is also doubled and halved at the solution: one that changes
-    the criterion by less than :data:`SENSITIVITY_DEG` (or 1%) is listed in ``unidentified``.
-    ``callback(start_index, best_group_weights, best_value)`` may stop early.
+    the log-weight ratios towards it (a penalty ``sum (prior_strength * (log w - log
+    prior))^2`` in degrees, on the centred logs); the note then states the criterion this
+    costs against the unregularised fit. Each weight is also doubled and halved at the
+    solution: one that changes the criterion by less than :data:`SENSITIVITY_DEG` (or 1%) is
+    listed in ``unidentified``. ``callback(start_index, best_group_weights, best_value)`` may
+    stop early.
     """
     t_start = time.perf_counter()
     sc = Scenario.parse(scenario)
@@ -624,31 +863,124 @@ def fit_fast(
     gen, seed = _rng(rng)
     if starts < 1:
         raise FitError(f"starts must be at least 1, got {starts}")
+    if screen < 1:
+        raise FitError(f"screen must be at least 1 candidate, got {screen}")
+    if derivatives not in ("exact", "finite"):
+        raise FitError(f"derivatives={derivatives!r}: use 'exact' or 'finite'")
     lo_b, hi_b, fixed_logs = _log_bounds(sc, ratio_range)
     fo = _FastObjective(obj, sc, lo_b, hi_b, fixed_logs, _prior_log(sc, prior, prior_strength),
                         prior_strength, polish)  # fmt: skip
-    inits = [(lo_b + hi_b) / 2] + [gen.uniform(lo_b, hi_b) for _ in range(starts - 1)]
+    fo.exact = fo.exact and derivatives == "exact"
+    if search not in ("auto", "local", "global"):
+        raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
     results: list[tuple[float, NDArray[np.float64]]] = []
-    stopped = False
-    for s, x_init in enumerate(inits):
-        # The first start (equal weights) is solved tightly; the others only need to show
-        # whether a different optimum exists, so a loose solve is enough.
-        tol, budget = (1e-6, 40) if s == 0 else (1e-3, 10)
-        x, v = fo.solve(np.asarray(x_init, dtype=float), True, tol, budget)
-        results.append((v, x))
-        if callback is not None:
-            best_v, best_x = min(results, key=lambda r: r[0])
-            if callback(s + 1, fo.weights(best_x), best_v):
-                stopped = True
-                break
+    stopped = improved = False
+    global_evals = 0
+    local_best = math.inf
+
+    def local(seeds: Sequence[NDArray]) -> bool:
+        for x_init in seeds:
+            s = len(results)
+            if fo.exact:
+                best = min((v for v, _ in results), default=math.inf)
+                x, v, _ = fo.descend(np.asarray(x_init, dtype=float), True, *LOCAL_BUDGET[s > 0],
+                                     abandon=ABANDON * best)  # fmt: skip
+            else:
+                # The first start is solved tightly; the others only need to show whether a
+                # different optimum exists, so a loose solve is enough.
+                tol, budget = (1e-6, 40) if s == 0 else (1e-3, 10)
+                x, v = fo.solve(np.asarray(x_init, dtype=float), True, tol, budget)
+            results.append((v, x))
+            if callback is not None:
+                best_v, best_x = min(results, key=lambda r: r[0])
+                if callback(len(results), fo.weights(best_x), best_v):
+                    return True
+        return False
+
+    def agreeing() -> int:
+        """Starts that found the best optimum: as low (within AGREEMENT) or, solved loosely,
+        ending next to it (every ratio within 25%)."""
+        best_v, best_x = min(results, key=lambda r: r[0])
+        bc = best_x - best_x.mean()
+        return sum(v <= best_v * (1 + AGREEMENT) + 1e-9
+                   or float(np.max(np.abs(x - x.mean() - bc))) < math.log(1.25)
+                   for v, x in results)  # fmt: skip
+
+    def rugged() -> bool:
+        """Another basin competes: a start that ended apart from the best, within
+        :data:`RUGGED` of it, or only one start that reached it."""
+        best_v, best_x = min(results, key=lambda r: r[0])
+        bc = best_x - best_x.mean()
+        rivals = [v for v, x in results
+                  if float(np.max(np.abs(x - x.mean() - bc))) >= math.log(1.25)]  # fmt: skip
+        return any(v <= best_v * (1 + RUGGED) for v in rivals) or (
+            len(results) > 1 and agreeing() < 2
+        )
+
+    def settle() -> None:
+        """Solve fully the loose starts that ended close in value but far from the best: one
+        of them may lie in a better basin."""
+        best_v, best_x = min(results, key=lambda r: r[0])
+        bc = best_x - best_x.mean()
+        for j, (v, x) in enumerate(results):
+            far = float(np.max(np.abs(x - x.mean() - bc))) >= math.log(1.25)
+            if far and v <= best_v * (1 + CONTENDER):
+                xs, vs, _ = fo.descend(x, True, *LOCAL_BUDGET[0])
+                results[j] = (vs, xs)
+
+    if fo.exact:
+        # Equal weights always start (the screen's values rank candidates, not basins: a poor
+        # candidate can lie in the best basin); the screen's best distinct candidates follow.
+        X = _screen_candidates(fo, screen, gen)
+        V = fo.screen(X)
+        seeds = [X[0]] + _distinct_seeds(X[1:], V[1:], starts - 1, [X[0]])
+        stopped = local(seeds)
+        if not stopped:
+            settle()
+        if not stopped and (search == "global" or (search == "auto" and rugged())):
+            local_best = min(v for v, _ in results)
+            x_de, v_de = _population_search(fo, [x for _, x in results] + list(X[np.argsort(V)]),
+                                            gen)  # fmt: skip
+            global_evals = DE_POPULATION * (DE_GENERATIONS + 1)
+            stopped = local([x_de])
+            if not stopped:
+                settle()
+            improved = min(v for v, _ in results) < local_best * (1 - AGREEMENT)
+    else:
+        mid = (lo_b + hi_b) / 2
+        stopped = local([mid] + [gen.uniform(lo_b, hi_b) for _ in range(starts - 1)])
     results.sort(key=lambda r: r[0])
-    best_x, best_v = fo.polish(results[0][1], True)
+    if fo.exact:
+        best_x, best_v, _ = fo.descend(results[0][1], True, *LOCAL_BUDGET[0])
+    else:
+        best_x, best_v = fo.polish(results[0][1], True)
     results[0] = (best_v, best_x)
+    # The population search improving on every local start shows a rugged criterion: the
+    # optimum it found may not be the global one either.
+    possibly_local = improved or (len(results) > 1 and global_evals == 0 and agreeing() < 2)
     value = obj.value(fo.weights(best_x))
     diag = _diagnose(fo, results, best_x, value, criterion, ratio_range, equal_tolerance)
     notes = list(diag.notes)
+    if improved:
+        notes.insert(
+            0,
+            f"the criterion is rugged: a global search ({global_evals} evaluations) found an "
+            f"optimum {1 - best_v / max(local_best, 1e-12):.0%} below every local start's; "
+            "another may exist (compare with the annealing, or fit with more starts)",
+        )
+    elif possibly_local:
+        others = sorted(v for v, _ in results[1:])
+        notes.insert(
+            0,
+            f"only 1 of {len(results)} starts reached this optimum (the others ended "
+            f"{others[0] / max(best_v, 1e-12) - 1:.0%} or more higher): a better one may exist; "
+            "fit with more starts to check",
+        )
     if fo.prior_log is not None:
-        x_free, _ = fo.polish(fo.solve(best_x, False)[0], False)
+        if fo.exact:
+            x_free, _, _ = fo.descend(best_x, False, 60)
+        else:
+            x_free, _ = fo.polish(fo.solve(best_x, False)[0], False)
         free_value = obj.value(fo.weights(x_free))
         notes.append(
             f"the prior costs {value - free_value:+.3f} deg of {criterion} "
@@ -658,7 +990,8 @@ def fit_fast(
                    obj.evaluations, "callback" if stopped else "converged", t_start,
                    starts=diag.starts, spread_percent=diag.spread_percent,
                    identifiable=diag.identifiable, on_bound=diag.on_bound,
-                   unidentified=diag.unidentified, notes=tuple(notes))  # fmt: skip
+                   unidentified=diag.unidentified, notes=tuple(notes),
+                   possibly_local=possibly_local)  # fmt: skip
 
 
 def fit_weights(

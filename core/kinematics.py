@@ -22,6 +22,8 @@ Angles are radians, positions metres. Arrays of postures have shape (T, 7).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -153,17 +155,23 @@ def weighted_pseudoinverse_step(
 
 
 def wrist_and_jacobian_scalar(
-    th: tuple[float, ...] | list[float], l1: float, l2s: float, l2c: float, l3: float, l4: float
+    th: Sequence[Any],
+    l1: float,
+    l2s: float,
+    l2c: float,
+    l3: float,
+    l4: float,
+    sin=math.sin,
+    cos=math.cos,
 ) -> tuple[float, ...]:
     """The wrist position and Jacobian at one posture, in plain floats (hot loop kernel).
 
     ``l2s = l2 sin(alpha)``, ``l2c = l2 cos(alpha)``. Returns 24 floats: ``x, y, z`` then the
     Jacobian row-major is *not* used; instead the 21 entries column by column
     (``J[0, 0], J[1, 0], J[2, 0], J[0, 1], ...``). Scalar code beats numpy here because every
-    array is 3x7 and numpy's per-call overhead dominates (see ``bench/``).
+    array is 3x7 and numpy's per-call overhead dominates (see ``bench/``). With ``sin=np.sin,
+    cos=np.cos`` and each angle an array (N,), the same code gives N postures at once.
     """
-    sin = math.sin
-    cos = math.cos
     t1, t2, t3, t4, t5, t6, t7 = th
     s1 = sin(t1)
     c1 = cos(t1)

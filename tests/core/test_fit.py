@@ -184,7 +184,7 @@ def test_equally_good_distinct_weights_are_reported():
     tiny = p[0] + (p - p[0]) * 0.03
     prob = synthetic_reach(L, tiny, W, noise_deg=3.0, rng=2)
     r = fit_fast(prob, "C1", starts=6, rng=0)
-    assert len(r.starts) == 6
+    assert len(r.starts) >= 6  # the starts asked for, and a global search's if it ran
     assert not r.identifiable and np.nanmax(r.spread_percent) > 5.0
     assert any("not identified" in n for n in r.notes)
 

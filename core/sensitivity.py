@@ -1,0 +1,210 @@
+"""The open-loop recursion for many weight sets at once, and its exact derivatives.
+
+The paper's recursion (eq. 10, MODEL.md section 4) is ``Theta_t = Theta_{t-1} + f(Theta_{t-1},
+q)`` with the weighted-pseudoinverse step ``f = Q J^T (J Q J^T)^-1 dr_t``, ``Q = diag(q)``,
+``q_i = 1 / w_i^2``. A fit moves the log-weights ``z_i = log w_i``; this module gives
+
+* :func:`open_loop_batch`: the recursion for N weight sets side by side, (N, T, 7); numpy's
+  per-call cost is shared by all N, so screening a hundred candidates costs about as much as
+  a dozen single evaluations;
+* :func:`open_loop_sensitivity`: the forward sensitivities ``S_t = dTheta_t / dz`` (T, 7, 7)
+  along one predicted trajectory, exact (not finite differences). Differentiating the step,
+
+      S_t = S_{t-1} + (df/dTheta) S_{t-1} + df/dz,
+
+  with, for ``y = A^-1 dr``, ``A = J Q J^T``, ``c = J^T y`` and ``f = Q c``:
+
+      df/dq_i = e_i c_i - Q J^T A^-1 J_i c_i,        dq_i/dz_i = -2 q_i,
+      df/dTheta_k = Q dJ_k^T y - Q J^T A^-1 (dJ_k f + J Q dJ_k^T y),
+
+  and, the linkage being a serial chain of revolute joints (in the order t1, t2, t3, t4, t5,
+  t7, t6: R34 = Rz(t7) Ry(t6)), column i of ``dJ/dTheta_k`` is ``a_k x J_i`` when joint k is
+  proximal to joint i and ``a_i x J_k`` otherwise (``a`` the joint axes in the base frame).
+
+Both take the path increments ``dr_t`` (T - 1, 3), m. A held angle (``q_i = 0``) has zero
+sensitivity to its own weight. ``lam2`` is the squared damping (m^2) of the step, 0 for the
+paper's form; an exactly singular ``A`` is damped by
+:data:`~core.kinematics.FALLBACK_DAMPING` like the scalar kernel.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .kinematics import FALLBACK_DAMPING, _frames, step_scalar, wrist_and_jacobian_scalar
+from .linkage import Linkage
+
+#: Position of each angle in the serial chain (t7 turns the forearm before t6 lifts it).
+CHAIN_ORDER = np.array([0, 1, 2, 3, 4, 6, 5])
+#: ``_PROXIMAL[k, i]``: joint k comes before joint i in the chain.
+_PROXIMAL = CHAIN_ORDER[:, None] < CHAIN_ORDER[None, :]
+_CENTRES = ("p0", "p0", "p1", "p2", "p2", "p3", "p3")
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a x b`` over the last axis (np.cross is slow for many small vectors)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _axes_and_jacobian(
+    linkage: Linkage, th: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Joint axes (N, 7, 3) and Jacobian columns (N, 7, 3) at postures (N, 7)."""
+    f = _frames(linkage, th)
+    axes = np.stack([np.broadcast_to(f[f"a{j + 1}"], f["p0"].shape) for j in range(7)], axis=1)
+    centres = np.stack([f[c] for c in _CENTRES], axis=1)
+    cols = _cross(axes, f["p4"][:, None, :] - centres)
+    return axes, cols
+
+
+def _solve_steps(
+    cols: NDArray[np.float64], q: NDArray[np.float64], dr: NDArray[np.float64], lam2: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """For Jacobian columns (N, 7, 3), q (N, 7), dr (N, 3): ``A^-1`` (N, 3, 3), ``y`` (N, 3)
+    and the step ``f`` (N, 7)."""
+    A = np.einsum("nia,nib->nab", cols * q[:, :, None], cols)
+    if lam2 > 0.0:
+        A = A + lam2 * np.eye(3)
+    det = np.linalg.det(A)
+    singular = det == 0.0
+    if np.any(singular):
+        A[singular] += FALLBACK_DAMPING**2 * np.eye(3)
+    Ainv = np.linalg.inv(A)
+    y = np.einsum("nab,nb->na", Ainv, dr)
+    f = q * np.einsum("nia,na->ni", cols, y)
+    return Ainv, y, f
+
+
+def _geom(linkage: Linkage) -> tuple[float, float, float, float, float]:
+    sa, ca = math.sin(linkage.alpha), math.cos(linkage.alpha)
+    return linkage.l1, linkage.l2 * sa, linkage.l2 * ca, linkage.l3, linkage.l4
+
+
+def _batch_step(jr, q, dx, dy, dz, lam2: float):
+    """:func:`~core.kinematics.step_scalar` on arrays, damping the exactly singular rows."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d: tuple[Any, ...] = step_scalar(jr, q, dx, dy, dz, lam2)
+    bad = ~np.isfinite(d[0])
+    if np.any(bad):
+        damped = step_scalar(jr, q, dx, dy, dz, lam2 + FALLBACK_DAMPING**2)
+        d = tuple(np.where(bad, b, a) for a, b in zip(d, damped))
+    return d
+
+
+def open_loop_batch(
+    linkage: Linkage,
+    theta0: ArrayLike,
+    increments: ArrayLike,
+    q: ArrayLike,
+    lam2: float = 0.0,
+) -> NDArray[np.float64]:
+    """The open-loop recursion for N weight sets: angles (N, T, 7), rad.
+
+    ``theta0`` (7,) rad, ``increments`` (T - 1, 3) m, ``q`` (N, 7) the ``1 / w^2`` of each set
+    (0 holds an angle). The scalar kernels run on arrays of N, so the result equals
+    :func:`core.predict.open_loop_angles` row by row, to rounding.
+    """
+    qq = np.atleast_2d(np.asarray(q, dtype=float))
+    inc = np.asarray(increments, dtype=float)
+    n = len(qq)
+    geom = _geom(linkage)
+    qcols = list(qq.T)
+    th = [np.full(n, v) for v in np.asarray(theta0, dtype=float)]
+    out = np.empty((len(inc) + 1, 7, n))
+    out[0] = th
+    for t, (dx, dy, dz) in enumerate(inc.tolist(), start=1):
+        jr = wrist_and_jacobian_scalar(th, *geom, sin=np.sin, cos=np.cos)
+        d = _batch_step(jr, qcols, dx, dy, dz, lam2)
+        th = [a + b for a, b in zip(th, d)]
+        out[t] = th
+    return out.transpose(2, 0, 1)
+
+
+def one_step_batch(
+    linkage: Linkage, theta: ArrayLike, increments: ArrayLike, q: ArrayLike, lam2: float = 0.0
+) -> NDArray[np.float64]:
+    """One step from each of the postures ``theta`` (T - 1, 7) along ``increments`` (T - 1, 3),
+    for N weight sets ``q`` (N, 7): increments (N, T - 1, 7) rad (criterion C2's steps)."""
+    qq = np.atleast_2d(np.asarray(q, dtype=float))
+    th = np.asarray(theta, dtype=float)
+    inc = np.asarray(increments, dtype=float)
+    n, m = len(qq), len(th)
+    cols = [np.tile(c, n) for c in th.T]
+    jr = wrist_and_jacobian_scalar(cols, *_geom(linkage), sin=np.sin, cos=np.cos)
+    qcols = [np.repeat(c, m) for c in qq.T]
+    dx, dy, dz = (np.tile(c, n) for c in inc.T)
+    d = _batch_step(jr, qcols, dx, dy, dz, lam2)
+    return np.stack(d, axis=-1).reshape(n, m, 7)
+
+
+def step_derivatives(
+    linkage: Linkage,
+    theta: ArrayLike,
+    increments: ArrayLike,
+    q: ArrayLike,
+    lam2: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Derivatives of each step of a trajectory: ``df/dTheta`` and ``df/dz``, each (T - 1, 7, 7).
+
+    ``theta`` (T - 1, 7) the postures the steps start from, ``increments`` (T - 1, 3) m, ``q``
+    (7,). All steps at once (they are independent given the postures). ``[t, i, k]`` is the
+    derivative of step t's increment of angle i with respect to angle k or log-weight k.
+    """
+    th = np.asarray(theta, dtype=float)
+    dr = np.asarray(increments, dtype=float)
+    m = len(th)
+    qq = np.broadcast_to(np.asarray(q, dtype=float), (m, 7))
+    axes, cols = _axes_and_jacobian(linkage, th)
+    Ainv, y, f = _solve_steps(cols, qq, dr, lam2)
+    c = np.einsum("nia,na->ni", cols, y)  # J^T y
+    # df/dq_i = e_i c_i - Q J^T A^-1 J_i c_i; then dq_i/dz_i = -2 q_i.
+    B = np.einsum("nab,nib->nai", Ainv, cols)  # A^-1 J
+    M = qq[:, :, None] * np.einsum("nja,nai->nji", cols, B)  # Q J^T A^-1 J
+    P = (np.eye(7)[None] - M) * c[:, None, :]
+    dfdz = P * (-2.0 * qq)[:, None, :]
+    # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k.
+    first = np.where(_PROXIMAL[None, :, :, None], axes[:, :, None, :], axes[:, None, :, :])
+    second = np.where(_PROXIMAL[None, :, :, None], cols[:, None, :, :], cols[:, :, None, :])
+    dJ = _cross(first, second)  # [n, k, i, :]
+    t1 = qq[:, None, :] * np.einsum("nkia,na->nki", dJ, y)  # Q dJ_k^T y
+    u = np.einsum("nkia,ni->nka", dJ, f)  # dJ_k f
+    v = np.einsum("nia,nki->nka", cols, t1)  # J Q dJ_k^T y
+    z = np.einsum("nab,nkb->nka", Ainv, u + v)
+    t2 = qq[:, None, :] * np.einsum("nia,nka->nki", cols, z)
+    dfdth = np.swapaxes(t1 - t2, 1, 2)  # [n, i, k]
+    return dfdth, dfdz
+
+
+def open_loop_sensitivity(
+    linkage: Linkage,
+    theta: ArrayLike,
+    increments: ArrayLike,
+    q: ArrayLike,
+    lam2: float = 0.0,
+    groups: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """``dTheta_t / dz`` along a predicted open-loop trajectory: (T, 7, K).
+
+    ``theta`` (T, 7) the trajectory the recursion produced for ``q`` (7,) (e.g. from
+    :func:`core.predict.open_loop_angles`); ``increments`` (T - 1, 3) m. Without ``groups`` the
+    derivatives are with respect to the seven log-weights (K = 7); ``groups`` (7, K) maps them
+    onto K fitted parameters (``z = groups @ x``). The first frame's sensitivity is zero.
+    """
+    th = np.asarray(theta, dtype=float)
+    dfdth, dfdz = step_derivatives(linkage, th[:-1], increments, q, lam2)
+    G = np.eye(7) if groups is None else np.asarray(groups, dtype=float)
+    F = dfdz @ G  # (T - 1, 7, K)
+    I7 = np.eye(7)
+    step = I7[None] + dfdth
+    S = np.zeros((len(th), 7, G.shape[1]))
+    for t in range(1, len(th)):
+        S[t] = step[t - 1] @ S[t - 1] + F[t - 1]
+    return S
