@@ -28,6 +28,8 @@ WEIGHT_ITEMS = (
     ("TRIAL", "Fitted Trial", "The weights fitted to a stored trial"),
     ("SAVED", "Saved Strategy", "A strategy saved in your user folder"),
     ("CUSTOM", "Custom", "Four segment weights typed in"),
+    ("AUTO", "Auto", "The preset of the reach's movement type (AP, ML or UD from its direction)"),
+    ("MODEL", "Strategy Model", "Weights predicted from the target by your strategy model"),
 )
 GRIP_ITEMS = (
     ("PALM", "Palm", "The palm centre arrives at the target (grasping)"),
@@ -288,11 +290,27 @@ class ERGOREACH_OT_import_strategies(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+class ERGOREACH_OT_load_strategy_model(bpy.types.Operator, ImportHelper):
+    """Use a strategy model (from python -m core validate --model-out) for Bake Reach's
+    Strategy Model weights; it replaces the one saved before"""
+
+    bl_idname = ids.LOAD_STRATEGY_MODEL
+    bl_label = "Load Strategy Model"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    @reports_errors
+    def execute(self, context):
+        model = workflow.install_strategy_model(self.filepath)
+        self.report({"INFO"}, f"Strategy model of {model.trials} trials saved for Bake Reach")
+        return {"FINISHED"}
+
+
 classes = (
     ERGOREACH_OT_bake_reach,
     ERGOREACH_OT_save_strategy,
     ERGOREACH_OT_export_strategies,
     ERGOREACH_OT_import_strategies,
+    ERGOREACH_OT_load_strategy_model,
 )
 
 

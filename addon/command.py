@@ -31,7 +31,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--targets", help="CSV with columns name or x,y,z, and optional duration")
     b.add_argument("--duration", type=float, default=1.0)
-    b.add_argument("--preset", default="AP", help="strategy preset: AP, ML, UD, EQUAL")
+    b.add_argument(
+        "--preset",
+        default="AP",
+        help="strategy preset: AP, ML, UD, EQUAL, AUTO (each reach's movement type), or MODEL "
+        "(the saved strategy model)",
+    )
     b.add_argument("--weights", help="4 or 7 comma-separated weights (instead of the preset)")
     b.add_argument("--strategy", help="a saved strategy's name (instead of the preset)")
     b.add_argument("--pause", type=number(0, 100000, "--pause", integer=True), default=10,
@@ -137,7 +142,12 @@ def _bake(args) -> int:
                 f"the scene has {len(found)} mannequins: name one with --mannequin"
             )
         name = (workflow.active_mannequin(context) or found[0]).name
-    weights = {"weights": "PRESET", "preset": args.preset}
+    choice = args.preset.upper()
+    weights = (
+        {"weights": choice}
+        if choice in workflow.REACH_DEPENDENT
+        else {"weights": "PRESET", "preset": args.preset}
+    )
     if args.weights:
         from ..core.cli import parse_weights
 

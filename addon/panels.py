@@ -152,6 +152,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(ids.IMPORT_STRATEGIES, text="Import Strategies")
         row.operator(ids.EXPORT_STRATEGIES, text="Export")
+        layout.operator(ids.LOAD_STRATEGY_MODEL, icon="IMPORT")
 
 
 classes = (ERGOREACH_PT_mannequin, ERGOREACH_PT_trials, ERGOREACH_PT_bake)

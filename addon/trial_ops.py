@@ -67,7 +67,11 @@ class ERGOREACH_OT_import_trial(bpy.types.Operator, ImportHelper):
     )
     side: EnumProperty(
         name="Side",
-        items=(("right", "Right", "The right arm"), ("left", "Left", "Mirrored onto the model")),
+        items=(
+            ("right", "Right", "The right arm"),
+            ("left", "Left", "Mirrored onto the model"),
+            ("auto", "Auto", "The arm whose wrist travels farther"),
+        ),
         default="right",
         description="The arm that reaches",
     )

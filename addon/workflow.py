@@ -184,7 +184,11 @@ def import_trial(
             len(reach.theta),
             start,
         )
-        item.preset, item.side, item.segment = prepared.landmarks.preset, side, segment
+        item.preset, item.side, item.segment = (
+            prepared.landmarks.preset,
+            prepared.landmarks.side,
+            segment,
+        )
         item.landmarks = "\n".join(f"{k} <- {v}" for k, v in prepared.landmarks.sources.items())
         item.segments = "\n".join(s.describe() for s in prepared.segments)
         item.warnings = "\n".join(prepared.warnings)
@@ -345,7 +349,27 @@ def resolve_weights(
             raise ErgoReachError(
                 f"custom weights {custom!r}: give 4 segment or 7 per-angle positive numbers"
             ) from None
-    raise ErgoReachError(f"weights {weights!r}: use PRESET, TRIAL, SAVED or CUSTOM")
+    if weights in REACH_DEPENDENT:
+        raise ErgoReachError(f"weights {weights!r} depend on the reach: give its start and target")
+    raise ErgoReachError(f"weights {weights!r}: use PRESET, TRIAL, SAVED, CUSTOM, AUTO or MODEL")
+
+
+#: Weight choices that depend on where the reach goes.
+REACH_DEPENDENT = ("AUTO", "MODEL")
+
+
+def reach_weights(weights: str, linkage, theta0, path) -> tuple[np.ndarray, str]:
+    """Per-angle weights (7,) for ``AUTO`` (the movement type's preset) or ``MODEL`` (the saved
+    strategy model), from the reach's start posture and its path's end (model frame)."""
+    from ..core.kinematics import wrist_position
+    from ..core.strategy_model import strategy_for_reach
+
+    hand = wrist_position(linkage, theta0)
+    target = np.asarray(path[-1]) - np.asarray(path[0]) + hand
+    model = strategy_model() if weights == "MODEL" else None
+    s = strategy_for_reach(weights, linkage, theta0, target, model)
+    shares = ", ".join(f"{v:.0f}" for v in s.segment_percent)
+    return s.weights, f"{s.source or s.name} (segment shares {shares} %)"
 
 
 def _object_world_path(scene, obj, frame_start: int, frame_end: int) -> np.ndarray:
@@ -442,7 +466,10 @@ def bake_reach(
     from ..core.kinematics import wrist_position
 
     hand = wrist_position(L, theta0)
-    w, described = resolve_weights(scene, weights, preset, trial, custom, strategy)
+    if weights not in REACH_DEPENDENT:
+        w, described = resolve_weights(scene, weights, preset, trial, custom, strategy)
+    elif weights == "MODEL":
+        strategy_model()  # refuse before any work when there is none
 
     def target_object(kind: str):
         t = bpy.data.objects.get(target) if target else None
@@ -473,6 +500,8 @@ def bake_reach(
         item = find_trial(scene, trial)
         path = convert.load_array(item, "hand")
     scene.frame_set(start)
+    if weights in REACH_DEPENDENT:
+        w, described = reach_weights(weights, L, theta0, path)
     pred = predict(
         L,
         theta0,
@@ -567,6 +596,32 @@ def save_strategy(*strategies) -> None:
     kept = [s for s in saved_strategies() if s.name not in names]
     latest = {s.name: s for s in strategies}  # the last of a repeated name wins
     save_strategies(user_dir() / STRATEGY_FILE, kept + list(latest.values()))
+
+
+STRATEGY_MODEL_FILE = "strategy_model.json"
+
+
+def strategy_model():
+    """The strategy model saved in the user folder (``weights='MODEL'``)."""
+    from ..core.strategy_model import StrategyModel
+
+    path = user_dir() / STRATEGY_MODEL_FILE
+    if not path.exists():
+        raise ErgoReachError(
+            "no strategy model saved: fit one with 'python -m core validate TRIALS... "
+            "--model-out model.json' and load it (Bake Reach panel > Load Strategy Model)"
+        )
+    return StrategyModel.load(path)
+
+
+def install_strategy_model(path) -> object:
+    """Check the strategy model file at ``path`` and save it beside the strategies (replacing
+    the one there). Returns the model."""
+    from ..core.strategy_model import StrategyModel
+
+    model = StrategyModel.load(path)
+    model.save(user_dir() / STRATEGY_MODEL_FILE)
+    return model
 
 
 def saved_strategy(name: str):

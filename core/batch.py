@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +14,7 @@ from .criteria import CRITERIA, ReachProblem
 from .errors import ErgoReachError
 from .fit import FitResult, Scenario, fit_weights
 from .kinematics import SEGMENT_NAMES
+from .parallel import run_tasks
 
 MOVEMENT_TYPES = ("AP", "ML", "UD")
 
@@ -64,6 +63,7 @@ def fit_many(
     method: str = "fast",
     *,
     jobs: int | None = None,
+    scheduler: str | None = None,
     seed: int = 0,
     names: Sequence[str] | None = None,
     trial_options=None,
@@ -71,8 +71,9 @@ def fit_many(
 ) -> list[BatchItem]:
     """Fit each trial (a :class:`ReachProblem` or a trial file) with the same settings.
 
-    ``jobs`` processes (default: the machine's cores; 1 runs in this process). Trial ``i`` is
-    fitted with seed ``seed + i``, so results do not depend on ``jobs``. Files are prepared
+    ``jobs`` processes (default: the machine's cores; 1 runs in this process), or the Dask
+    cluster at ``scheduler`` (:func:`core.parallel.run_tasks`). Trial ``i`` is fitted with
+    seed ``seed + i``, so results do not depend on where they run. Files are prepared
     with ``trial_options`` (:class:`core.trials.TrialOptions`). A trial that fails
     with a user-fixable error is reported in its item, not raised.
     """
@@ -99,12 +100,7 @@ def fit_many(
         )
         for i, t in enumerate(trials)
     ]
-    n_jobs = jobs or os.cpu_count() or 1
-    if n_jobs <= 1 or len(work) <= 1:
-        out = [_fit_one(w) for w in work]
-    else:
-        with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-            out = list(pool.map(_fit_one, work, chunksize=max(1, len(work) // (4 * n_jobs))))
+    out = run_tasks(_fit_one, work, jobs=jobs, scheduler=scheduler)
     return [BatchItem(name, movement_type(name), res, err) for name, res, err in out]
 
 

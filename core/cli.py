@@ -293,12 +293,43 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     items, summary, warnings = run_batch(
         args.trials, out=args.out, criterion=args.criterion, scenario=args.scenario,
         method=args.method, jobs=args.jobs, seed=args.seed, trial_options=trial_options(args),
+        scheduler=args.scheduler,
     )  # fmt: skip
     print_batch(summary, warnings, args.out)
     if args.plot:
         from .plots import plot_shares
 
         print(f"wrote {plot_shares(items, args.plot)}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    import json
+
+    from .validate import study_problems, table, validate
+
+    problems, subjects = study_problems(
+        args.trials, trial_options(args), all_segments=args.all_segments,
+        warn=lambda msg: print(f"warning: {msg}", file=sys.stderr),
+    )  # fmt: skip
+    groups = subjects if args.group_by == "subject" else None
+    result = validate(
+        problems, groups, seed=args.seed, jobs=args.jobs, scheduler=args.scheduler,
+        progress=lambda msg: print(msg, file=sys.stderr),
+    )  # fmt: skip
+    print(table(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    if args.model_out:
+        from .strategy_model import StrategyModel
+
+        StrategyModel.from_dict(result["model"]).save(args.model_out)
+        print(f"wrote {args.model_out} (the strategy model fitted on all {len(problems)} trials)")
+    if args.plot:
+        from .plots import plot_validation
+
+        print(f"wrote {plot_validation(result, args.plot)}")
     return 0
 
 
@@ -425,6 +456,7 @@ def _cmd_reach(args: argparse.Namespace) -> int:
     from .reach import reach_target
     from .rom import resolve_limits
     from .strategies import preset
+    from .strategy_model import StrategyModel, strategy_for_reach
 
     if bool(args.target) == bool(args.targets):
         raise ErgoReachError("give one of --target X,Y,Z or --targets FILE.csv")
@@ -442,7 +474,13 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         if args.start
         else np.array(SEATED_POSTURE)
     )
-    weights = parse_weights(args.weights) if args.weights else preset(args.preset).weights
+    model = StrategyModel.load(args.strategy_model) if args.strategy_model else None
+    choice = "MODEL" if model is not None else args.preset
+    if args.weights and model is not None:
+        raise ErgoReachError("give one of --weights and --strategy-model")
+    fixed = parse_weights(args.weights) if args.weights else None
+    if fixed is None and choice.upper() not in ("AUTO", "MODEL"):
+        fixed = preset(choice).weights
     limits = resolve_limits(args.limits)
     out_dir = Path(args.out_dir) if args.out_dir else None
     if out_dir is not None:
@@ -451,6 +489,11 @@ def _cmd_reach(args: argparse.Namespace) -> int:
     worst = 0
     stems: set[str] = set()
     for name, xyz in targets:
+        weights = (
+            fixed
+            if fixed is not None
+            else strategy_for_reach(choice, linkage, start, xyz, model).weights
+        )
         r = reach_target(
             linkage,
             start,
@@ -474,6 +517,7 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         entry = {
             "name": name,
             "target": xyz.tolist(),
+            "weights": [float(w) for w in weights],
             "status": r.status,
             "error_m": None if not np.isfinite(r.error_m) else r.error_m,
             "missing_m": r.missing_m,
@@ -491,7 +535,8 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         payload = {
             "linkage": {"l1": L.l1, "l2": L.l2, "l3": L.l3, "l4": L.l4, "alpha": L.alpha},
             "grip": args.grip,
-            "weights": [float(w) for w in weights],
+            "strategy": "weights" if args.weights else choice,
+            "weights": None if fixed is None else [float(w) for w in fixed],
             "limits_deg": None if limits is None else limits.limits_deg,
             "targets": summary,
         }
@@ -719,6 +764,12 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+SCHEDULER_HELP = (
+    "a Dask scheduler address (tcp://HOST:PORT) to run on a cluster instead of local "
+    "processes (needs dask[distributed])"
+)
+
+
 def trial_parent() -> Parser:
     """The trial options every command that reads a trial takes (also Blender's command line)."""
     tp = Parser(add_help=False)
@@ -728,7 +779,10 @@ def trial_parent() -> Parser:
     )
     g.add_argument("--map", help="landmarks from labels: NAME=LABEL,... (A+B for a midpoint)")
     g.add_argument(
-        "--side", default="right", choices=["right", "left"], help="left mirrors onto the model"
+        "--side",
+        default="right",
+        choices=["right", "left", "auto"],
+        help="left mirrors onto the model; auto: the arm whose wrist travels farther",
     )
     g.add_argument("--vertical", default="auto", help="lab up axis: auto, x, y, z, -y ...")
     g.add_argument(
@@ -810,7 +864,30 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=number(1, 256, "--jobs", integer=True), default=2)
     b.add_argument("--out", help="summary CSV")
     b.add_argument("--plot", help="PNG of the segment shares per trial (needs matplotlib)")
+    b.add_argument("--scheduler", help=SCHEDULER_HELP)
     b.set_defaults(func=_cmd_batch)
+    v = sub.add_parser(
+        "validate", parents=[tp],
+        help="leave-one-out: how well equal weights, presets, pooled fits and a strategy model "
+        "predict reaches they were not fitted on",
+    )  # fmt: skip
+    v.add_argument("trials", nargs="+")
+    v.add_argument(
+        "--all-segments", action="store_true", help="each reach segment of each file is a trial"
+    )
+    v.add_argument(
+        "--group-by",
+        default="trial",
+        choices=["trial", "subject"],
+        help="leave out one trial, or every trial of one subject (marker-label prefix)",
+    )
+    v.add_argument("--seed", type=SEED, default=0)
+    v.add_argument("--jobs", type=number(1, 256, "--jobs", integer=True), default=2)
+    v.add_argument("--scheduler", help=SCHEDULER_HELP)
+    v.add_argument("--json", help="write the held-out table and summary here")
+    v.add_argument("--plot", help="PNG of the held-out C1 per method (needs matplotlib)")
+    v.add_argument("--model-out", help="save the strategy model fitted on all trials (JSON)")
+    v.set_defaults(func=_cmd_validate)
     d = sub.add_parser(
         "demo", parents=[tp], help="run the core on the bundled example trial and print a table"
     )
@@ -835,7 +912,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=number(1, 99, "--percentile"),
         help="stature percentile of the sex in ANSUR II (instead of --stature)",
     )
-    re_.add_argument("--preset", default="AP", help="strategy preset: AP, ML, UD, EQUAL")
+    re_.add_argument(
+        "--preset",
+        default="AP",
+        help="strategy preset: AP, ML, UD, EQUAL, or AUTO (the type of each reach's direction)",
+    )
+    re_.add_argument(
+        "--strategy-model", help="a strategy model JSON (from validate --model-out): per target"
+    )
     re_.add_argument("--weights", help="4 or 7 weights, comma-separated (instead of the preset)")
     re_.add_argument(
         "--duration",

@@ -218,43 +218,73 @@ class FitResult:
         return clean(out)
 
 
-class _Objective:
-    """Criterion values for group weights, counting evaluations."""
+Problems = ReachProblem | Sequence[ReachProblem]
 
-    def __init__(self, problem: ReachProblem, scenario: Scenario, criterion: str) -> None:
+
+def _as_problems(problem: Problems) -> list[ReachProblem]:
+    problems = [problem] if isinstance(problem, ReachProblem) else list(problem)
+    if not problems:
+        raise FitError("nothing to fit: no trials given")
+    for p in problems:
+        if not isinstance(p, ReachProblem):
+            raise FitError(f"a fit takes reach problems, got {type(p).__name__}")
+    return problems
+
+
+class _Objective:
+    """Criterion values for group weights, counting evaluations.
+
+    For several problems (a pooled fit) the criterion is the mean of their criteria, and the
+    residuals of problem p are scaled by ``M / (n m_p)`` (``M`` residuals in all, ``m_p`` its
+    own, ``n`` problems) so that the mean |residual| is still the criterion."""
+
+    def __init__(self, problem: Problems, scenario: Scenario, criterion: str) -> None:
         if criterion not in CRITERIA:
             raise FitError(f"criterion {criterion!r} is not one of {', '.join(CRITERIA)}")
-        self.problem = problem
+        self.problems = _as_problems(problem)
+        self.problem = self.problems[0]
         self.scenario = scenario
         self.criterion = criterion
         self.evaluations = 0
+        sizes = [_residual_count(p, criterion) for p in self.problems]
+        total = sum(sizes)
+        #: The factor each problem's residuals carry (1 for a single problem).
+        self.scales = [total / (len(sizes) * m) for m in sizes]
 
     def value(self, group_weights: ArrayLike) -> float:
         self.evaluations += 1
         q = self.scenario.q(group_weights)
-        if self.criterion == "C2":
-            return self.problem.c2(q)
-        c1, c3 = self.problem.c1_c3(q)
-        return c1 if self.criterion == "C1" else c3
+        return float(np.mean([_criterion_q(p, self.criterion, q) for p in self.problems]))
 
     def residuals(self, group_weights: ArrayLike) -> NDArray[np.float64]:
         """Signed angle errors (degrees) whose mean absolute value is the criterion."""
         self.evaluations += 1
         q = self.scenario.q(group_weights)
-        if self.criterion == "C2":
-            steps = self.problem.one_step_increments(q)
-            r = np.array([[a - b for a, b in zip(d, dm)]
-                          for d, dm in zip(steps, self.problem.measured_steps)])  # fmt: skip
-        else:
-            pred = np.array(self.problem.open_loop_q(q))
-            meas = self.problem.theta
-            r = pred[-1:] - meas[-1:] if self.criterion == "C3" else pred[1:] - meas[1:]
-        r = r.ravel() * _DEG
+        parts = []
+        for p, scale in zip(self.problems, self.scales):
+            if self.criterion == "C2":
+                r = np.array(p.one_step_increments(q)) - np.diff(p.theta, axis=0)
+            else:
+                pred = np.array(p.open_loop_q(q))
+                r = pred[-1:] - p.theta[-1:] if self.criterion == "C3" else pred[1:] - p.theta[1:]
+            parts.append(r.ravel() * (_DEG * scale))
+        r = np.concatenate(parts)
         return np.where(np.isfinite(r), r, 1e6)
 
 
+def _residual_count(p: ReachProblem, criterion: str) -> int:
+    return 7 if criterion == "C3" else 7 * (p.frames - 1)
+
+
+def _criterion_q(p: ReachProblem, criterion: str, q: tuple[float, ...]) -> float:
+    if criterion == "C2":
+        return p.c2(q)
+    c1, c3 = p.c1_c3(q)
+    return c1 if criterion == "C1" else c3
+
+
 def _finish(
-    problem: ReachProblem,
+    problem: Problems,
     scenario: Scenario,
     criterion: str,
     group_weights: ArrayLike,
@@ -270,8 +300,8 @@ def _finish(
     w7 = scenario.weights7(group_weights)
     w7 = w7 / np.min(w7[np.isfinite(w7)])
     q = scenario.q(group_weights)
-    c1, c3 = problem.c1_c3(q)
-    crit = {"C1": c1, "C2": problem.c2(q), "C3": c3}
+    problems = _as_problems(problem)
+    crit = {c: float(np.mean([_criterion_q(p, c, q) for p in problems])) for c in CRITERIA}
     return FitResult(
         weights=w7,
         segment_percent=segment_percent(w7),
@@ -315,7 +345,7 @@ ANNEAL_ITERATIONS = 2000
 
 
 def anneal(
-    problem: ReachProblem,
+    problem: Problems,
     criterion: str = "C3",
     scenario: Scenario | str | int = "4",
     *,
@@ -481,7 +511,8 @@ class _FastObjective:
         free = sc.free_groups
         #: (7, k): angle i's log-weight moves with free parameter j
         self.groups = np.array([[1.0 if g == f else 0.0 for f in free] for g in sc.groups])
-        self.exact = obj.problem.limits is None  # the sensitivities know no active set
+        # the sensitivities know no active set
+        self.exact = all(p.limits is None for p in obj.problems)
 
     def weights(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.sc.full(np.exp(x))
@@ -520,51 +551,59 @@ class _FastObjective:
 
     def screen(self, X: NDArray[np.float64], with_prior: bool = True) -> NDArray[np.float64]:
         """The penalised criterion of each candidate X (M, k), all at once."""
-        p = self.obj.problem
         q = self._q_batch(X)
-        inc = np.diff(p.hand_path, axis=0)
         c = self.obj.criterion
         self.obj.evaluations += len(X)
-        if c == "C2":
-            d = one_step_batch(p.linkage, p.theta[:-1], inc, q)
-            err = d - np.diff(p.theta, axis=0)[None]
-        else:
-            th = open_loop_batch(p.linkage, p.theta[0], inc, q)
-            err = th[:, -1:] - p.theta[-1:] if c == "C3" else th[:, 1:] - p.theta[1:]
-        v = np.mean(np.abs(err), axis=(1, 2)) * _DEG
+        total = np.zeros(len(X))
+        for p in self.obj.problems:
+            inc = np.diff(p.hand_path, axis=0)
+            if c == "C2":
+                d = one_step_batch(p.linkage, p.theta[:-1], inc, q)
+                err = d - np.diff(p.theta, axis=0)[None]
+            else:
+                th = open_loop_batch(p.linkage, p.theta[0], inc, q)
+                err = th[:, -1:] - p.theta[-1:] if c == "C3" else th[:, 1:] - p.theta[1:]
+            total += np.mean(np.abs(err), axis=(1, 2)) * _DEG
+        v = total / len(self.obj.problems)
         v = np.where(np.isfinite(v), v, np.inf)
         if with_prior and self.prior_log is not None:
             v = v + np.array([self._prior_term(x) for x in X])
         return v
 
-    def forward(self, x: NDArray[np.float64]) -> tuple[NDArray, NDArray | None]:
+    def forward(self, x: NDArray[np.float64]) -> tuple[NDArray, list[NDArray | None]]:
         """Signed errors r (m,) in degrees whose mean |r| is the criterion, and (for C1 and
-        C3) the predicted trajectory (T, 7) the Jacobian needs."""
-        p = self.obj.problem
+        C3) each problem's predicted trajectory (T, 7) the Jacobian needs."""
         q = self.sc.q(self.weights(x))
         self.obj.evaluations += 1
-        if self.obj.criterion == "C2":
-            r = np.array(p.one_step_increments(q)) - np.diff(p.theta, axis=0)
+        parts, paths = [], []
+        for p, scale in zip(self.obj.problems, self.obj.scales):
             th = None
-        else:
-            th = np.array(p.open_loop_q(q))
-            r = th[-1:] - p.theta[-1:] if self.obj.criterion == "C3" else th[1:] - p.theta[1:]
-        r = r.reshape(-1) * _DEG
+            if self.obj.criterion == "C2":
+                r = np.array(p.one_step_increments(q)) - np.diff(p.theta, axis=0)
+            else:
+                th = np.array(p.open_loop_q(q))
+                last = self.obj.criterion == "C3"
+                r = th[-1:] - p.theta[-1:] if last else th[1:] - p.theta[1:]
+            parts.append(r.reshape(-1) * (_DEG * scale))
+            paths.append(th)
+        r = np.concatenate(parts)
         if not np.all(np.isfinite(r)):
             raise FloatingPointError("diverging prediction")
-        return r, th
+        return r, paths
 
-    def jacobian(self, x: NDArray[np.float64], th: NDArray | None) -> NDArray[np.float64]:
+    def jacobian(self, x: NDArray[np.float64], paths: list[NDArray | None]) -> NDArray[np.float64]:
         """``dr/dx`` (m, k), exact, for the errors of :meth:`forward` at ``x``."""
-        p = self.obj.problem
         q = self.sc.q(self.weights(x))
-        inc = np.diff(p.hand_path, axis=0)
-        if th is None:  # C2: one step from each measured posture
-            R = step_derivatives(p.linkage, p.theta[:-1], inc, q)[1] @ self.groups
-        else:
-            S = open_loop_sensitivity(p.linkage, th, inc, q, groups=self.groups)
-            R = S[-1:] if self.obj.criterion == "C3" else S[1:]
-        R = R.reshape(-1, self.k) * _DEG
+        parts = []
+        for p, scale, th in zip(self.obj.problems, self.obj.scales, paths):
+            inc = np.diff(p.hand_path, axis=0)
+            if th is None:  # C2: one step from each measured posture
+                R = step_derivatives(p.linkage, p.theta[:-1], inc, q)[1] @ self.groups
+            else:
+                S = open_loop_sensitivity(p.linkage, th, inc, q, groups=self.groups)
+                R = S[-1:] if self.obj.criterion == "C3" else S[1:]
+            parts.append(R.reshape(-1, self.k) * (_DEG * scale))
+        R = np.concatenate(parts)
         if not np.all(np.isfinite(R)):
             raise FloatingPointError("diverging prediction")
         return R
@@ -801,7 +840,7 @@ def _population_search(fo: _FastObjective, known: Sequence[NDArray],
 
 
 def fit_fast(
-    problem: ReachProblem,
+    problem: Problems,
     criterion: str = "C1",
     scenario: Scenario | str | int = "4",
     *,
@@ -995,7 +1034,7 @@ def fit_fast(
 
 
 def fit_weights(
-    problem: ReachProblem,
+    problem: Problems,
     criterion: str = "C1",
     scenario: Scenario | str | int = "4",
     method: str = "fast",
@@ -1010,6 +1049,22 @@ def fit_weights(
         options.pop("starts", None)
         return anneal(problem, criterion, scenario, **options)
     raise FitError(f"method {method!r} is not 'fast' or 'anneal'")
+
+
+def fit_pooled(
+    problems: Sequence[ReachProblem],
+    criterion: str = "C1",
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    **options,
+) -> FitResult:
+    """One weight set fitted jointly on many trials: the criterion is the mean of the trials'
+    criteria (each trial counts once, whatever its length). Options as :func:`fit_weights`;
+    ``FitResult.criteria`` are the means too. (Every fitter also takes a list of problems;
+    this name says what it does.)"""
+    if isinstance(problems, ReachProblem):
+        raise FitError("fit_pooled takes a list of trials; use fit_weights for one")
+    return fit_weights(_as_problems(problems), criterion, scenario, method, **options)
 
 
 @dataclass(frozen=True)

@@ -145,3 +145,29 @@ def plot_assessment(results, path: str | Path) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_validation(result: dict, path: str | Path) -> Path:
+    """PNG of a cross-validation (``core.validate``): per method, each held-out trial's C1
+    (points) and the median (bar); the trial's own fit is the lower bound."""
+    from .validate import METHODS
+
+    plt = _pyplot()
+    rows = result["held_out"]
+    if not rows:
+        raise ErgoReachError("no held-out trial to plot")
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for j, m in enumerate(METHODS):
+        vals = np.array([r["c1"][m] for r in rows])
+        ax.bar(j, np.median(vals), color="C7" if m == "own" else "C0", alpha=0.5)
+        jitter = np.linspace(-0.25, 0.25, len(vals)) if len(vals) > 1 else np.zeros(1)
+        ax.plot(j + jitter, vals, "k.", markersize=4)
+    ax.set_xticks(range(len(METHODS)), METHODS)
+    ax.set_ylabel("held-out C1 (deg)")
+    s = result["summary"]
+    ax.set_title(f"{s['trials']} held-out trials in {s['groups']} groups (bar: median)", fontsize=9)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

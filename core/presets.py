@@ -192,9 +192,13 @@ def resolve_landmarks(
 
     ``side='left'`` takes the left arm and mirrors it onto the right-arm model: positions are
     reflected through the pelvis' sagittal plane, so the left arm moves like a right one.
+    ``side='auto'`` takes the arm whose wrist travels farther (recordings of left-arm tasks
+    are common) and says which in a warning.
     """
+    if side == "auto":
+        return _auto_side(trial, preset, mapping, vertical)
     if side not in ("right", "left"):
-        raise MarkerError(f"side {side!r}: use right or left")
+        raise MarkerError(f"side {side!r}: use right, left or auto")
     user = parse_mapping(mapping)
     if preset == "auto":
         chosen = "user" if len(user) == len(LANDMARKS) else None
@@ -242,6 +246,34 @@ def resolve_landmarks(
         pos = _mirror(pos, up)
         warns.append("left arm mirrored onto the right-arm model")
     return Landmarks(pos, chosen, sources, up, side, tuple(warns))
+
+
+def _travel(x: NDArray[np.float64]) -> float:
+    """Path length (m) of a landmark, over the frames where it was seen."""
+    steps = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    return float(np.nansum(steps))
+
+
+def _auto_side(trial: Trial, preset: str, mapping, vertical) -> Landmarks:
+    found: dict[str, Landmarks] = {}
+    errors: dict[str, str] = {}
+    for side in ("right", "left"):
+        try:
+            found[side] = resolve_landmarks(trial, preset, mapping, side, vertical)
+        except MarkerError as exc:
+            errors[side] = str(exc)
+    if not found:
+        raise MarkerError(f"--side auto: neither arm can be read ({errors['right']})")
+    travel = {side: _travel(lm.positions["R_WRIST"]) for side, lm in found.items()}
+    side = max(travel, key=lambda k: travel[k])
+    lm = found[side]
+    if len(found) == 2:
+        other = "left" if side == "right" else "right"
+        note = (f"side auto: the {side} arm (its wrist travels {travel[side]:.2f} m, the {other} "
+                f"{travel[other]:.2f} m)")  # fmt: skip
+    else:
+        note = f"side auto: the {side} arm (the other cannot be read)"
+    return Landmarks(lm.positions, lm.preset, lm.sources, lm.vertical, side, (note, *lm.warnings))
 
 
 def _mirror(

@@ -750,3 +750,38 @@ def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
     assert [s.name for s in workflow.saved_strategies()] == ["after"]
     for p in path.parent.glob("strategies*.json"):
         p.unlink()
+
+
+def test_bake_with_auto_and_strategy_model_weights(scene, tmp_path):
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.strategy_model import StrategyModel
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    up = evaluated_wrist(m) + convert.model_to_world_matrix(m)[:3, :3] @ [0.0, 0.05, 0.3]
+    add_target(scene, "Up", tuple(up))
+    _, pred, described = workflow.bake_reach(bpy.context, source="TARGET", target="Up",
+                                             weights="AUTO", grip="WRIST")  # fmt: skip
+    assert "up-down" in described and pred.final_error < 1e-3
+    saved = workflow.user_dir() / workflow.STRATEGY_MODEL_FILE
+    saved.unlink(missing_ok=True)
+    try:
+        actions = len(bpy.data.actions)
+        with pytest.raises(RuntimeError, match="no strategy model saved"):
+            bpy.ops.ergoreach.bake_reach(source="TARGET", target="Up", weights="MODEL")
+        assert len(bpy.data.actions) == actions  # refused before any work
+        model = StrategyModel(np.log([4.0, 1.0, 2.0, 1.0]), np.zeros((4, 8)), np.zeros(8),
+                              np.ones(8), 1.0, 12)  # fmt: skip
+        model.save(tmp_path / "model.json")
+        assert bpy.ops.ergoreach.load_strategy_model(filepath=str(tmp_path / "model.json")) == {
+            "FINISHED"
+        }
+        _, pred, described = workflow.bake_reach(bpy.context, source="TARGET", target="Up",
+                                                 weights="MODEL", grip="WRIST")  # fmt: skip
+        assert "strategy model (12 trials)" in described and pred.final_error < 1e-3
+        (tmp_path / "bad.json").write_text(json.dumps({"format": "nope"}))
+        with pytest.raises(RuntimeError, match="not an ErgoReach strategy model"):
+            bpy.ops.ergoreach.load_strategy_model(filepath=str(tmp_path / "bad.json"))
+        assert StrategyModel.load(saved).trials == 12  # the good one stays
+    finally:
+        saved.unlink(missing_ok=True)

@@ -1,0 +1,231 @@
+"""Cross-validation of strategies: how well does each way of choosing the weights predict a
+reach it was not fitted on?
+
+Leave one group out (a trial, or every trial of one subject): fit on the rest, predict the
+held-out reaches open loop from their first measured posture (the paper's C1), and compare
+
+* ``equal``: equal segment weights; ``AP``, ``ML``, ``UD``: the presets (``core.strategies``);
+* ``auto``: the preset of the reach's own movement type (``core.strategy_model.auto_strategy``);
+* ``pooled``: one weight set fitted jointly on the training trials (``core.fit.fit_pooled``);
+* ``model``: the strategy model (``core.strategy_model``) fitted on the training trials' own
+  fits, its ridge penalty chosen by an inner leave-one-group-out over the training trials;
+* ``own``: the held-out trial's own fit, the lower bound no prediction can beat.
+
+The fits are independent tasks (``core.parallel``): a local process pool or a Dask cluster,
+with the same seeds, give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .criteria import ReachProblem
+from .errors import ErgoReachError
+from .fit import fit_pooled, fit_weights
+from .kinematics import wrist_position
+from .parallel import run_tasks
+from .readers import Trial
+from .strategies import STRATEGY_PRESETS
+from .strategy_model import StrategyModel, auto_strategy, problem_features
+from .trials import TrialOptions, prepare_trial
+
+#: Ridge penalties the inner cross-validation chooses from (on standardised features).
+RIDGES = (0.1, 1.0, 10.0, 100.0, 1000.0)
+METHODS = ("equal", "AP", "ML", "UD", "auto", "pooled", "model", "own")
+
+
+def _own_task(args: tuple) -> list[float]:
+    problem, criterion, options = args
+    return fit_weights(problem, criterion, **options).weights.tolist()
+
+
+def _pooled_task(args: tuple) -> list[float]:
+    problems, criterion, options = args
+    return fit_pooled(problems, criterion, **options).weights.tolist()
+
+
+def _c1(problem: ReachProblem, weights) -> float:
+    return float(problem.criterion("C1", weights))
+
+
+def _choose_ridge(feats: np.ndarray, own: np.ndarray, probs: list[ReachProblem],
+                  groups: list[str]) -> float:  # fmt: skip
+    """The ridge whose inner leave-one-group-out C1 over these trials is lowest."""
+    names = sorted(set(groups))
+    if len(names) < 3:
+        return RIDGES[len(RIDGES) // 2]
+    best, best_r = math.inf, RIDGES[0]
+    for r in RIDGES:
+        errs = []
+        for g in names:
+            train = [i for i, h in enumerate(groups) if h != g]
+            model = StrategyModel.fit(feats[train], own[train], r)
+            errs += [_c1(probs[i], model.weights(feats[i])) for i, h in enumerate(groups) if h == g]
+        score = float(np.mean(errs))
+        if score < best - 1e-12:
+            best, best_r = score, r
+    return best_r
+
+
+def validate(
+    problems: Sequence[ReachProblem],
+    groups: Sequence[str] | None = None,
+    *,
+    criterion: str = "C1",
+    seed: int = 0,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    progress=None,
+    **fit_options,
+) -> dict:
+    """Leave-one-group-out validation (see the module docstring).
+
+    ``problems`` the trials (each with a unique ``name``), ``groups`` one label per trial (the
+    default: each trial its own group). Fits use ``criterion`` and ``fit_options``
+    (``core.fit.fit_weights``); own fit i has seed ``seed + i``, the pooled fit of fold j
+    ``seed + 10000 + j``. Returns ``{"held_out": [{"trial", "group", "frames", "ridge",
+    "c1": {method: deg}}], "summary": {...}}`` with the per-method median and mean C1 and the
+    share of held-out trials where each method beats equal weights.
+    """
+    probs = list(problems)
+    if len(probs) < 2:
+        raise ErgoReachError(f"cross-validation needs at least 2 trials, got {len(probs)}")
+    labels = [p.name or f"trial{i + 1}" for i, p in enumerate(probs)]
+    if len(set(labels)) != len(labels):
+        raise ErgoReachError("cross-validation needs a unique name per trial")
+    grp = list(groups) if groups is not None else labels
+    if len(grp) != len(probs):
+        raise ErgoReachError(f"{len(grp)} group labels for {len(probs)} trials")
+    folds = sorted(set(grp), key=grp.index)
+    if len(folds) < 2:
+        raise ErgoReachError("cross-validation needs at least 2 groups (subjects or trials)")
+    say = progress or (lambda msg: None)
+    say(f"fitting {len(probs)} trials on their own")
+    own_tasks = [(p, criterion, {**fit_options, "rng": seed + i}) for i, p in enumerate(probs)]
+    own = np.array(run_tasks(_own_task, own_tasks, jobs=jobs, scheduler=scheduler))
+    say(f"fitting {len(folds)} pooled weight sets, one per fold")
+    pooled_tasks = [
+        ([p for p, h in zip(probs, grp) if h != g], criterion,
+         {**fit_options, "rng": seed + 10000 + j})
+        for j, g in enumerate(folds)
+    ]  # fmt: skip
+    pooled = run_tasks(_pooled_task, pooled_tasks, jobs=jobs, scheduler=scheduler)
+    feats = np.array([problem_features(p) for p in probs])
+    rows = []
+    for g, pooled_w in zip(folds, pooled):
+        train = [i for i, h in enumerate(grp) if h != g]
+        ridge = _choose_ridge(feats[train], own[train], [probs[i] for i in train],
+                              [grp[i] for i in train])  # fmt: skip
+        model = StrategyModel.fit(feats[train], own[train], ridge)
+        for i in (i for i, h in enumerate(grp) if h == g):
+            p = probs[i]
+            hand0 = wrist_position(p.linkage, p.theta[0])
+            target = p.hand_path[-1] - p.hand_path[0] + hand0
+            c1 = {
+                "equal": _c1(p, STRATEGY_PRESETS["EQUAL"].weights),
+                **{k: _c1(p, STRATEGY_PRESETS[k].weights) for k in ("AP", "ML", "UD")},
+                "auto": _c1(p, auto_strategy(hand0, target).weights),
+                "pooled": _c1(p, pooled_w),
+                "model": _c1(p, model.weights(feats[i])),
+                "own": _c1(p, own[i]),
+            }
+            rows.append({"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge,
+                         "c1": c1})  # fmt: skip
+    ridge = _choose_ridge(feats, own, probs, grp)
+    model = StrategyModel.fit(feats, own, ridge)
+    return {
+        "held_out": rows,
+        "summary": summarise(rows),
+        "own_weights": {labels[i]: own[i].tolist() for i in range(len(probs))},
+        "model": model.as_dict(),
+    }
+
+
+def subject_of(trial: Trial) -> str:
+    """The subject of a recording: the one prefix of its marker labels (``Daphnee:STER``), or
+    else the file's name."""
+    prefixes = {label.split(":", 1)[0] for label in trial.labels if ":" in label}
+    if len(prefixes) == 1:
+        return prefixes.pop()
+    return Path(trial.source).stem
+
+
+def study_problems(
+    paths: Sequence[str | Path],
+    options: TrialOptions | None = None,
+    *,
+    all_segments: bool = False,
+    warn=None,
+) -> tuple[list[ReachProblem], list[str]]:
+    """The reaches of a study and the subject of each: one per file, or with ``all_segments``
+    one per reach segment of each file (``info`` lists them). A segment that cannot be used
+    is skipped with a warning (``warn(message)``); a file that cannot be read raises."""
+    say = warn or (lambda msg: None)
+    opts = options or TrialOptions()
+    problems: list[ReachProblem] = []
+    subjects: list[str] = []
+    seen: set[str] = set()
+    for path in paths:
+        p = Path(path)
+        if not p.is_file():
+            raise ErgoReachError(f"{p}: no such file")
+        whole = prepare_trial(p, opts)
+        subject = subject_of(whole.trial)
+        if all_segments:
+            if not whole.segments:
+                say(f"{p.name}: no reach segment found; the whole trial is used")
+                chosen = [whole]
+            else:
+                chosen = []
+                for k in range(1, len(whole.segments) + 1):
+                    try:
+                        chosen.append(prepare_trial(whole.trial, opts, segment=k))
+                    except ErgoReachError as exc:
+                        say(f"{p.name} segment {k}: skipped ({exc})")
+        else:
+            chosen = [whole]
+        for prepared in chosen:
+            prob = prepared.problem()
+            name = prob.name
+            while name in seen:
+                name += "_2"
+            seen.add(name)
+            problems.append(replace(prob, name=name))
+            subjects.append(subject)
+    return problems, subjects
+
+
+def summarise(rows: Sequence[dict]) -> dict:
+    """Median and mean C1 per method, and the share of trials where it beats equal weights."""
+    out: dict = {"trials": len(rows), "groups": len({r["group"] for r in rows})}
+    for stat, fn in (("median", statistics.median), ("mean", statistics.fmean)):
+        out[stat] = {m: float(fn([r["c1"][m] for r in rows])) for m in METHODS}
+    out["better_than_equal"] = {
+        m: sum(r["c1"][m] < r["c1"]["equal"] for r in rows) / len(rows) for m in METHODS
+    }
+    return out
+
+
+def table(result: dict) -> str:
+    """The printed table: one row per held-out trial, C1 in degrees per method, then the summary."""
+    width = max([5] + [len(r["trial"]) for r in result["held_out"]])
+    head = f"{'held out':<{width}} " + " ".join(f"{m:>7}" for m in METHODS)
+    lines = ["C1 (deg) predicting each held-out trial; own = its own fit (the lower bound)", head,
+             "-" * len(head)]  # fmt: skip
+    for r in result["held_out"]:
+        lines.append(f"{r['trial']:<{width}} " + " ".join(f"{r['c1'][m]:>7.2f}" for m in METHODS))
+    s = result["summary"]
+    lines.append("-" * len(head))
+    for stat in ("median", "mean"):
+        lines.append(f"{stat:<{width}} " + " ".join(f"{s[stat][m]:>7.2f}" for m in METHODS))
+    lines.append(
+        f"{'< equal':<{width}} " + " ".join(f"{s['better_than_equal'][m]:>7.0%}" for m in METHODS)
+    )
+    lines.append(f"{s['trials']} held-out trials in {s['groups']} groups")
+    return "\n".join(lines)

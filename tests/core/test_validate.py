@@ -1,0 +1,237 @@
+"""Strategies that transfer: pooled fits, the strategy model, AUTO, cross-validation, --side
+auto, and studies on a Dask cluster that give the local pool's numbers."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core import ErgoReachError, Linkage, protocol_paths
+from core.cli import main
+from core.criteria import ReachProblem
+from core.fit import fit_fast, fit_pooled
+from core.kinematics import forward_kinematics, wrist_position
+from core.paths import SEATED_POSTURE, minimum_jerk_path
+from core.predict import predict
+from core.readers import read_trial
+from core.strategies import STRATEGY_PRESETS
+from core.strategy_model import (
+    FEATURES,
+    StrategyModel,
+    auto_strategy,
+    movement_of,
+    reach_features,
+)
+from core.synthetic import synthetic_reach
+from core.trials import prepare_trial
+from core.validate import METHODS, validate
+
+L = Linkage.from_stature(1.75)
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+TENNIS = DATA / "kineticstoolkit" / "kinematics_tennis_serve.c3d"
+TH0 = np.array(SEATED_POSTURE)
+#: The truth of the synthetic population: torso and clavicle trade places with the target's
+#: forward direction, the torso stiffens for high targets, the upper arm for targets on the
+#: right, the forearm for far ones.
+TRUE_COEF = np.zeros((4, 8))
+TRUE_COEF[0, 1], TRUE_COEF[1, 1], TRUE_COEF[0, 2] = -1.0, 0.8, 0.8
+TRUE_COEF[2, 0], TRUE_COEF[3, 3] = 0.6, 0.5
+TRUTH = StrategyModel(
+    np.array([0.8, -0.6, 0.2, -0.4]), TRUE_COEF, np.zeros(8), np.ones(8), 0.0, 0, "truth"
+)
+NOISE_DEG = 0.5
+
+
+def population(n: int, seed: int = 0) -> list[ReachProblem]:
+    """Reaches to random targets, each made open loop with the truth's weights for its target,
+    then 0.5 deg of measurement noise."""
+    rng = np.random.default_rng(seed)
+    h0 = wrist_position(L, TH0)
+    out: list[ReachProblem] = []
+    while len(out) < n:
+        target = h0 + rng.uniform([-0.35, 0.05, -0.2], [0.35, 0.45, 0.4])
+        if np.linalg.norm(target) > 0.9 * L.max_reach:
+            continue
+        path = minimum_jerk_path(h0, target, 1.0, 25.0)
+        pred = predict(L, TH0, path, TRUTH.weights(reach_features(L, TH0, target)))
+        if pred.max_hand_error > 0.02:  # the open loop drifts: not a clean reach
+            continue
+        theta = pred.theta.copy()
+        theta[1:] += np.radians(NOISE_DEG) * rng.standard_normal(theta[1:].shape)
+        out.append(ReachProblem(L, theta, path, name=f"t{len(out):02d}"))
+    return out
+
+
+@pytest.fixture(scope="module")
+def study():
+    probs = population(14)
+    return probs, validate(probs, jobs=1)
+
+
+def test_the_strategy_model_is_recovered_and_predicts_near_the_noise_floor(study):
+    probs, res = study
+    s = res["summary"]
+    print(json.dumps(s["median"], indent=0))
+    # own fits reach the noise floor (mean |N(0, 0.5 deg)| = 0.4 deg); the model predicts the
+    # held-out reaches almost as well, and far better than any fixed strategy
+    assert s["median"]["own"] < 0.45
+    assert s["median"]["model"] < 1.15 * s["median"]["own"]
+    assert s["better_than_equal"]["model"] == 1.0
+    for m in ("equal", "AP", "ML", "UD", "auto", "pooled"):
+        assert s["median"]["model"] < 0.6 * s["median"][m], m
+    # the coefficients (on the raw features) are the truth's, centred over the segments
+    model = StrategyModel.from_dict(res["model"])
+    want = TRUE_COEF - TRUE_COEF.mean(axis=0)
+    got = model.coef / model.scale
+    for j in range(5):  # the continuous features; the one-hot types are collinear with them
+        assert np.abs(got[:, j] - want[:, j]).max() < 0.25, (FEATURES[j], got[:, j], want[:, j])
+
+
+def test_validate_json_holds_each_held_out_trial_and_the_summary(study):
+    probs, res = study
+    assert [r["trial"] for r in res["held_out"]] == [p.name for p in probs]
+    for r in res["held_out"]:
+        assert set(r["c1"]) == set(METHODS)
+        assert r["c1"]["own"] <= min(r["c1"].values()) + 0.05  # own fit is the lower bound
+    assert set(res["summary"]) >= {"trials", "groups", "median", "mean", "better_than_equal"}
+    json.dumps(res)  # standard JSON
+    with pytest.raises(ErgoReachError, match="at least 2"):
+        validate(probs[:1])
+    with pytest.raises(ErgoReachError, match="2 groups"):
+        validate(probs[:3], ["a", "a", "a"])
+
+
+def test_pooled_fit_is_one_weight_set_for_the_mean_criterion():
+    paths = protocol_paths(L)
+    W = [3.0, 1.0, 1.5, 1.0]
+    probs = [synthetic_reach(L, paths[i].path, W, noise_deg=0.5, rng=i) for i in (0, 4, 8)]
+    r = fit_pooled(probs)
+    shares = 100 * np.array(W) / sum(W)
+    assert np.abs(r.segment_percent - shares).max() < 1.5
+    mean_c1 = np.mean([p.criterion("C1", r.weights) for p in probs])
+    assert r.value == pytest.approx(mean_c1) and r.criteria["C1"] == pytest.approx(mean_c1)
+    # no weight set beats it on the mean criterion: not the truth, not one trial's own fit
+    assert r.value <= np.mean([p.criterion("C1", W) for p in probs]) + 1e-9
+    own = fit_fast(probs[0]).weights
+    assert r.value <= np.mean([p.criterion("C1", own) for p in probs]) + 1e-9
+    with pytest.raises(ErgoReachError, match="list of trials"):
+        fit_pooled(probs[0])
+
+
+def test_movement_types_follow_the_model_axes():
+    # x is the subject's right (ML), y anterior (AP), z up (UD): MODEL.md section 1
+    assert movement_of([0.3, 0.1, 0.05]) == "ML"
+    assert movement_of([-0.05, 0.4, 0.1]) == "AP"
+    assert movement_of([0.1, -0.1, -0.5]) == "UD"
+    h0 = wrist_position(L, TH0)
+    assert auto_strategy(h0, h0 + [0, 0, 0.4]) is STRATEGY_PRESETS["UD"]
+    with pytest.raises(ErgoReachError, match="non-zero"):
+        movement_of([0, 0, 0])
+    # the features: a target straight above the acromion points up, at its own height ratio
+    shoulder = forward_kinematics(L, TH0)[2]
+    f = reach_features(L, TH0, shoulder + [0, 0, 0.3])
+    assert f[:3] == pytest.approx([0, 0, 1]) and f[3] == pytest.approx(0.3 / (L.l3 + L.l4))
+    assert f[4] == pytest.approx((shoulder[2] + 0.3) / shoulder[2])
+
+
+def test_strategy_model_json_round_trip_and_refusals(tmp_path, study):
+    _, res = study
+    model = StrategyModel.from_dict(res["model"])
+    path = tmp_path / "m.json"
+    model.save(path)
+    back = StrategyModel.load(path)
+    f = reach_features(L, TH0, wrist_position(L, TH0) + [0.1, 0.3, 0.1])
+    assert np.allclose(back.weights(f), model.weights(f))
+    # a reach far outside the training set still gets weights within the 1:1000 range
+    assert model.weights(f * 50).max() <= 1000.0 + 1e-9
+    bad = dict(res["model"], coef=[[1, 2]])
+    path.write_text(json.dumps(bad))
+    with pytest.raises(ErgoReachError, match="coef"):
+        StrategyModel.load(path)
+    path.write_text("{")
+    with pytest.raises(ErgoReachError, match="not a readable"):
+        StrategyModel.load(path)
+    with pytest.raises(ErgoReachError, match="no such"):
+        StrategyModel.load(tmp_path / "none.json")
+
+
+def test_reach_command_with_auto_and_a_strategy_model(tmp_path, study, capsys):
+    _, res = study
+    model = tmp_path / "model.json"
+    StrategyModel.from_dict(res["model"]).save(model)
+    h0 = wrist_position(L, TH0)
+    up = ",".join(f"{v:.3f}" for v in h0 + [0.0, 0.05, 0.3])
+    out = tmp_path / "r.json"
+    args = ["reach", "--target", up, "--out", str(tmp_path / "r.csv"), "--json", str(out)]
+    assert main([*args, "--preset", "AUTO"]) == 0
+    got = json.loads(out.read_text())
+    assert got["strategy"] == "AUTO"
+    assert np.allclose(got["targets"][0]["weights"], STRATEGY_PRESETS["UD"].weights)
+    assert main([*args, "--strategy-model", str(model)]) == 0
+    got = json.loads(out.read_text())
+    want = StrategyModel.load(model).strategy(L, TH0, np.array(got["targets"][0]["target"]))
+    assert np.allclose(got["targets"][0]["weights"], want.weights)
+    assert main([*args, "--strategy-model", str(tmp_path / "none.json")]) == 2
+    assert "no such strategy model" in capsys.readouterr().err
+
+
+def test_validate_command_on_trial_files(tmp_path, capsys):
+    files = []
+    for code in ("AP13", "ML34", "UD48"):
+        f = tmp_path / f"s1_{code}.csv"
+        assert main(["synth", str(f), "--code", code, "--seed", "1"]) == 0
+        files.append(str(f))
+    out = tmp_path / "v.json"
+    assert main(["validate", *files, "--json", str(out), "--jobs", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "held out" in text and "median" in text
+    got = json.loads(out.read_text())
+    assert [r["trial"] for r in got["held_out"]] == ["s1_AP13", "s1_ML34", "s1_UD48"]
+    assert main(["validate", files[0]]) == 2
+    assert "at least 2 trials" in capsys.readouterr().err
+    # by subject: labels without a "Subject:" prefix make each file its own subject
+    assert main(["validate", *files, "--group-by", "subject", "--json", str(out)]) == 0
+    assert [r["group"] for r in json.loads(out.read_text())["held_out"]] == [
+        "s1_AP13", "s1_ML34", "s1_UD48"
+    ]  # fmt: skip
+
+
+@pytest.mark.skipif(not TENNIS.is_file(), reason="shared real data (../shared/data) not present")
+def test_side_auto_takes_the_arm_that_moves():
+    trial = read_trial(TENNIS)
+    auto = prepare_trial(trial, side="auto", max_gap=30)
+    assert auto.landmarks.side == "right"  # the serving arm
+    assert any("side auto: the right arm" in w for w in auto.warnings)
+    # the same recording with left and right swapped: now the left arm serves
+    swap = {}
+    for label in trial.labels:
+        head, _, tail = label.partition(":")
+        swap[label] = (
+            f"{head}:{'L' + tail[1:] if tail[:1] == 'R' else 'R' + tail[1:] if tail[:1] == 'L' else tail}"
+        )
+    mirrored = replace(trial, labels=tuple(swap[x] for x in trial.labels))
+    assert prepare_trial(mirrored, side="auto", max_gap=30).landmarks.side == "left"
+
+
+dask = pytest.importorskip("distributed", reason="Dask is an optional dependency")
+
+
+def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, study):
+    from distributed import LocalCluster
+
+    from core.batch import run_batch
+
+    probs, res = study
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        address = cluster.scheduler_address
+        local, dist = tmp_path / "local.csv", tmp_path / "dask.csv"
+        run_batch(probs[:6], out=local, jobs=2)
+        run_batch(probs[:6], out=dist, scheduler=address)
+        assert local.read_bytes() == dist.read_bytes()
+        on_cluster = validate(probs, jobs=1, scheduler=address)
+    assert json.dumps(on_cluster, sort_keys=True) == json.dumps(res, sort_keys=True)
+    with pytest.raises(ErgoReachError, match="cannot reach a Dask scheduler"):
+        run_batch(probs[:2], scheduler="tcp://127.0.0.1:9")
