@@ -251,7 +251,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     times, reach, prepared = load_trial(args)
     problem = prepared.problem(resolve_limits(args.limits))
-    opts: dict = {"rng": args.seed, "starts": args.starts}
+    opts: dict = {"rng": args.seed, "starts": args.starts, "search": args.search}
     if args.criterion == "all":
         xe = cross_examine(problem, args.scenario, args.method, **opts)
         result = xe.result
@@ -810,10 +810,8 @@ def trial_parent() -> Parser:
     return tp
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = Parser(prog="python -m core", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
-    tp = trial_parent()
+def _trial_commands(sub, tp: Parser) -> None:
+    """info, angles, predict: reading a trial and predicting along it."""
     i = sub.add_parser(
         "info", parents=[tp], help="what a trial file holds: rate, labels, preset, gaps, segments"
     )
@@ -833,6 +831,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--closed-loop", action="store_true", help="track the path (hand error < 1 mm)")
     p.set_defaults(func=_cmd_predict)
+
+
+def _fit_commands(sub, tp: Parser) -> None:
+    """fit, batch, validate: fitting weights to trials and testing strategies."""
     f = sub.add_parser("fit", parents=[tp], help="fit the weights to a trial")
     f.add_argument("trial")
     f.add_argument("--scenario", default="4", help="4, 7, or 7 comma-separated groups (-1 holds)")
@@ -844,6 +846,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=number(1, 1000, "--starts", integer=True),
         default=3,
         help="seeded starts of the fast fitter",
+    )
+    f.add_argument(
+        "--search",
+        default="auto",
+        choices=["auto", "local", "global"],
+        help="fast fitter: a population search when the criterion is rugged (auto), never, "
+        "or always",
     )
     f.add_argument("--json", help="write the result here")
     f.add_argument("--plot", help="PNG of predicted vs measured angles (needs matplotlib)")
@@ -888,6 +897,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--plot", help="PNG of the held-out C1 per method (needs matplotlib)")
     v.add_argument("--model-out", help="save the strategy model fitted on all trials (JSON)")
     v.set_defaults(func=_cmd_validate)
+
+
+def _design_commands(sub, tp: Parser) -> None:
+    """demo, rom, reach: the range of motion and reaches to designed targets."""
     d = sub.add_parser(
         "demo", parents=[tp], help="run the core on the bundled example trial and print a table"
     )
@@ -944,6 +957,10 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--out-dir", help="folder for one CSV per target")
     re_.add_argument("--json", help="summary JSON")
     re_.set_defaults(func=_cmd_reach)
+
+
+def _assessment_commands(sub, tp: Parser) -> None:
+    """assess, envelope, synth: scoring postures, reach envelopes, test data."""
     asp = sub.add_parser(
         "assess", parents=[tp], help="RULA and posture zones per frame of angle CSVs or trials"
     )
@@ -993,6 +1010,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--noise-mm", type=number(0.0, 1000.0, "--noise-mm"), default=0.5)
     s.add_argument("--seed", type=SEED, default=0)
     s.set_defaults(func=_cmd_synth)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = Parser(prog="python -m core", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    tp = trial_parent()
+    for add in (_trial_commands, _fit_commands, _design_commands, _assessment_commands):
+        add(sub, tp)
     return ap
 
 

@@ -839,6 +839,119 @@ def _population_search(fo: _FastObjective, known: Sequence[NDArray],
     return np.asarray(res.x, dtype=float), float(res.fun)
 
 
+def _apart(x: NDArray, y: NDArray) -> bool:
+    """Two solutions differ by more than 25% in some weight ratio (another basin)."""
+    return float(np.max(np.abs((x - x.mean()) - (y - y.mean())))) >= math.log(1.25)
+
+
+class _MultiStart:
+    """The starts of :func:`fit_fast` and what they say together: which found the best, whether
+    another basin competes (the criterion is rugged), and the population search then."""
+
+    def __init__(self, fo: _FastObjective, callback: Callback | None) -> None:
+        self.fo, self.callback = fo, callback
+        self.results: list[tuple[float, NDArray[np.float64]]] = []
+        self.stopped = self.improved = False
+        self.global_evals = 0
+        self.local_best = math.inf
+
+    def best(self) -> tuple[float, NDArray[np.float64]]:
+        return min(self.results, key=lambda r: r[0])
+
+    def local(self, seeds: Sequence[NDArray]) -> bool:
+        """A local solve from each seed; True if the callback asked to stop."""
+        fo = self.fo
+        for x_init in seeds:
+            first = not self.results
+            x0 = np.asarray(x_init, dtype=float)
+            if fo.exact:
+                best = self.best()[0] if self.results else math.inf
+                x, v, _ = fo.descend(x0, True, *LOCAL_BUDGET[not first], abandon=ABANDON * best)
+            else:
+                # The first start is solved tightly; the others only need to show whether a
+                # different optimum exists, so a loose solve is enough.
+                x, v = fo.solve(x0, True, *((1e-6, 40) if first else (1e-3, 10)))
+            self.results.append((v, x))
+            if self.callback is not None:
+                best_v, best_x = self.best()
+                if self.callback(len(self.results), fo.weights(best_x), best_v):
+                    return True
+        return False
+
+    def agreeing(self) -> int:
+        """Starts that found the best optimum: as low (within AGREEMENT) or, solved loosely,
+        ending next to it."""
+        best_v, best_x = self.best()
+        return sum(v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x)
+                   for v, x in self.results)  # fmt: skip
+
+    def rugged(self) -> bool:
+        """Another basin competes: a start that ended apart from the best within
+        :data:`RUGGED` of its value, or only one of several starts that reached it."""
+        best_v, best_x = self.best()
+        rival = any(_apart(x, best_x) and v <= best_v * (1 + RUGGED) for v, x in self.results)
+        return rival or (len(self.results) > 1 and self.agreeing() < 2)
+
+    def settle(self) -> None:
+        """Solve fully the loose starts that ended close in value but apart from the best: one
+        of them may lie in a better basin."""
+        best_v, best_x = self.best()
+        for j, (v, x) in enumerate(self.results):
+            if _apart(x, best_x) and v <= best_v * (1 + CONTENDER):
+                xs, vs, _ = self.fo.descend(x, True, *LOCAL_BUDGET[0])
+                self.results[j] = (vs, xs)
+
+    def exact_search(self, starts: int, screen: int, search: str, gen) -> None:
+        """Screen, local starts, and on a rugged criterion the population search."""
+        fo = self.fo
+        # Equal weights always start (the screen's values rank candidates, not basins: a poor
+        # candidate can lie in the best basin); the screen's best distinct candidates follow.
+        X = _screen_candidates(fo, screen, gen)
+        V = fo.screen(X)
+        self.stopped = self.local([X[0]] + _distinct_seeds(X[1:], V[1:], starts - 1, [X[0]]))
+        if self.stopped:
+            return
+        self.settle()
+        if search == "global" or (search == "auto" and self.rugged()):
+            self.local_best = self.best()[0]
+            known = [x for _, x in self.results] + list(X[np.argsort(V)])
+            x_de, _ = _population_search(fo, known, gen)
+            self.global_evals = DE_POPULATION * (DE_GENERATIONS + 1)
+            self.stopped = self.local([x_de])
+            if not self.stopped:
+                self.settle()
+            self.improved = self.best()[0] < self.local_best * (1 - AGREEMENT)
+
+    def finish(self) -> tuple[NDArray[np.float64], float, bool]:
+        """The best solution solved fully (or polished), and whether it may be local."""
+        self.results.sort(key=lambda r: r[0])
+        if self.fo.exact:
+            best_x, best_v, _ = self.fo.descend(self.results[0][1], True, *LOCAL_BUDGET[0])
+        else:
+            best_x, best_v = self.fo.polish(self.results[0][1], True)
+        self.results[0] = (best_v, best_x)
+        # The population search improving on every local start shows a rugged criterion: the
+        # optimum it found may not be the global one either.
+        lone = len(self.results) > 1 and self.global_evals == 0 and self.agreeing() < 2
+        return best_x, best_v, self.improved or lone
+
+    def notes(self, best_v: float, possibly_local: bool) -> list[str]:
+        if self.improved:
+            return [
+                f"the criterion is rugged: a global search ({self.global_evals} evaluations) "
+                f"found an optimum {1 - best_v / max(self.local_best, 1e-12):.0%} below every "
+                "local start's; another may exist (compare with the annealing, --method anneal)"
+            ]
+        if possibly_local:
+            others = sorted(v for v, _ in self.results[1:])
+            return [
+                f"only 1 of {len(self.results)} starts reached this optimum (the others ended "
+                f"{others[0] / max(best_v, 1e-12) - 1:.0%} or more higher): a better one may "
+                "exist; fit with search='global' (or more starts) to check"
+            ]
+        return []
+
+
 def fit_fast(
     problem: Problems,
     criterion: str = "C1",
@@ -912,109 +1025,17 @@ def fit_fast(
     fo.exact = fo.exact and derivatives == "exact"
     if search not in ("auto", "local", "global"):
         raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
-    results: list[tuple[float, NDArray[np.float64]]] = []
-    stopped = improved = False
-    global_evals = 0
-    local_best = math.inf
-
-    def local(seeds: Sequence[NDArray]) -> bool:
-        for x_init in seeds:
-            s = len(results)
-            if fo.exact:
-                best = min((v for v, _ in results), default=math.inf)
-                x, v, _ = fo.descend(np.asarray(x_init, dtype=float), True, *LOCAL_BUDGET[s > 0],
-                                     abandon=ABANDON * best)  # fmt: skip
-            else:
-                # The first start is solved tightly; the others only need to show whether a
-                # different optimum exists, so a loose solve is enough.
-                tol, budget = (1e-6, 40) if s == 0 else (1e-3, 10)
-                x, v = fo.solve(np.asarray(x_init, dtype=float), True, tol, budget)
-            results.append((v, x))
-            if callback is not None:
-                best_v, best_x = min(results, key=lambda r: r[0])
-                if callback(len(results), fo.weights(best_x), best_v):
-                    return True
-        return False
-
-    def agreeing() -> int:
-        """Starts that found the best optimum: as low (within AGREEMENT) or, solved loosely,
-        ending next to it (every ratio within 25%)."""
-        best_v, best_x = min(results, key=lambda r: r[0])
-        bc = best_x - best_x.mean()
-        return sum(v <= best_v * (1 + AGREEMENT) + 1e-9
-                   or float(np.max(np.abs(x - x.mean() - bc))) < math.log(1.25)
-                   for v, x in results)  # fmt: skip
-
-    def rugged() -> bool:
-        """Another basin competes: a start that ended apart from the best, within
-        :data:`RUGGED` of it, or only one start that reached it."""
-        best_v, best_x = min(results, key=lambda r: r[0])
-        bc = best_x - best_x.mean()
-        rivals = [v for v, x in results
-                  if float(np.max(np.abs(x - x.mean() - bc))) >= math.log(1.25)]  # fmt: skip
-        return any(v <= best_v * (1 + RUGGED) for v in rivals) or (
-            len(results) > 1 and agreeing() < 2
-        )
-
-    def settle() -> None:
-        """Solve fully the loose starts that ended close in value but far from the best: one
-        of them may lie in a better basin."""
-        best_v, best_x = min(results, key=lambda r: r[0])
-        bc = best_x - best_x.mean()
-        for j, (v, x) in enumerate(results):
-            far = float(np.max(np.abs(x - x.mean() - bc))) >= math.log(1.25)
-            if far and v <= best_v * (1 + CONTENDER):
-                xs, vs, _ = fo.descend(x, True, *LOCAL_BUDGET[0])
-                results[j] = (vs, xs)
-
+    ms = _MultiStart(fo, callback)
     if fo.exact:
-        # Equal weights always start (the screen's values rank candidates, not basins: a poor
-        # candidate can lie in the best basin); the screen's best distinct candidates follow.
-        X = _screen_candidates(fo, screen, gen)
-        V = fo.screen(X)
-        seeds = [X[0]] + _distinct_seeds(X[1:], V[1:], starts - 1, [X[0]])
-        stopped = local(seeds)
-        if not stopped:
-            settle()
-        if not stopped and (search == "global" or (search == "auto" and rugged())):
-            local_best = min(v for v, _ in results)
-            x_de, v_de = _population_search(fo, [x for _, x in results] + list(X[np.argsort(V)]),
-                                            gen)  # fmt: skip
-            global_evals = DE_POPULATION * (DE_GENERATIONS + 1)
-            stopped = local([x_de])
-            if not stopped:
-                settle()
-            improved = min(v for v, _ in results) < local_best * (1 - AGREEMENT)
+        ms.exact_search(starts, screen, search, gen)
     else:
         mid = (lo_b + hi_b) / 2
-        stopped = local([mid] + [gen.uniform(lo_b, hi_b) for _ in range(starts - 1)])
-    results.sort(key=lambda r: r[0])
-    if fo.exact:
-        best_x, best_v, _ = fo.descend(results[0][1], True, *LOCAL_BUDGET[0])
-    else:
-        best_x, best_v = fo.polish(results[0][1], True)
-    results[0] = (best_v, best_x)
-    # The population search improving on every local start shows a rugged criterion: the
-    # optimum it found may not be the global one either.
-    possibly_local = improved or (len(results) > 1 and global_evals == 0 and agreeing() < 2)
+        ms.stopped = ms.local([mid] + [gen.uniform(lo_b, hi_b) for _ in range(starts - 1)])
+    best_x, best_v, possibly_local = ms.finish()
+    results = ms.results
     value = obj.value(fo.weights(best_x))
     diag = _diagnose(fo, results, best_x, value, criterion, ratio_range, equal_tolerance)
-    notes = list(diag.notes)
-    if improved:
-        notes.insert(
-            0,
-            f"the criterion is rugged: a global search ({global_evals} evaluations) found an "
-            f"optimum {1 - best_v / max(local_best, 1e-12):.0%} below every local start's; "
-            "another may exist (compare with the annealing, or fit with more starts)",
-        )
-    elif possibly_local:
-        others = sorted(v for v, _ in results[1:])
-        notes.insert(
-            0,
-            f"only 1 of {len(results)} starts reached this optimum (the others ended "
-            f"{others[0] / max(best_v, 1e-12) - 1:.0%} or more higher): a better one may exist; "
-            "fit with more starts to check",
-        )
+    notes = ms.notes(best_v, possibly_local) + list(diag.notes)
     if fo.prior_log is not None:
         if fo.exact:
             x_free, _, _ = fo.descend(best_x, False, 60)
@@ -1026,7 +1047,7 @@ def fit_fast(
             f"({value:.3f} with it, {free_value:.3f} without)"
         )
     return _finish(problem, sc, criterion, fo.weights(best_x), value, "fast", seed, len(results),
-                   obj.evaluations, "callback" if stopped else "converged", t_start,
+                   obj.evaluations, "callback" if ms.stopped else "converged", t_start,
                    starts=diag.starts, spread_percent=diag.spread_percent,
                    identifiable=diag.identifiable, on_bound=diag.on_bound,
                    unidentified=diag.unidentified, notes=tuple(notes),
@@ -1042,11 +1063,13 @@ def fit_weights(
 ) -> FitResult:
     """Fit with ``method='fast'`` (default, :func:`fit_fast`) or ``'anneal'`` (the paper's).
 
-    ``starts`` belongs to the fast fitter; the annealing, one seeded run, takes none."""
+    ``starts``, ``screen``, ``search`` and ``derivatives`` belong to the fast fitter; the
+    annealing, one seeded run, ignores them."""
     if method == "fast":
         return fit_fast(problem, criterion, scenario, **options)
     if method == "anneal":
-        options.pop("starts", None)
+        for fast_only in ("starts", "screen", "search", "derivatives"):
+            options.pop(fast_only, None)
         return anneal(problem, criterion, scenario, **options)
     raise FitError(f"method {method!r} is not 'fast' or 'anneal'")
 

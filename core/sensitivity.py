@@ -54,6 +54,23 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return out
 
 
+def _inverse3(A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Inverses of symmetric 3x3 matrices (N, 3, 3) by the adjugate (numpy's batched inverse
+    costs a millisecond for two dozen of them); rows with a zero determinant become inf/nan."""
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
+    adj = np.empty_like(A)
+    adj[:, 0, 0] = d * f - e * e
+    adj[:, 0, 1] = adj[:, 1, 0] = c * e - b * f
+    adj[:, 0, 2] = adj[:, 2, 0] = b * e - c * d
+    adj[:, 1, 1] = a * f - c * c
+    adj[:, 1, 2] = adj[:, 2, 1] = b * c - a * e
+    adj[:, 2, 2] = a * d - b * b
+    det = a * adj[:, 0, 0] + b * adj[:, 0, 1] + c * adj[:, 0, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return adj / det[:, None, None]
+
+
 def _axes_and_jacobian(
     linkage: Linkage, th: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -73,11 +90,11 @@ def _solve_steps(
     A = np.einsum("nia,nib->nab", cols * q[:, :, None], cols)
     if lam2 > 0.0:
         A = A + lam2 * np.eye(3)
-    det = np.linalg.det(A)
-    singular = det == 0.0
+    Ainv = _inverse3(A)
+    singular = ~np.all(np.isfinite(Ainv), axis=(1, 2))
     if np.any(singular):
         A[singular] += FALLBACK_DAMPING**2 * np.eye(3)
-    Ainv = np.linalg.inv(A)
+        Ainv[singular] = _inverse3(A[singular])
     y = np.einsum("nab,nb->na", Ainv, dr)
     f = q * np.einsum("nia,na->ni", cols, y)
     return Ainv, y, f
