@@ -116,6 +116,22 @@ def _branch_candidates(
     return out
 
 
+_CHUNK = 1 << 16
+
+
+def _all_branch_candidates(u2: NDArray[np.float64], f3: NDArray[np.float64]) -> NDArray:
+    """:func:`_branch_candidates` for every frame: (T, 4, 4), the same four in the same order."""
+    t5 = np.arcsin(np.clip(-u2[:, 0], -1.0, 1.0))
+    t4 = np.arctan2(u2[:, 1], -u2[:, 2])
+    out = np.empty((len(u2), 4, 4))
+    for b, (a4, a5, sign) in enumerate(((t4, t5, 1.0), (t4 + math.pi, math.pi - t5, -1.0))):
+        t6 = np.arcsin(np.clip(-sign * f3[:, 2], -1.0, 1.0))
+        t7 = np.arctan2(sign * f3[:, 1], f3[:, 0])
+        out[:, 2 * b] = np.stack([a4, a5, t6, t7], axis=1)
+        out[:, 2 * b + 1] = np.stack([a4, a5, math.pi - t6, t7 + math.pi], axis=1)
+    return out
+
+
 def _rot01(t1: NDArray[np.float64], t2: NDArray[np.float64]) -> NDArray[np.float64]:
     s1, c1, s2, c2 = np.sin(t1), np.cos(t1), np.sin(t2), np.cos(t2)
     z = np.zeros_like(t1)
@@ -188,39 +204,54 @@ def angles_from_joints(
     f3 = np.einsum("tji,tj->ti", r03, uf)
 
     ref = [0.0] * 7 if start is None else [float(v) for v in np.asarray(start, dtype=float)]
-    out = np.empty((len(p), 7))
     prev = before = ref
     # Last values of t4 and t7 taken while the markers determined them well.
     anchor4, anchor7 = ref[3], ref[6]
+    # The four branch candidates of every frame at once (see _branch_candidates), as lists:
+    # the loop below only chooses among them, frame by frame.
+    all_cands = _all_branch_candidates(u2, f3)
+    all_fixed = np.stack([t1, t2, t3], axis=1)
+    pi, two_pi, cos = math.pi, _TWO_PI, math.cos
+    rows: list[list[float]] = []
     for t in range(len(p)):
+        if t % _CHUNK == 0:  # Python lists are fast to index but large: a chunk at a time
+            cands = all_cands[t : t + _CHUNK].tolist()
+            fixed = all_fixed[t : t + _CHUNK].tolist()
+        k = t % _CHUNK
         # The guess the branches are compared with. t5 and t6 by constant velocity: where the
         # arm passes a singularity it tells "passes through" from "bounces back", which the
         # previous frame alone cannot. t4 and t7 from their anchors: inside a singular zone
         # their values are marker noise and must not steer the choice on the way out.
-        guess = list(prev)
         if t >= 2:
-            guess[4] = 2.0 * prev[4] - before[4]
-            guess[5] = 2.0 * prev[5] - before[5]
-        guess[3], guess[6] = anchor4, anchor7
+            g5, g6 = 2.0 * prev[4] - before[4], 2.0 * prev[5] - before[5]
+        else:
+            g5, g6 = prev[4], prev[5]
         # Each angle counts as much as the markers determine it: t4 not at all when the upper
         # arm lies on its axis (cos t5 = 0), t7 not when the forearm lies on its (cos t6 = 0).
-        w4 = math.cos(guess[4]) ** 2
-        w7 = math.cos(guess[5]) ** 2
-        best = None
+        c5, c6 = cos(g5), cos(g6)
+        w4, w7 = c5 * c5, c6 * c6
+        best = cands[k][0]
         best_d = math.inf
-        for cand in _branch_candidates(u2[t], f3[t]):
-            d = (
-                w4 * _wrap(cand[0] - guess[3]) ** 2
-                + _wrap(cand[1] - guess[4]) ** 2
-                + _wrap(cand[2] - guess[5]) ** 2
-                + w7 * _wrap(cand[3] - guess[6]) ** 2
-            )
+        for cand in cands[k]:
+            d0 = (cand[0] - anchor4 + pi) % two_pi - pi
+            d1 = (cand[1] - g5 + pi) % two_pi - pi
+            d2 = (cand[2] - g6 + pi) % two_pi - pi
+            d3 = (cand[3] - anchor7 + pi) % two_pi - pi
+            d = w4 * d0 * d0 + d1 * d1 + d2 * d2 + w7 * d3 * d3
             if d < best_d - 1e-12:
                 best, best_d = cand, d
-        assert best is not None
-        raw = (float(t1[t]), float(t2[t]), float(t3[t])) + best
-        cur = [prev[k] + _wrap(raw[k] - prev[k]) for k in range(7)]
-        if abs(math.cos(cur[4])) < _GIMBAL_HOLD:
+        f1, f2, f3_, (b4, b5, b6, b7) = *fixed[k], best
+        p1, p2, p3, p4, p5, p6, p7 = prev
+        cur = [
+            p1 + (f1 - p1 + pi) % two_pi - pi,
+            p2 + (f2 - p2 + pi) % two_pi - pi,
+            p3 + (f3_ - p3 + pi) % two_pi - pi,
+            p4 + (b4 - p4 + pi) % two_pi - pi,
+            p5 + (b5 - p5 + pi) % two_pi - pi,
+            p6 + (b6 - p6 + pi) % two_pi - pi,
+            p7 + (b7 - p7 + pi) % two_pi - pi,
+        ]
+        if abs(cos(cur[4])) < _GIMBAL_HOLD:
             # Gimbal lock: the upper arm lies on the t4 axis, t4 is marker noise. Hold it and
             # solve the forearm in the frame that gives (the elbow moves by ~l3 * 0.05 * dt4).
             cur[3] = anchor4
@@ -234,12 +265,13 @@ def angles_from_joints(
             )
             cur[5] = prev[5] + _wrap(pair[0] - prev[5])
             cur[6] = prev[6] + _wrap(pair[1] - prev[6])
-        out[t] = cur
-        if abs(math.cos(cur[4])) > _WELL_DETERMINED:
+        rows.append(cur)
+        if abs(cos(cur[4])) > _WELL_DETERMINED:
             anchor4 = cur[3]
-        if abs(math.cos(cur[5])) > _WELL_DETERMINED:
+        if abs(cos(cur[5])) > _WELL_DETERMINED:
             anchor7 = cur[6]
         before, prev = prev, cur
+    out = np.array(rows, dtype=float).reshape(len(p), 7)
     l1, l2, l3, l4 = (float(np.mean(np.linalg.norm(v, axis=1))) for v in (torso, clav, upper, fore))
     return out, Linkage(l1, l2, l3, l4, alpha=alpha)
 

@@ -124,6 +124,52 @@ def _finish(
     )
 
 
+def _c3d_point_block(reader, fh, expected: int) -> NDArray[np.float64] | None:
+    """Every frame's points (n, points, 4) at once: x, y, z (scaled) and a fourth value that
+    is negative for an invalid sample, as the ``c3d`` package's per-frame reader gives them,
+    but reading the data section in one piece (the per-frame loop took 12 minutes for a 192 MB
+    file). None where this reader's internals (``c3d`` 0.6) are not as expected: the caller
+    then reads frame by frame."""
+    try:
+        import c3d
+
+        dtypes, start = reader._dtypes, (int(reader._header.data_block) - 1) * 512
+        is_float = reader.point_scale < 0
+        used = int(reader.point_used)
+        n_analog = int(reader.analog_used) * int(reader.analog_per_frame)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    word = 4 if is_float else 2
+    point_bytes = 4 * used * word
+    frame_bytes = point_bytes + n_analog * (4 if is_float else 2)
+    if used == 0 or frame_bytes == 0:
+        return None
+    fh.seek(start)
+    raw = fh.read(frame_bytes * expected)
+    n = min(expected, len(raw) // frame_bytes)
+    if n == 0:
+        return None
+    rows = np.frombuffer(raw, dtype=np.uint8, count=n * frame_bytes).reshape(n, frame_bytes)
+    pts = np.ascontiguousarray(rows[:, :point_bytes])
+    if is_float:
+        if dtypes.is_dec:
+            vals = np.asarray(c3d.c3d.DEC_to_IEEE_BYTES(pts.tobytes()), dtype=np.float32)
+        else:
+            vals = np.frombuffer(pts.tobytes(), dtype=dtypes.float32)
+        vals = vals.reshape(n, used, 4)
+        out = vals.astype(float)
+        last = vals[:, :, 3].astype(np.int32)
+    else:
+        ints = np.frombuffer(pts.tobytes(), dtype=dtypes.int16).reshape(n, used, 4)
+        out = ints.astype(float)
+        out[:, :, :3] *= abs(float(reader.point_scale))
+        last = ints[:, :, 3]
+    bad = ~np.all(np.isfinite(out), axis=2)  # as the c3d package's check_nan does
+    out[bad, :3] = 0.0
+    out[:, :, 3] = np.where((last < 0) | bad, -1.0, 0.0)
+    return out
+
+
 def read_c3d(path: str | Path) -> Trial:
     """A C3D file through the ``c3d`` package: any processor (Intel, DEC, SGI/MIPS), integer or
     float storage. POINT:SCALE is applied by the parser; POINT:UNITS converts to metres; a
@@ -156,12 +202,16 @@ def read_c3d(path: str | Path) -> Trial:
             expected = int(reader.last_frame) - first + 1
             if expected > 10_000_000:
                 raise ValueError(f"the header claims {expected} frames")
-            # Pre-size from the header, but trust only the frames actually present.
-            frames = []
-            for _, points, _ in reader.read_frames(copy=True, analog_transform=False):
-                frames.append(points[:, :4].astype(float))
-                if len(frames) > expected:
-                    break
+            block = _c3d_point_block(reader, fh, expected)
+            if block is not None:
+                frames = list(block)
+            else:
+                # Pre-size from the header, but trust only the frames actually present.
+                frames = []
+                for _, points, _ in reader.read_frames(copy=True, analog_transform=False):
+                    frames.append(points[:, :4].astype(float))
+                    if len(frames) > expected:
+                        break
     except TrialFormatError:
         raise
     except OSError as exc:

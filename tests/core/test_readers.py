@@ -38,6 +38,33 @@ def check_plausible(theta, label):
 # --- the real files --------------------------------------------------------------------------
 
 
+def test_c3d_read_in_one_block_equals_the_per_frame_reader(shared_data):
+    """Every shared C3D (Intel, DEC, SGI; integer and float; with and without analog data):
+    the one-block read gives exactly what the c3d package's frame loop gives."""
+    import warnings
+
+    import c3d
+
+    from core.readers import _c3d_point_block
+
+    files = sorted(shared_data.glob("**/*.c3d"))
+    assert len(files) >= 13
+    for f in files:
+        with f.open("rb") as fh, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = c3d.Reader(fh)
+            n_an, per = int(r.analog_used), max(1, int(r.analog_per_frame))
+            neutral = (np.ones((n_an, per)), np.zeros((n_an, per), dtype=int))
+            r.get_analog_transform = lambda neutral=neutral: neutral
+            slow = np.stack([p[:, :4].astype(float)
+                             for _, p, _ in r.read_frames(copy=True, analog_transform=False)])  # fmt: skip
+            fast = _c3d_point_block(r, fh, int(r.last_frame) - int(r.first_frame) + 1)
+        assert fast is not None and fast.shape == slow.shape, f.name
+        np.testing.assert_array_equal(fast[:, :, 3] < 0, slow[:, :, 3] < 0, err_msg=f.name)
+        ok = slow[:, :, 3] >= 0
+        np.testing.assert_allclose(fast[ok][:, :3], slow[ok][:, :3], rtol=1e-6, err_msg=f.name)
+
+
 def test_c3d_org_sample01_variants_agree(shared_data):
     trials = [
         read_trial(shared_data / "c3d-org-samples" / "Sample01" / f"{n}.c3d") for n in SAMPLE01
