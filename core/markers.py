@@ -213,6 +213,8 @@ def angles_from_joints(
     all_fixed = np.stack([t1, t2, t3], axis=1)
     pi, two_pi, cos = math.pi, _TWO_PI, math.cos
     rows: list[list[float]] = []
+    cands: list[list[list[float]]] = []
+    fixed: list[list[float]] = []
     for t in range(len(p)):
         if t % _CHUNK == 0:  # Python lists are fast to index but large: a chunk at a time
             cands = all_cands[t : t + _CHUNK].tolist()
@@ -240,7 +242,8 @@ def angles_from_joints(
             d = w4 * d0 * d0 + d1 * d1 + d2 * d2 + w7 * d3 * d3
             if d < best_d - 1e-12:
                 best, best_d = cand, d
-        f1, f2, f3_, (b4, b5, b6, b7) = *fixed[k], best
+        f1, f2, f3_ = fixed[k]
+        b4, b5, b6, b7 = best
         p1, p2, p3, p4, p5, p6, p7 = prev
         cur = [
             p1 + (f1 - p1 + pi) % two_pi - pi,
