@@ -177,6 +177,27 @@ class FitResult:
     #: Only one of several starts reached the optimum: a better one may exist.
     possibly_local: bool = False
 
+    @classmethod
+    def from_weights(
+        cls, problem: Problems, weights: ArrayLike, criterion: str = "C1", method: str = "given"
+    ) -> FitResult:
+        """A result for weights already known (4 segment or 7 per-angle; no fit is run): its
+        criteria on ``problem``, for plots, reports and stored strategies."""
+        w7 = expand_weights(weights)
+        sc = Scenario.seven()
+        held = ~np.isfinite(w7)
+        if np.any(held):
+            groups = tuple(-1 if h else i for i, h in enumerate(held))
+            free = [i for i in range(7) if not held[i]]
+            sc = Scenario(tuple(-1 if g < 0 else free.index(g) for g in groups),
+                          tuple(f"theta{i + 1}" for i in free))  # fmt: skip
+            w7 = w7[free]
+        problems = _as_problems(problem)
+        q = sc.q(w7)
+        value = float(np.mean([_criterion_q(p, criterion, q) for p in problems]))
+        return _finish(problem, sc, criterion, w7, value, method, None, 0, 0, "given",
+                       time.perf_counter())  # fmt: skip
+
     def as_dict(self) -> dict:
         """A JSON-ready summary (``inf``/``nan`` become ``None``)."""
 

@@ -1,3 +1,4 @@
+import json
 import csv
 import subprocess
 import sys
@@ -185,3 +186,67 @@ def test_cli_trial_errors_are_clear(shared_data, capsys):
     assert "3 segment(s)" in capsys.readouterr().err
     assert main(["fit", box, "--filter", "fast"]) == 2
     assert "--filter" in capsys.readouterr().err
+
+
+# --- fit and batch (moved from test_fit.py: one home for command-line tests) ---------------
+
+
+# --- command line --------------------------------------------------------------------------
+
+
+def test_cli_fit_writes_the_documented_json(tmp_path, capsys):
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(EXAMPLE_TRIAL), "--scenario", "4", "--criterion", "C1", "--method", "fast",
+                 "--seed", "3", "--json", str(out)]) == 0  # fmt: skip
+    data = json.loads(out.read_text())
+    for key in ("weights", "segment_percent", "criteria", "criterion", "method", "seed", "iterations",
+                "evaluations", "exit_reason", "elapsed_s", "starts", "spread_percent"):  # fmt: skip
+        assert key in data, key
+    assert len(data["weights"]) == 7 and len(data["segment_percent"]) == 4 and data["seed"] == 3
+    assert set(data["criteria"]) == {"C1", "C2", "C3"}
+    # the example was made with weights 3, 1, 1.5, 1
+    np.testing.assert_allclose(
+        data["segment_percent"], 100 * np.array([3, 1, 1.5, 1]) / 6.5, atol=2.0
+    )
+    assert (
+        main(
+            [
+                "fit",
+                str(EXAMPLE_TRIAL),
+                "--criterion",
+                "all",
+                "--method",
+                "anneal",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    data = json.loads(out.read_text())
+    assert data["method"] == "anneal" and len(data["cross_examination"]["table"]) == 3
+    assert "cross-examination" in capsys.readouterr().out
+
+
+def test_cli_batch_writes_a_summary(tmp_path, capsys):
+    from core.cli import main as cli
+
+    out = tmp_path / "s.csv"
+    assert (
+        cli(
+            [
+                "batch",
+                str(EXAMPLE_TRIAL),
+                str(EXAMPLE_TRIAL),
+                "--criterion",
+                "C3",
+                "--jobs",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert "median" in capsys.readouterr().out and out.exists()
+    assert cli(["fit", str(EXAMPLE_TRIAL), "--scenario", "0,1"]) == 2

@@ -273,65 +273,6 @@ def test_batch_reports_bad_files_without_stopping(tmp_path):
     assert movement_type("s2_ML34.c3d") == "ML" and movement_type("walk.c3d") == "other"
 
 
-# --- command line --------------------------------------------------------------------------
-
-
-def test_cli_fit_writes_the_documented_json(tmp_path, capsys):
-    out = tmp_path / "fit.json"
-    assert main(["fit", str(EXAMPLE_TRIAL), "--scenario", "4", "--criterion", "C1", "--method", "fast",
-                 "--seed", "3", "--json", str(out)]) == 0  # fmt: skip
-    data = json.loads(out.read_text())
-    for key in ("weights", "segment_percent", "criteria", "criterion", "method", "seed", "iterations",
-                "evaluations", "exit_reason", "elapsed_s", "starts", "spread_percent"):  # fmt: skip
-        assert key in data, key
-    assert len(data["weights"]) == 7 and len(data["segment_percent"]) == 4 and data["seed"] == 3
-    assert set(data["criteria"]) == {"C1", "C2", "C3"}
-    # the example was made with weights 3, 1, 1.5, 1
-    np.testing.assert_allclose(data["segment_percent"], TRUE_SHARES, atol=2.0)
-    assert (
-        main(
-            [
-                "fit",
-                str(EXAMPLE_TRIAL),
-                "--criterion",
-                "all",
-                "--method",
-                "anneal",
-                "--json",
-                str(out),
-            ]
-        )
-        == 0
-    )
-    data = json.loads(out.read_text())
-    assert data["method"] == "anneal" and len(data["cross_examination"]["table"]) == 3
-    assert "cross-examination" in capsys.readouterr().out
-
-
-def test_cli_batch_writes_a_summary(tmp_path, capsys):
-    from core.cli import main as cli
-
-    out = tmp_path / "s.csv"
-    assert (
-        cli(
-            [
-                "batch",
-                str(EXAMPLE_TRIAL),
-                str(EXAMPLE_TRIAL),
-                "--criterion",
-                "C3",
-                "--jobs",
-                "2",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
-    assert "median" in capsys.readouterr().out and out.exists()
-    assert cli(["fit", str(EXAMPLE_TRIAL), "--scenario", "0,1"]) == 2
-
-
 def test_the_notes_users_read(noisy_trials):
     from core.fit import Scenario, _diagnose, _FastObjective, _log_bounds, _Objective
 
@@ -355,3 +296,16 @@ def test_the_notes_users_read(noisy_trials):
     # a well-determined fit says nothing
     good = fit_fast(problem, "C1", rng=0)
     assert good.identifiable and not good.notes
+
+
+def test_a_result_for_given_weights(noisy_trials):
+    from core.fit import FitResult
+
+    prob = noisy_trials[0]
+    r = FitResult.from_weights(prob, W)
+    assert r.value == pytest.approx(prob.criterion("C1", W)) and r.method == "given"
+    assert np.allclose(r.segment_percent, TRUE_SHARES)
+    held = FitResult.from_weights(prob, [3.0, 3.0, 1.0, 1.5, 1.5, np.inf, 1.0], "C3")
+    assert np.isinf(held.weights[5]) and held.value == pytest.approx(
+        prob.criterion("C3", [3.0, 3.0, 1.0, 1.5, 1.5, np.inf, 1.0])
+    )

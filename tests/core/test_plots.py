@@ -2,13 +2,15 @@ import numpy as np
 import pytest
 
 from core import Linkage, protocol_paths
-from core.batch import fit_many
-from core.fit import fit_fast
+from core.batch import BatchItem, movement_type
+from core.fit import FitResult
 from core.synthetic import synthetic_reach
 
 pytest.importorskip("matplotlib", reason="matplotlib is optional; plots are skipped without it")
 
-from core.plots import plot_profiles, plot_shares
+from core.plots import plot_profiles, plot_shares, plot_validation
+
+W = [2.0, 1.0, 1.0, 1.0]
 
 
 def _png_is_drawn(path):
@@ -21,11 +23,26 @@ def _png_is_drawn(path):
 
 
 def test_profile_and_share_plots(tmp_path):
+    # The plots draw results; the results need not come from fits (those are tested elsewhere).
     L = Linkage.from_stature(1.7, "FEMALE")
     probs = [
-        synthetic_reach(L, p.path, [2, 1, 1, 1], noise_deg=0.3, rng=i, name=p.code)
+        synthetic_reach(L, p.path, W, noise_deg=0.3, rng=i, name=p.code)
         for i, p in enumerate(protocol_paths(L)[::3])
     ]
-    r = fit_fast(probs[0], "C1")
-    _png_is_drawn(plot_profiles(probs[0], r, tmp_path / "profiles.png"))
-    _png_is_drawn(plot_shares(fit_many(probs, jobs=1), tmp_path / "shares.png"))
+    results = [FitResult.from_weights(p, W) for p in probs]
+    assert results[0].criteria["C1"] == pytest.approx(probs[0].criterion("C1", W))
+    _png_is_drawn(plot_profiles(probs[0], results[0], tmp_path / "profiles.png"))
+    items = [BatchItem(p.name, movement_type(p.name), r) for p, r in zip(probs, results)]
+    _png_is_drawn(plot_shares(items, tmp_path / "shares.png"))
+
+
+def test_validation_plot(tmp_path):
+    from core.validate import METHODS, summarise
+
+    rng = np.random.default_rng(0)
+    rows = [{"trial": f"t{i}", "group": f"t{i}", "frames": 25, "ridge": 1.0,
+             "c1": {m: float(v) for m, v in zip(METHODS, rng.uniform(0.5, 9, len(METHODS)))}}
+            for i in range(6)]  # fmt: skip
+    _png_is_drawn(
+        plot_validation({"held_out": rows, "summary": summarise(rows)}, tmp_path / "v.png")
+    )
