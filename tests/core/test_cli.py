@@ -1,5 +1,5 @@
-import json
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path

@@ -1,4 +1,3 @@
-import json
 import math
 
 import numpy as np
@@ -6,7 +5,7 @@ import pytest
 
 from core import FitError, Linkage, protocol_paths
 from core.batch import fit_many, movement_type, summarise, summary_table, write_summary_csv
-from core.cli import EXAMPLE_TRIAL, main
+from core.cli import EXAMPLE_TRIAL
 from core.fit import Scenario, anneal, cross_examine, fit_fast, fit_weights, segment_percent
 from core.synthetic import synthetic_reach
 
