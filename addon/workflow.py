@@ -8,6 +8,9 @@ leaving nothing half-made behind.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
+from dataclasses import replace as dataclass_replace
 from pathlib import Path
 
 import bpy
@@ -133,39 +136,12 @@ def import_trial(
     try:
         name = _unique(bpy.data.objects, path.stem)
         W = convert.up_to_z(prepared.landmarks.vertical)
-        unit = convert.metres_per_unit(scene)
         start = scene.frame_start
-        collection = context.collection or scene.collection  # the active collection
-        root = bpy.data.objects.new(name, None)
-        created.append(root)
-        root.empty_display_type = "ARROWS"
-        root.empty_display_size = 0.1
-        collection.objects.link(root)
-        for lm in LANDMARKS:
-            empty = bpy.data.objects.new(f"{name} {lm}", None)
-            created.append(empty)
-            empty.empty_display_type = "SPHERE"
-            empty.empty_display_size = 0.015
-            collection.objects.link(empty)
-            empty.parent = root
-            world = prepared.positions[lm] @ W.T / unit  # metres to scene units
-            act = convert.write_action(
-                empty, f"{name} {lm}", start, convert.location_channels(world)
-            )
-            created.append(act)
+        root = _landmark_empties(context, name, prepared, W, start, created)
         if target is None:
-            L = reach.linkage
-            stature = (L.l3 + L.l4) / (0.186 + 0.146)  # Drillis & Contini arm proportions
-            target = rig.build_mannequin(
-                context,
-                L,
-                stature,
-                "MALE",
-                0.45,
-                name=_unique(bpy.data.objects, f"{name} mannequin"),
-            )
-            created.extend(rig.mannequin_blocks(target))
+            target = _mannequin_for(context, reach.linkage, f"{name} mannequin", created)
         bf = reach.base_frame
+        unit = convert.metres_per_unit(scene)
         convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W, unit))
         convert.ensure_degree_properties(target)
         measured = convert.write_action(
@@ -175,29 +151,8 @@ def import_trial(
             convert.angle_channels(reach.theta) + convert.degree_channels(reach.theta, "measured"),
         )
         created.append(measured)
-        item = scene.ergoreach.trials.add()
-        item.name = name
-        item.filepath = str(path)
-        item.file_rate, item.rate, item.frames, item.start_frame = (
-            raw.rate,
-            rate,
-            len(reach.theta),
-            start,
-        )
-        item.preset, item.side, item.segment = (
-            prepared.landmarks.preset,
-            prepared.landmarks.side,
-            segment,
-        )
-        item.landmarks = "\n".join(f"{k} <- {v}" for k, v in prepared.landmarks.sources.items())
-        item.segments = "\n".join(s.describe() for s in prepared.segments)
-        item.warnings = "\n".join(prepared.warnings)
+        item = _store_trial(scene, name, path, raw.rate, rate, start, prepared, segment)
         item.mannequin, item.markers, item.measured_action = target, root, measured
-        L = reach.linkage
-        convert.store_array(item, "linkage", [L.l1, L.l2, L.l3, L.l4, L.alpha])
-        convert.store_array(item, "theta", reach.theta)
-        convert.store_array(item, "hand", reach.hand_path)
-        scene.ergoreach.active_trial = len(scene.ergoreach.trials) - 1
         if adjust_scene:
             scene.render.fps, scene.render.fps_base = fps, 1.0
             scene.frame_end = start + len(reach.theta) - 1
@@ -210,6 +165,65 @@ def import_trial(
     except Exception:
         rig.remove_blocks(created)
         raise
+
+
+def _landmark_empties(context, name: str, prepared, W, start: int, created: list):
+    """An empty per landmark, animated along its measured path, under one root empty, in the
+    active collection; every new block goes into ``created``. Returns the root."""
+    unit = convert.metres_per_unit(context.scene)
+    collection = context.collection or context.scene.collection  # the active collection
+    root = bpy.data.objects.new(name, None)
+    created.append(root)
+    root.empty_display_type = "ARROWS"
+    root.empty_display_size = 0.1
+    collection.objects.link(root)
+    for lm in LANDMARKS:
+        empty = bpy.data.objects.new(f"{name} {lm}", None)
+        created.append(empty)
+        empty.empty_display_type = "SPHERE"
+        empty.empty_display_size = 0.015
+        collection.objects.link(empty)
+        empty.parent = root
+        world = prepared.positions[lm] @ W.T / unit  # metres to scene units
+        created.append(
+            convert.write_action(empty, f"{name} {lm}", start, convert.location_channels(world))
+        )
+    return root
+
+
+def _mannequin_for(context, L: Linkage, name: str, created: list):
+    """A new mannequin with a trial's link lengths (its stature from the arm, by Drillis &
+    Contini's proportions)."""
+    stature = (L.l3 + L.l4) / (0.186 + 0.146)
+    obj = rig.build_mannequin(
+        context, L, stature, "MALE", 0.45, name=_unique(bpy.data.objects, name)
+    )
+    created.extend(rig.mannequin_blocks(obj))
+    return obj
+
+
+def _store_trial(scene, name: str, path: Path, file_rate: float, rate: float, start: int,
+                 prepared, segment: int):  # fmt: skip
+    """The scene's record of an imported trial (its arrays, where it came from), made active."""
+    reach = prepared.reach
+    item = scene.ergoreach.trials.add()
+    item.name = name
+    item.filepath = str(path)
+    item.file_rate, item.rate, item.frames, item.start_frame = (
+        file_rate, rate, len(reach.theta), start,
+    )  # fmt: skip
+    item.preset, item.side, item.segment = (
+        prepared.landmarks.preset, prepared.landmarks.side, segment,
+    )  # fmt: skip
+    item.landmarks = "\n".join(f"{k} <- {v}" for k, v in prepared.landmarks.sources.items())
+    item.segments = "\n".join(s.describe() for s in prepared.segments)
+    item.warnings = "\n".join(prepared.warnings)
+    L = reach.linkage
+    convert.store_array(item, "linkage", [L.l1, L.l2, L.l3, L.l4, L.alpha])
+    convert.store_array(item, "theta", reach.theta)
+    convert.store_array(item, "hand", reach.hand_path)
+    scene.ergoreach.active_trial = len(scene.ergoreach.trials) - 1
+    return item
 
 
 # --- fitting -------------------------------------------------------------------------------------
@@ -412,28 +426,70 @@ def _with_approach(hand: np.ndarray, path: np.ndarray, rate: float) -> np.ndarra
     return np.vstack([lead[:-1], path])
 
 
-def bake_reach(
-    context,
-    *,
-    mannequin: str | None = None,
-    source: str = "TARGET",
-    target: str = "",
-    duration: float = 1.0,
-    frame_start: int | None = None,
-    path_frame_start: int | None = None,
-    path_frame_end: int | None = None,
-    weights: str = "PRESET",
-    preset: str = "AP",
-    trial: str | None = None,
-    custom=None,
-    strategy: str = "",
-    closed_loop: bool = True,
-    replace: bool = False,
-    allow_clamp: bool = False,
-    grip: str = "PALM",
-    use_limits: bool = True,
-):
-    """Bake a predicted reach onto a mannequin (default: the active one). Returns
+@dataclass(frozen=True)
+class BakeOptions:
+    """What a bake does (see :func:`bake_reach`); every field has the operator's default."""
+
+    source: str = "TARGET"
+    target: str = ""
+    duration: float = 1.0
+    frame_start: int | None = None
+    path_frame_start: int | None = None
+    path_frame_end: int | None = None
+    weights: str = "PRESET"
+    preset: str = "AP"
+    trial: str | None = None
+    custom: object = None
+    strategy: str = ""
+    closed_loop: bool = True
+    replace: bool = False
+    allow_clamp: bool = False
+    grip: str = "PALM"
+    use_limits: bool = True
+
+    @classmethod
+    def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
+        allowed = {f.name for f in dataclass_fields(cls)}
+        unknown = sorted(set(fields) - allowed)
+        if unknown:
+            raise ErgoReachError(
+                f"bake option(s) {', '.join(unknown)} unknown; use {', '.join(sorted(allowed))}"
+            )
+        return dataclass_replace(options or cls(), **fields)
+
+
+def _hand_path(context, obj, opts: BakeOptions, hand: np.ndarray, rate: float) -> np.ndarray:
+    """The hand path (T, 3) in the model frame that the bake follows, from its source."""
+    from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength
+
+    scene = context.scene
+    if opts.source == "TRIAL":
+        return convert.load_array(find_trial(scene, opts.trial), "hand")
+    kind = {"TARGET": "target object", "OBJECT_PATH": "animated object", "CURVE": "curve"}
+    t = bpy.data.objects.get(opts.target) if opts.target else None
+    if t is None:
+        raise ErgoReachError(
+            f"{kind[opts.source]} {opts.target!r} not found; objects: "
+            + ", ".join(o.name for o in bpy.data.objects)
+        )
+    if opts.source == "TARGET":
+        goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
+        return minimum_jerk_path(hand, goal, opts.duration, rate)
+    if opts.source == "OBJECT_PATH":
+        fs = scene.frame_start if opts.path_frame_start is None else opts.path_frame_start
+        fe = scene.frame_end if opts.path_frame_end is None else opts.path_frame_end
+        world = _object_world_path(scene, t, fs, fe)
+        return _with_approach(hand, convert.world_to_model(obj, world), rate)
+    if t.type != "CURVE":
+        raise ErgoReachError(f"{t.name} is a {t.type.lower()}, not a curve")
+    pts = convert.world_to_model(obj, _curve_world_points(context, t))
+    return _with_approach(hand, resample_by_arclength(pts, frame_count(opts.duration, rate)), rate)
+
+
+def bake_reach(context, mannequin: str | None = None, options: BakeOptions | None = None,
+               **fields):  # fmt: skip
+    """Bake a predicted reach onto a mannequin (default: the active one). ``options`` (a
+    :class:`BakeOptions`) and/or its fields as keywords say what to bake. Returns
     ``(action, Prediction, description)``. The reach starts at ``frame_start`` (default: the
     current frame) from the pose the mannequin has there.
 
@@ -443,76 +499,41 @@ def bake_reach(
     of with ``allow_clamp``), and the action keys, per angle, where it sits at a limit
     (custom properties ``ergoreach_limit_theta1..7``). ``use_limits=False`` bakes the paper's
     unlimited motion and turns the mannequin's limits off if the motion leaves them, so that
-    the rig shows it as baked (the description says so)."""
+    the rig shows it as baked (the description says so). ``weights`` ``'AUTO'`` and
+    ``'MODEL'`` choose the weights from where the reach goes."""
+    from ..core.kinematics import wrist_position
     from ..core.linkage import grip_linkage
-    from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength
     from ..core.predict import predict
 
+    opts = BakeOptions.of(options, **fields)
     scene = context.scene
     obj = require_mannequin(context, mannequin)
-    if source not in SOURCES:
-        raise ErgoReachError(f"source {source!r} is not one of {', '.join(SOURCES)}")
+    if opts.source not in SOURCES:
+        raise ErgoReachError(f"source {opts.source!r} is not one of {', '.join(SOURCES)}")
     rate = scene_rate(scene)
-    start = scene.frame_current if frame_start is None else int(frame_start)
+    start = scene.frame_current if opts.frame_start is None else int(opts.frame_start)
     scene.frame_set(start)
     theta0 = convert.get_angles(obj)
-    L = grip_linkage(mannequin_linkage(obj), grip.lower())
-    limits = convert.mannequin_rom(obj) if use_limits else None
-    if use_limits and limits is None:
+    L = grip_linkage(mannequin_linkage(obj), opts.grip.lower())
+    limits = convert.mannequin_rom(obj) if opts.use_limits else None
+    if opts.use_limits and limits is None:
         raise ErgoReachError(
             f"{obj.name}'s range of motion is off: turn it on in the sidebar (Mannequin > Range "
             "of Motion) or bake without limits"
         )
-    from ..core.kinematics import wrist_position
-
-    hand = wrist_position(L, theta0)
-    if weights not in REACH_DEPENDENT:
-        w, described = resolve_weights(scene, weights, preset, trial, custom, strategy)
-    elif weights == "MODEL":
+    if opts.weights not in REACH_DEPENDENT:
+        w, described = resolve_weights(scene, opts.weights, opts.preset, opts.trial, opts.custom,
+                                       opts.strategy)  # fmt: skip
+    elif opts.weights == "MODEL":
         strategy_model()  # refuse before any work when there is none
-
-    def target_object(kind: str):
-        t = bpy.data.objects.get(target) if target else None
-        if t is None:
-            raise ErgoReachError(
-                f"{kind} {target!r} not found; objects: {', '.join(o.name for o in bpy.data.objects)}"
-            )
-        return t
-
-    if source == "TARGET":
-        t = target_object("target object")
-        goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
-        path = minimum_jerk_path(hand, goal, duration, rate)
-    elif source == "OBJECT_PATH":
-        t = target_object("animated object")
-        fs = scene.frame_start if path_frame_start is None else path_frame_start
-        fe = scene.frame_end if path_frame_end is None else path_frame_end
-        path = _with_approach(
-            hand, convert.world_to_model(obj, _object_world_path(scene, t, fs, fe)), rate
-        )
-    elif source == "CURVE":
-        t = target_object("curve")
-        if t.type != "CURVE":
-            raise ErgoReachError(f"{t.name} is a {t.type.lower()}, not a curve")
-        pts = convert.world_to_model(obj, _curve_world_points(context, t))
-        path = _with_approach(hand, resample_by_arclength(pts, frame_count(duration, rate)), rate)
-    else:
-        item = find_trial(scene, trial)
-        path = convert.load_array(item, "hand")
+    path = _hand_path(context, obj, opts, wrist_position(L, theta0), rate)
     scene.frame_set(start)
-    if weights in REACH_DEPENDENT:
-        w, described = reach_weights(weights, L, theta0, path)
-    pred = predict(
-        L,
-        theta0,
-        path,
-        w,
-        closed_loop=closed_loop,
-        on_unreachable="clamp" if allow_clamp else "raise",
-        limits=limits,
-    )
+    if opts.weights in REACH_DEPENDENT:
+        w, described = reach_weights(opts.weights, L, theta0, path)
+    pred = predict(L, theta0, path, w, closed_loop=opts.closed_loop,
+                   on_unreachable="clamp" if opts.allow_clamp else "raise", limits=limits)  # fmt: skip
     check_frames(start, len(pred.theta))
-    old = obj.animation_data.action if (replace and obj.animation_data) else None
+    old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     channels = convert.angle_channels(pred.theta)
     if pred.limit_state is not None:
         convert.ensure_limit_properties(obj)
