@@ -32,7 +32,13 @@ from .criteria import CRITERIA, PAPER_THRESHOLDS, ReachProblem
 from .errors import FitError
 from .kinematics import SEGMENT_NAMES, SEGMENT_OF_ANGLE
 from .predict import expand_weights
-from .sensitivity import one_step_batch, open_loop_batch, open_loop_sensitivity, step_derivatives
+from .sensitivity import (
+    one_step_batch,
+    open_loop_batch,
+    open_loop_sensitivity,
+    open_loop_sensitivity_batch,
+    step_derivatives,
+)
 
 #: Largest ratio between two fitted weights in :func:`fit_fast` (documented range 1:1000).
 RATIO_RANGE = 1000.0
@@ -629,6 +635,127 @@ class _FastObjective:
             raise FloatingPointError("diverging prediction")
         return R
 
+    def forward_batch(self, X: NDArray[np.float64]) -> tuple[NDArray, list[NDArray | None]]:
+        """:meth:`forward` for candidates X (N, k) at once: errors (N, m) and, per problem, the
+        trajectories (N, T, 7) (None for C2). Diverging rows get infinite errors."""
+        q = self._q_batch(X)
+        c = self.obj.criterion
+        self.obj.evaluations += len(X)
+        parts, paths = [], []
+        for p, scale in zip(self.obj.problems, self.obj.scales):
+            inc = np.diff(p.hand_path, axis=0)
+            th = None
+            if c == "C2":
+                err = one_step_batch(p.linkage, p.theta[:-1], inc, q) - np.diff(p.theta, axis=0)
+            else:
+                th = open_loop_batch(p.linkage, p.theta[0], inc, q)
+                err = th[:, -1:] - p.theta[-1:] if c == "C3" else th[:, 1:] - p.theta[1:]
+            parts.append(err.reshape(len(X), -1) * (_DEG * scale))
+            paths.append(th)
+        r = np.concatenate(parts, axis=1)
+        return np.where(np.isfinite(r), r, np.inf), paths
+
+    def jacobian_batch(self, X: NDArray[np.float64], paths: list[NDArray | None]) -> NDArray:
+        """:meth:`jacobian` for candidates X (N, k): (N, m, k)."""
+        q = self._q_batch(X)
+        n = len(X)
+        parts = []
+        for p, scale, th in zip(self.obj.problems, self.obj.scales, paths):
+            inc = np.diff(p.hand_path, axis=0)
+            if th is None:
+                m = len(inc)
+                _, dfdz = step_derivatives(p.linkage, np.tile(p.theta[:-1], (n, 1)),
+                                           np.tile(inc, (n, 1)), np.repeat(q, m, axis=0))  # fmt: skip
+                R = (dfdz @ self.groups).reshape(n, m, 7, self.k)
+            else:
+                S = open_loop_sensitivity_batch(p.linkage, th, inc, q, groups=self.groups)
+                R = S[:, -1:] if self.obj.criterion == "C3" else S[:, 1:]
+            parts.append(R.reshape(n, -1, self.k) * (_DEG * scale))
+        R = np.concatenate(parts, axis=1)
+        return np.where(np.isfinite(R), R, 0.0)
+
+    def descend_batch(self, X0: NDArray[np.float64], with_prior: bool,
+                      iterations: int) -> tuple[NDArray, NDArray]:  # fmt: skip
+        """:meth:`descend` from N starts at once (N, k), a fixed number of iterations: the cheap
+        global starts. Returns the end points (N, k) and their penalised values (N,)."""
+        X = np.array([self._recentre(x) for x in np.asarray(X0, dtype=float)])
+        use_prior = with_prior and self.prior_log is not None
+
+        def values(r: NDArray, X: NDArray) -> NDArray:
+            v = np.mean(np.abs(r), axis=1)
+            if use_prior:
+                v = v + np.array([self._prior_term(x) for x in X])
+            return np.where(np.isfinite(v), v, np.inf)
+
+        r, paths = self.forward_batch(X)
+        V = values(r, X)
+        R = self.jacobian_batch(X, paths)
+        mu = np.zeros(len(X))
+        m = r.shape[1]
+        P = self.prior_strength * (np.eye(self.k) - 1.0 / self.k)
+        for it in range(iterations):
+            live = np.isfinite(V)
+            if not live.any():
+                break
+            a = np.abs(np.where(np.isfinite(r), r, 0.0))
+            # Starting nearly least-squares (a wide floor) widens the basins these steps find.
+            floor = a.mean(axis=1) * max(EPS_END, BATCH_EPS_START * EPS_SHRINK**it)
+            floor = np.maximum(floor, 1e-9)
+            w = 1.0 / (m * np.maximum(a, floor[:, None]))
+            H = np.einsum("nmk,nm,nml->nkl", R, w, R)
+            g = np.einsum("nmk,nm,nm->nk", R, w, np.where(np.isfinite(r), r, 0.0))
+            steps = np.zeros_like(X)
+            for j in np.flatnonzero(live):
+                Hj, gj = H[j], g[j]
+                if use_prior:
+                    Hj = Hj + 2.0 * P.T @ P
+                    gj = gj + 2.0 * P.T @ (self.prior_strength * self._prior_gap(X[j]))
+                scale = np.diag(Hj) + 1e-12 * (np.trace(Hj) / self.k + 1e-30)
+                steps[j] = self._bounded_step(X[j], Hj + mu[j] * np.diag(scale), gj)
+            Xn = np.array([self._recentre(x) for x in X + steps])
+            rn, pn = self.forward_batch(Xn)
+            Vn = values(rn, Xn)
+            better = Vn < V
+            mu = np.where(better, np.where(mu > 1e-6, mu / 4.0, 0.0), np.maximum(8.0 * mu, 1e-3))
+            if better.any():
+                X[better], V[better], r[better] = Xn[better], Vn[better], rn[better]
+                if it + 1 < iterations:
+                    sub = [None if th is None else th[better] for th in pn]
+                    R[better] = self.jacobian_batch(Xn[better], sub)
+        return X, V
+
+    def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
+        """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be
+        pushed past it held where they are (a projected Newton step): clipping such a step
+        afterwards would distort the others' and stall the descent short of the optimum."""
+        held = np.zeros(self.k, dtype=bool)
+        step = np.zeros(self.k)
+        for _ in range(self.k):
+            free = ~held
+            if not free.any():
+                return np.zeros(self.k)
+            step = np.zeros(self.k)
+            try:
+                step[free] = np.linalg.solve(A[np.ix_(free, free)], -g[free])
+            except np.linalg.LinAlgError:
+                return np.zeros(self.k)
+            span = self.hi[0] - self.lo[0]
+            new = x + step
+            if self.fixed_logs:
+                out = ((x >= self.hi - 1e-9) & (step > 0)) | ((x <= self.lo + 1e-9) & (step < 0))
+            elif np.ptp(new) > span:
+                top, bottom = x >= x.max() - 1e-9, x <= x.min() + 1e-9
+                at_bound = np.ptp(x) >= span - 1e-9
+                rel = step - step[~(top | bottom)].mean() if np.any(~(top | bottom)) else step
+                out = at_bound & ((top & (rel > 0)) | (bottom & (rel < 0)))
+            else:
+                out = np.zeros(self.k, dtype=bool)
+            out &= free
+            if not out.any():
+                return step
+            held |= out
+        return step
+
     def _recentre(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Only ratios matter: without fixed weights, centre the logs' range in the box."""
         if not self.fixed_logs:
@@ -667,10 +794,7 @@ class _FastObjective:
                 g = g + 2.0 * P.T @ (self.prior_strength * self._prior_gap(x))
             scale = np.diag(H) + 1e-12 * (np.trace(H) / self.k + 1e-30)
             while True:
-                try:
-                    step = np.linalg.solve(H + mu * np.diag(scale), -g)
-                except np.linalg.LinAlgError:
-                    step = np.zeros(self.k)
+                step = self._bounded_step(x, H + mu * np.diag(scale), g)
                 xn = self._recentre(x + step)
                 try:
                     rn, thn = self.forward(xn)
@@ -807,20 +931,38 @@ ABANDON, ABANDON_AFTER = 1.5, 3
 RUGGED = 0.25
 #: The population search on a rugged criterion: members, generations.
 DE_POPULATION, DE_GENERATIONS = 64, 20
+#: Distinct members of the last generation the local solve continues from.
+DE_SEEDS = 3
+#: At most this many rounds of the population search (another only after one that improved).
+DE_ROUNDS = 3
 #: A loosely solved start this close (relative) to the best is solved fully before comparing.
 CONTENDER = 0.1
+#: The cheap global starts: how many (the best distinct screened candidates, equal weights
+#: first) and how many reweighted iterations each takes, all at once.
+BATCH_STARTS, BATCH_ITERATIONS = 24, 6
+BATCH_EPS_START = 50.0
 #: Local solves that end within this fraction of the best count as having found it.
 AGREEMENT = 0.01
 
 
 def _screen_candidates(fo: _FastObjective, n: int, gen: np.random.Generator) -> NDArray:
     """Equal weights, then ``n`` points of a scrambled Sobol sequence over the box of
-    log-weights (balanced when ``n`` is a power of 2)."""
+    log-weights (balanced when ``n`` is a power of 2), then the box's corners: optima with a
+    joint all but held (a weight on the 1:ratio bound) are common on real data, and the
+    corners are where a sequence over the box rarely goes. With more than 5 free weights only
+    the corners with one weight high or low."""
     mid = (fo.lo + fo.hi) / 2
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # n not a power of 2: still well spread
         sobol = qmc.Sobol(d=fo.k, scramble=True, seed=gen).random(n)
-    return np.vstack([mid, fo.lo + sobol * (fo.hi - fo.lo)])
+    k = fo.k
+    if k <= 5:
+        bits = (np.arange(2**k)[:, None] >> np.arange(k)) & 1
+    else:
+        bits = np.vstack([np.eye(k, dtype=int), 1 - np.eye(k, dtype=int)])
+    bits = bits[(bits.min(axis=1) == 0) & (bits.max(axis=1) == 1)]  # all-low = all-high = mid
+    corners = fo.lo + bits * (fo.hi - fo.lo)
+    return np.vstack([mid, fo.lo + sobol * (fo.hi - fo.lo), corners])
 
 
 def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray] = ()) -> list:
@@ -842,22 +984,25 @@ def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray]
 
 
 def _population_search(fo: _FastObjective, known: Sequence[NDArray],
-                       gen: np.random.Generator) -> tuple[NDArray, float]:  # fmt: skip
+                       gen: np.random.Generator) -> list[NDArray]:  # fmt: skip
     """Differential evolution over the box of log-weights, each generation evaluated at once
     (:meth:`_FastObjective.screen`), the first generation the ``known`` points (best first)
-    topped up by a Sobol sequence. Returns the best point and its value."""
+    topped up by a Sobol sequence. Returns the best :data:`DE_SEEDS` distinct members of the
+    last generation, best first."""
     k = fo.k
     init = [np.clip(x, fo.lo, fo.hi) for x in known[: DE_POPULATION // 2]]
     fill = _screen_candidates(fo, DE_POPULATION - len(init), gen)[1:]
     pop = np.vstack([*init, fill])[:DE_POPULATION]
     if k == 1:  # one free weight: the population is the search
         v = fo.screen(pop)
-        return pop[int(np.argmin(v))], float(np.min(v))
+        return [pop[int(np.argmin(v))]]
     res = differential_evolution(
         lambda X: fo.screen(X.T), list(zip(fo.lo, fo.hi)), init=pop, maxiter=DE_GENERATIONS,
         vectorized=True, updating="deferred", polish=False, tol=0.0, seed=gen,
     )  # fmt: skip
-    return np.asarray(res.x, dtype=float), float(res.fun)
+    order = np.argsort(res.population_energies, kind="stable")
+    best = _distinct_seeds(res.population[order], res.population_energies[order], DE_SEEDS)
+    return best or [np.asarray(res.x, dtype=float)]
 
 
 def _apart(x: NDArray, y: NDArray) -> bool:
@@ -929,18 +1074,31 @@ class _MultiStart:
         # candidate can lie in the best basin); the screen's best distinct candidates follow.
         X = _screen_candidates(fo, screen, gen)
         V = fo.screen(X)
-        self.stopped = self.local([X[0]] + _distinct_seeds(X[1:], V[1:], starts - 1, [X[0]]))
+        seeds = [X[0]] + _distinct_seeds(X[1:], V[1:], BATCH_STARTS - 1, [X[0]])
+        # The cheap global starts: a few reweighted steps from each, all at once; the best
+        # distinct ends are then solved one by one.
+        Xb, Vb = fo.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
+        order = np.argsort(Vb, kind="stable")
+        self.stopped = self.local(_distinct_seeds(Xb[order], Vb[order], starts))
         if self.stopped:
             return
         self.settle()
         if search == "global" or (search == "auto" and self.rugged()):
             self.local_best = self.best()[0]
-            known = [x for _, x in self.results] + list(X[np.argsort(V)])
-            x_de, _ = _population_search(fo, known, gen)
-            self.global_evals = DE_POPULATION * (DE_GENERATIONS + 1)
-            self.stopped = self.local([x_de])
-            if not self.stopped:
+            # Rounds of the population search, each seeded with the best found so far, while
+            # a round still improves on the last by more than AGREEMENT (real recordings).
+            for _ in range(DE_ROUNDS):
+                before = self.best()[0]
+                ranked = sorted(self.results, key=lambda r: r[0])
+                known = [x for _, x in ranked] + list(X[np.argsort(V)])
+                seeds = _population_search(fo, known, gen)
+                self.global_evals += DE_POPULATION * (DE_GENERATIONS + 1)
+                self.stopped = self.local(seeds)
+                if self.stopped:
+                    break
                 self.settle()
+                if self.best()[0] >= before * (1 - AGREEMENT):
+                    break
             self.improved = self.best()[0] < self.local_best * (1 - AGREEMENT)
 
     def finish(self) -> tuple[NDArray[np.float64], float, bool]:

@@ -172,13 +172,13 @@ def step_derivatives(
     """Derivatives of each step of a trajectory: ``df/dTheta`` and ``df/dz``, each (T - 1, 7, 7).
 
     ``theta`` (T - 1, 7) the postures the steps start from, ``increments`` (T - 1, 3) m, ``q``
-    (7,). All steps at once (they are independent given the postures). ``[t, i, k]`` is the
+    (7,) or one per posture (T - 1, 7). All steps at once (they are independent given the postures). ``[t, i, k]`` is the
     derivative of step t's increment of angle i with respect to angle k or log-weight k.
     """
     th = np.asarray(theta, dtype=float)
     dr = np.asarray(increments, dtype=float)
     m = len(th)
-    qq = np.broadcast_to(np.asarray(q, dtype=float), (m, 7))
+    qq = np.broadcast_to(np.asarray(q, dtype=float), (m, 7))  # one q, or one per posture
     axes, cols = _axes_and_jacobian(linkage, th)
     Ainv, y, f = _solve_steps(cols, qq, dr, lam2)
     c = np.einsum("nia,na->ni", cols, y)  # J^T y
@@ -216,12 +216,30 @@ def open_loop_sensitivity(
     onto K fitted parameters (``z = groups @ x``). The first frame's sensitivity is zero.
     """
     th = np.asarray(theta, dtype=float)
-    dfdth, dfdz = step_derivatives(linkage, th[:-1], increments, q, lam2)
+    return open_loop_sensitivity_batch(linkage, th[None], increments, np.asarray(q)[None], lam2,
+                                       groups)[0]  # fmt: skip
+
+
+def open_loop_sensitivity_batch(
+    linkage: Linkage,
+    theta: ArrayLike,
+    increments: ArrayLike,
+    q: ArrayLike,
+    lam2: float = 0.0,
+    groups: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """:func:`open_loop_sensitivity` for N trajectories at once: ``theta`` (N, T, 7) made with
+    ``q`` (N, 7) along the same ``increments`` (T - 1, 3); returns (N, T, 7, K)."""
+    th = np.asarray(theta, dtype=float)
+    n, T = th.shape[:2]
+    inc = np.asarray(increments, dtype=float)
+    qq = np.repeat(np.asarray(q, dtype=float), T - 1, axis=0)
+    dfdth, dfdz = step_derivatives(linkage, th[:, :-1].reshape(-1, 7), np.tile(inc, (n, 1)), qq,
+                                   lam2)  # fmt: skip
     G = np.eye(7) if groups is None else np.asarray(groups, dtype=float)
-    F = dfdz @ G  # (T - 1, 7, K)
-    I7 = np.eye(7)
-    step = I7[None] + dfdth
-    S = np.zeros((len(th), 7, G.shape[1]))
-    for t in range(1, len(th)):
-        S[t] = step[t - 1] @ S[t - 1] + F[t - 1]
+    F = (dfdz @ G).reshape(n, T - 1, 7, G.shape[1])
+    step = (np.eye(7)[None] + dfdth).reshape(n, T - 1, 7, 7)
+    S = np.zeros((n, T, 7, G.shape[1]))
+    for t in range(1, T):
+        S[:, t] = step[:, t - 1] @ S[:, t - 1] + F[:, t - 1]
     return S

@@ -1,0 +1,53 @@
+"""The default fit against the best known optima of problems that look like real data.
+
+The problems come from ``bench/fit_corpus.py`` (seeded: synthetic reaches with model mismatch,
+and the shared real recordings); the reference values are the best of a 30-start fit and two
+2000-iteration annealings, computed once by that script (``out/fit_corpus_refs.json``). These
+are the problems where the fit before the exact-derivative rewrite ended far above the best
+(problem 137: 7 times) and those the rewrite first missed. The whole corpus (504 problems) is
+``python bench/fit_corpus.py``.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "bench"))
+
+import fit_corpus  # noqa: E402
+
+from core.fit import fit_fast  # noqa: E402
+
+#: Synthetic problem index -> best known C1 (deg).
+HARD = {
+    137: 1.2403893519225995,
+    80: 1.5375309720113206,
+    10: 1.7516998430656183,
+    116: 2.323984617461567,
+    146: 0.3232101804489343,
+    458: 0.9165008986245387,
+    435: 0.8956728179920528,
+    273: 2.8487517002938456,
+    200: 3.8752561874751263,
+}
+REAL = {"real/tennis/right-default/seg4/25Hz": 21.1475470208485}
+
+
+@pytest.mark.parametrize("index", sorted(HARD))
+def test_default_fit_reaches_the_best_known_optimum(index):
+    problem = fit_corpus._synthetic_one(index, 0)
+    assert f"/{index:04d}/" in problem.name
+    r = fit_fast(problem, "C1")
+    assert r.value <= 1.01 * HARD[index], (problem.name, r.value, HARD[index])
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    for name, best in REAL.items():
+        r = fit_fast(problems[name], "C1")
+        # the paper's annealing found 23.18 and 21.15 with two seeds; the fit before, 29.39
+        assert r.value <= 1.01 * best, (name, r.value)
+        assert r.possibly_local and "rugged" in r.notes[0]
