@@ -73,8 +73,11 @@ def time_table(n: int = 12) -> None:
             a = anneal(p, "C1", early_stop=False, rng=0)
             ann_t.append(time.perf_counter() - t0)
             ann_v.append(a.value)
-        for name, opts in (("fast (exact derivatives)", {}),
-                           ("fast before (finite diff.)", {"derivatives": "finite"})):  # fmt: skip
+        for name, opts in (("fast (default)", {}),
+                           ("fast, search='local'", {"search": "local"}),
+                           ("fast, 1 start, local", {"search": "local", "starts": 1,
+                                                     "screen": 16}),
+                           ("before: finite diff.", {"derivatives": "finite"})):  # fmt: skip
             times, evals, rel = [], [], []
             for p, av in zip(probs, ann_v):
                 t0 = time.perf_counter()
