@@ -76,6 +76,14 @@ def bake(
     return action
 
 
+def export(filepath: str, fmt: str = "BVH", mannequin: str | None = None, **frames):
+    """Write the mannequin's motion as BVH, FBX or glTF with Blender's exporters (see
+    ``export.export_reach``); returns the path written."""
+    from .export import export_reach
+
+    return export_reach(bpy.context, filepath, fmt, mannequin, **frames)
+
+
 def save_strategy(name: str, trial: str | None = None, weights=None) -> None:
     """Save a fitted trial's weights (or 4/7 typed-in ``weights``) as a named strategy."""
     from ..core.strategies import Strategy

@@ -290,6 +290,37 @@ class ERGOREACH_OT_import_strategies(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+class ERGOREACH_OT_export_reach(bpy.types.Operator, ExportHelper):
+    """Write the active mannequin's motion with Blender's own exporter (BVH, FBX or glTF), for
+    other digital-human tools"""
+
+    bl_idname = ids.EXPORT_REACH
+    bl_label = "Export Reach"
+    filename_ext = ".bvh"
+    filter_glob: StringProperty(default="*.bvh;*.fbx;*.glb", options={"HIDDEN"})
+    format: EnumProperty(
+        name="Format",
+        items=(
+            ("BVH", "BVH", "Biovision hierarchy: joint rotations per frame"),
+            ("FBX", "FBX", "The armature and its baked animation"),
+            ("GLTF", "glTF Binary", "The armature and its animation (.glb)"),
+        ),
+        default="BVH",
+    )
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return poll_object_mode(cls, context)
+
+    @reports_errors
+    def execute(self, context):
+        from .export import export_reach
+
+        path = export_reach(context, self.filepath, self.format)
+        self.report({"INFO"}, f"Wrote {path}")
+        return {"FINISHED"}
+
+
 class ERGOREACH_OT_load_strategy_model(bpy.types.Operator, ImportHelper):
     """Use a strategy model (from python -m core validate --model-out) for Bake Reach's
     Strategy Model weights; it replaces the one saved before"""
@@ -311,6 +342,7 @@ classes = (
     ERGOREACH_OT_export_strategies,
     ERGOREACH_OT_import_strategies,
     ERGOREACH_OT_load_strategy_model,
+    ERGOREACH_OT_export_reach,
 )
 
 

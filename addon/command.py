@@ -39,8 +39,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--weights", help="4 or 7 comma-separated weights (instead of the preset)")
     b.add_argument("--strategy", help="a saved strategy's name (instead of the preset)")
-    b.add_argument("--pause", type=number(0, 100000, "--pause", integer=True), default=10,
-                   help="frames between successive reaches")  # fmt: skip
+    b.add_argument(
+        "--pause",
+        type=number(0, 100000, "--pause", integer=True),
+        default=10,
+        help="frames between successive reaches",
+    )
     b.add_argument(
         "--grip",
         default="palm",
@@ -198,9 +202,14 @@ def _fit(args) -> int:
     from ..core.cli import trial_options
 
     _, summary, warnings = run_batch(
-        args.trials, out=args.out, criterion=args.criterion, scenario=args.scenario,
-        method=args.method, jobs=args.jobs, trial_options=trial_options(args),
-    )  # fmt: skip
+        args.trials,
+        out=args.out,
+        criterion=args.criterion,
+        scenario=args.scenario,
+        method=args.method,
+        jobs=args.jobs,
+        trial_options=trial_options(args),
+    )
     print_batch(summary, warnings, args.out)
     return 0
 

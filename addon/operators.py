@@ -30,9 +30,12 @@ class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
         description="Standing height in metres; segment lengths scale from it",
     )
     percentile: FloatProperty(
-        name="Percentile", default=0.0, min=0.0, max=99.0,
+        name="Percentile",
+        default=0.0,
+        min=0.0,
+        max=99.0,
         description="Stature percentile of the sex in ANSUR II (e.g. 5 or 95); 0: use the stature",
-    )  # fmt: skip
+    )
     sex: EnumProperty(
         name="Sex",
         items=SEX_ITEMS,

@@ -152,7 +152,9 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(ids.IMPORT_STRATEGIES, text="Import Strategies")
         row.operator(ids.EXPORT_STRATEGIES, text="Export")
-        layout.operator(ids.LOAD_STRATEGY_MODEL, icon="IMPORT")
+        row = layout.row(align=True)
+        row.operator(ids.LOAD_STRATEGY_MODEL, icon="IMPORT")
+        row.operator(ids.EXPORT_REACH, icon="EXPORT")
 
 
 classes = (ERGOREACH_PT_mannequin, ERGOREACH_PT_trials, ERGOREACH_PT_bake)

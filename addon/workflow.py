@@ -202,19 +202,25 @@ def _mannequin_for(context, L: Linkage, name: str, created: list):
     return obj
 
 
-def _store_trial(scene, name: str, path: Path, file_rate: float, rate: float, start: int,
-                 prepared, segment: int):  # fmt: skip
+def _store_trial(
+    scene, name: str, path: Path, file_rate: float, rate: float, start: int, prepared, segment: int
+):
     """The scene's record of an imported trial (its arrays, where it came from), made active."""
     reach = prepared.reach
     item = scene.ergoreach.trials.add()
     item.name = name
     item.filepath = str(path)
     item.file_rate, item.rate, item.frames, item.start_frame = (
-        file_rate, rate, len(reach.theta), start,
-    )  # fmt: skip
+        file_rate,
+        rate,
+        len(reach.theta),
+        start,
+    )
     item.preset, item.side, item.segment = (
-        prepared.landmarks.preset, prepared.landmarks.side, segment,
-    )  # fmt: skip
+        prepared.landmarks.preset,
+        prepared.landmarks.side,
+        segment,
+    )
     item.landmarks = "\n".join(f"{k} <- {v}" for k, v in prepared.landmarks.sources.items())
     item.segments = "\n".join(s.describe() for s in prepared.segments)
     item.warnings = "\n".join(prepared.warnings)
@@ -486,8 +492,7 @@ def _hand_path(context, obj, opts: BakeOptions, hand: np.ndarray, rate: float) -
     return _with_approach(hand, resample_by_arclength(pts, frame_count(opts.duration, rate)), rate)
 
 
-def bake_reach(context, mannequin: str | None = None, options: BakeOptions | None = None,
-               **fields):  # fmt: skip
+def bake_reach(context, mannequin: str | None = None, options: BakeOptions | None = None, **fields):
     """Bake a predicted reach onto a mannequin (default: the active one). ``options`` (a
     :class:`BakeOptions`) and/or its fields as keywords say what to bake. Returns
     ``(action, Prediction, description)``. The reach starts at ``frame_start`` (default: the
@@ -522,16 +527,24 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
             "of Motion) or bake without limits"
         )
     if opts.weights not in REACH_DEPENDENT:
-        w, described = resolve_weights(scene, opts.weights, opts.preset, opts.trial, opts.custom,
-                                       opts.strategy)  # fmt: skip
+        w, described = resolve_weights(
+            scene, opts.weights, opts.preset, opts.trial, opts.custom, opts.strategy
+        )
     elif opts.weights == "MODEL":
         strategy_model()  # refuse before any work when there is none
     path = _hand_path(context, obj, opts, wrist_position(L, theta0), rate)
     scene.frame_set(start)
     if opts.weights in REACH_DEPENDENT:
         w, described = reach_weights(opts.weights, L, theta0, path)
-    pred = predict(L, theta0, path, w, closed_loop=opts.closed_loop,
-                   on_unreachable="clamp" if opts.allow_clamp else "raise", limits=limits)  # fmt: skip
+    pred = predict(
+        L,
+        theta0,
+        path,
+        w,
+        closed_loop=opts.closed_loop,
+        on_unreachable="clamp" if opts.allow_clamp else "raise",
+        limits=limits,
+    )
     check_frames(start, len(pred.theta))
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     channels = convert.angle_channels(pred.theta)

@@ -259,9 +259,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         print(_table(xe.rows()))
         print(f"chosen: the {xe.chosen} fit (lowest sum of criteria relative to the best in each)")
         extra = {
-            "cross_examination": {"rows": list(xe.fits), "columns": list(CRITERIA),
-                                  "table": xe.table.tolist(), "chosen": xe.chosen}
-        }  # fmt: skip
+            "cross_examination": {
+                "rows": list(xe.fits),
+                "columns": list(CRITERIA),
+                "table": xe.table.tolist(),
+                "chosen": xe.chosen,
+            }
+        }
     else:
         result = fit_weights(problem, args.criterion, args.scenario, args.method, **opts)
         extra = {}
@@ -291,10 +295,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import print_batch, run_batch
 
     items, summary, warnings = run_batch(
-        args.trials, out=args.out, criterion=args.criterion, scenario=args.scenario,
-        method=args.method, jobs=args.jobs, seed=args.seed, trial_options=trial_options(args),
+        args.trials,
+        out=args.out,
+        criterion=args.criterion,
+        scenario=args.scenario,
+        method=args.method,
+        jobs=args.jobs,
+        seed=args.seed,
+        trial_options=trial_options(args),
         scheduler=args.scheduler,
-    )  # fmt: skip
+    )
     print_batch(summary, warnings, args.out)
     if args.plot:
         from .plots import plot_shares
@@ -309,14 +319,20 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from .validate import study_problems, table, validate
 
     problems, subjects = study_problems(
-        args.trials, trial_options(args), all_segments=args.all_segments,
+        args.trials,
+        trial_options(args),
+        all_segments=args.all_segments,
         warn=lambda msg: print(f"warning: {msg}", file=sys.stderr),
-    )  # fmt: skip
+    )
     groups = subjects if args.group_by == "subject" else None
     result = validate(
-        problems, groups, seed=args.seed, jobs=args.jobs, scheduler=args.scheduler,
+        problems,
+        groups,
+        seed=args.seed,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
         progress=lambda msg: print(msg, file=sys.stderr),
-    )  # fmt: skip
+    )
     print(table(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
@@ -876,10 +892,11 @@ def _fit_commands(sub, tp: Parser) -> None:
     b.add_argument("--scheduler", help=SCHEDULER_HELP)
     b.set_defaults(func=_cmd_batch)
     v = sub.add_parser(
-        "validate", parents=[tp],
+        "validate",
+        parents=[tp],
         help="leave-one-out: how well equal weights, presets, pooled fits and a strategy model "
         "predict reaches they were not fitted on",
-    )  # fmt: skip
+    )
     v.add_argument("trials", nargs="+")
     v.add_argument(
         "--all-segments", action="store_true", help="each reach segment of each file is a trial"

@@ -195,14 +195,17 @@ class FitResult:
         if np.any(held):
             groups = tuple(-1 if h else i for i, h in enumerate(held))
             free = [i for i in range(7) if not held[i]]
-            sc = Scenario(tuple(-1 if g < 0 else free.index(g) for g in groups),
-                          tuple(f"theta{i + 1}" for i in free))  # fmt: skip
+            sc = Scenario(
+                tuple(-1 if g < 0 else free.index(g) for g in groups),
+                tuple(f"theta{i + 1}" for i in free),
+            )
             w7 = w7[free]
         problems = _as_problems(problem)
         q = sc.q(w7)
         value = float(np.mean([_criterion_q(p, criterion, q) for p in problems]))
-        return _finish(problem, sc, criterion, w7, value, method, None, 0, 0, "given",
-                       time.perf_counter())  # fmt: skip
+        return _finish(
+            problem, sc, criterion, w7, value, method, None, 0, 0, "given", time.perf_counter()
+        )
 
     def as_dict(self) -> dict:
         """A JSON-ready summary (``inf``/``nan`` become ``None``)."""
@@ -527,9 +530,17 @@ class _FastObjective:
     candidates, the local solve, and the older least-squares solve and Nelder-Mead polish that
     fits within a range of motion still use (its steps have no closed-form derivative)."""
 
-    def __init__(self, obj: _Objective, sc: Scenario, lo: NDArray, hi: NDArray,
-                 fixed_logs: list[float], prior_log: NDArray | None, prior_strength: float,
-                 polish: bool) -> None:  # fmt: skip
+    def __init__(
+        self,
+        obj: _Objective,
+        sc: Scenario,
+        lo: NDArray,
+        hi: NDArray,
+        fixed_logs: list[float],
+        prior_log: NDArray | None,
+        prior_strength: float,
+        polish: bool,
+    ) -> None:
         self.obj, self.sc, self.lo, self.hi = obj, sc, lo, hi
         self.fixed_logs, self.prior_log, self.prior_strength = fixed_logs, prior_log, prior_strength
         self.polish_on = polish
@@ -664,8 +675,12 @@ class _FastObjective:
             inc = np.diff(p.hand_path, axis=0)
             if th is None:
                 m = len(inc)
-                _, dfdz = step_derivatives(p.linkage, np.tile(p.theta[:-1], (n, 1)),
-                                           np.tile(inc, (n, 1)), np.repeat(q, m, axis=0))  # fmt: skip
+                _, dfdz = step_derivatives(
+                    p.linkage,
+                    np.tile(p.theta[:-1], (n, 1)),
+                    np.tile(inc, (n, 1)),
+                    np.repeat(q, m, axis=0),
+                )
                 R = (dfdz @ self.groups).reshape(n, m, 7, self.k)
             else:
                 S = open_loop_sensitivity_batch(p.linkage, th, inc, q, groups=self.groups)
@@ -674,8 +689,9 @@ class _FastObjective:
         R = np.concatenate(parts, axis=1)
         return np.where(np.isfinite(R), R, 0.0)
 
-    def descend_batch(self, X0: NDArray[np.float64], with_prior: bool,
-                      iterations: int) -> tuple[NDArray, NDArray]:  # fmt: skip
+    def descend_batch(
+        self, X0: NDArray[np.float64], with_prior: bool, iterations: int
+    ) -> tuple[NDArray, NDArray]:
         """:meth:`descend` from N starts at once (N, k), a fixed number of iterations: the cheap
         global starts. Returns the end points (N, k) and their penalised values (N,)."""
         X = np.array([self._recentre(x) for x in np.asarray(X0, dtype=float)])
@@ -762,9 +778,14 @@ class _FastObjective:
             x = x - (x.max() + x.min()) / 2 + (self.lo[0] + self.hi[0]) / 2
         return np.clip(x, self.lo, self.hi)
 
-    def descend(self, x0: NDArray[np.float64], with_prior: bool, iterations: int,
-                tol: float = 1e-6, abandon: float = math.inf,
-                ) -> tuple[NDArray[np.float64], float, bool]:  # fmt: skip
+    def descend(
+        self,
+        x0: NDArray[np.float64],
+        with_prior: bool,
+        iterations: int,
+        tol: float = 1e-6,
+        abandon: float = math.inf,
+    ) -> tuple[NDArray[np.float64], float, bool]:
         """Minimise the penalised mean |r| by iteratively reweighted least squares (each
         step minimises the quadratic majoriser ``sum r^2 / (2 m |r_0|)``) with Levenberg-
         Marquardt damping and the exact Jacobian. A start still above ``abandon`` after
@@ -819,10 +840,18 @@ class _FastObjective:
                 return x, v, False
         return x, v, False
 
-    def solve(self, x_init: NDArray[np.float64], with_prior: bool, tol: float = 1e-6,
-              budget: int = 40) -> tuple[NDArray[np.float64], float]:  # fmt: skip
-        ls = least_squares(self.residuals, x_init, bounds=(self.lo, self.hi), args=(with_prior,),
-                           xtol=tol, ftol=tol, max_nfev=budget * (self.k + 1))  # fmt: skip
+    def solve(
+        self, x_init: NDArray[np.float64], with_prior: bool, tol: float = 1e-6, budget: int = 40
+    ) -> tuple[NDArray[np.float64], float]:
+        ls = least_squares(
+            self.residuals,
+            x_init,
+            bounds=(self.lo, self.hi),
+            args=(with_prior,),
+            xtol=tol,
+            ftol=tol,
+            max_nfev=budget * (self.k + 1),
+        )
         return ls.x, self.penalised(ls.x, with_prior)
 
     def polish(self, x: NDArray[np.float64], with_prior: bool) -> tuple[NDArray[np.float64], float]:
@@ -838,9 +867,17 @@ class _FastObjective:
 
         z0 = np.zeros(k - 1)
         simplex = np.vstack([z0, 0.05 * np.eye(k - 1)])
-        nm = minimize(f, z0, method="Nelder-Mead",
-                      options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 25 * (k - 1),
-                               "initial_simplex": simplex})  # fmt: skip
+        nm = minimize(
+            f,
+            z0,
+            method="Nelder-Mead",
+            options={
+                "xatol": 1e-4,
+                "fatol": 1e-7,
+                "maxfev": 25 * (k - 1),
+                "initial_simplex": simplex,
+            },
+        )
         if nm.fun < v0:
             xn = np.clip(x + nm.x @ basis, self.lo, self.hi)
             return xn, self.penalised(xn, with_prior)
@@ -857,9 +894,15 @@ class _Diagnosis:
     notes: tuple[str, ...]
 
 
-def _diagnose(fo: _FastObjective, results: list[tuple[float, NDArray]], best_x: NDArray,
-              value: float, criterion: str, ratio_range: float,
-              equal_tolerance: float) -> _Diagnosis:  # fmt: skip
+def _diagnose(
+    fo: _FastObjective,
+    results: list[tuple[float, NDArray]],
+    best_x: NDArray,
+    value: float,
+    criterion: str,
+    ratio_range: float,
+    equal_tolerance: float,
+) -> _Diagnosis:
     """What the result says about itself, in the notes users read: other starts that fit as
     well with other shares, weights that barely change the criterion (doubling or halving one
     moves it by less than :data:`SENSITIVITY_DEG` or 1%), weights on the 1:``ratio_range``
@@ -915,8 +958,9 @@ def _diagnose(fo: _FastObjective, results: list[tuple[float, NDArray]], best_x: 
             f"the weights span the whole 1:{ratio_range:g} range ({', '.join(on_bound)} on a bound): "
             "those weights are not identified, only that they are extreme"
         )
-    return _Diagnosis(identifiable, tuple(unidentified), tuple(on_bound), spread,
-                      tuple(start_rows), tuple(notes))  # fmt: skip
+    return _Diagnosis(
+        identifiable, tuple(unidentified), tuple(on_bound), spread, tuple(start_rows), tuple(notes)
+    )
 
 
 #: Candidates the fast fitter screens (all at once) before its local solves.
@@ -983,8 +1027,9 @@ def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray]
     return chosen
 
 
-def _population_search(fo: _FastObjective, known: Sequence[NDArray],
-                       gen: np.random.Generator) -> list[NDArray]:  # fmt: skip
+def _population_search(
+    fo: _FastObjective, known: Sequence[NDArray], gen: np.random.Generator
+) -> list[NDArray]:
     """Differential evolution over the box of log-weights, each generation evaluated at once
     (:meth:`_FastObjective.screen`), the first generation the ``known`` points (best first)
     topped up by a Sobol sequence. Returns the best :data:`DE_SEEDS` distinct members of the
@@ -997,9 +1042,16 @@ def _population_search(fo: _FastObjective, known: Sequence[NDArray],
         v = fo.screen(pop)
         return [pop[int(np.argmin(v))]]
     res = differential_evolution(
-        lambda X: fo.screen(X.T), list(zip(fo.lo, fo.hi)), init=pop, maxiter=DE_GENERATIONS,
-        vectorized=True, updating="deferred", polish=False, tol=0.0, seed=gen,
-    )  # fmt: skip
+        lambda X: fo.screen(X.T),
+        list(zip(fo.lo, fo.hi)),
+        init=pop,
+        maxiter=DE_GENERATIONS,
+        vectorized=True,
+        updating="deferred",
+        polish=False,
+        tol=0.0,
+        seed=gen,
+    )
     order = np.argsort(res.population_energies, kind="stable")
     best = _distinct_seeds(res.population[order], res.population_energies[order], DE_SEEDS)
     return best or [np.asarray(res.x, dtype=float)]
@@ -1048,8 +1100,9 @@ class _MultiStart:
         """Starts that found the best optimum: as low (within AGREEMENT) or, solved loosely,
         ending next to it."""
         best_v, best_x = self.best()
-        return sum(v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x)
-                   for v, x in self.results)  # fmt: skip
+        return sum(
+            v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x) for v, x in self.results
+        )
 
     def rugged(self) -> bool:
         """Another basin competes: a start that ended apart from the best within
@@ -1151,12 +1204,16 @@ def fit_fast(
     """Fit the log-weights: a global screen, then local solves from the best distinct
     candidates, each with the exact derivatives of the recursion.
 
-    1. ``screen`` candidates (equal weights, then a seeded scrambled Sobol sequence over the
-       box of log-weights) are evaluated at once (``core.sensitivity.open_loop_batch``).
-    2. From equal weights and the ``starts - 1`` best candidates that differ from it and from
-       each other by at least a factor of 2 in some weight ratio, the criterion itself (a mean of absolute errors) is minimised by
-       iteratively reweighted least squares with Levenberg-Marquardt damping, its Jacobian the
-       exact forward sensitivities of the recursion.
+    1. ``screen`` candidates (equal weights, a seeded scrambled Sobol sequence over the box of
+       log-weights, and the box's corners) are evaluated at once
+       (``core.sensitivity.open_loop_batch``).
+    2. The cheap global starts: :data:`BATCH_STARTS` of them (equal weights and the best
+       distinct candidates) take :data:`BATCH_ITERATIONS` reweighted least-squares steps at
+       once, nearly least squares at first (wider basins); the ``starts`` best distinct ends
+       are then solved one by one: the criterion itself (a mean of absolute errors) minimised
+       by iteratively reweighted least squares with Levenberg-Marquardt damping, its Jacobian
+       the exact forward sensitivities of the recursion, steps projected onto the 1:ratio
+       bound.
     3. The check (``search='auto'``): when another basin competes (a start that ended apart
        from the best within :data:`RUGGED` of its value, or only one start that reached it),
        the criterion is rugged, as on real recordings whose model error leaves narrow valleys:
@@ -1199,8 +1256,16 @@ def fit_fast(
     if derivatives not in ("exact", "finite"):
         raise FitError(f"derivatives={derivatives!r}: use 'exact' or 'finite'")
     lo_b, hi_b, fixed_logs = _log_bounds(sc, ratio_range)
-    fo = _FastObjective(obj, sc, lo_b, hi_b, fixed_logs, _prior_log(sc, prior, prior_strength),
-                        prior_strength, polish)  # fmt: skip
+    fo = _FastObjective(
+        obj,
+        sc,
+        lo_b,
+        hi_b,
+        fixed_logs,
+        _prior_log(sc, prior, prior_strength),
+        prior_strength,
+        polish,
+    )
     fo.exact = fo.exact and derivatives == "exact"
     if search not in ("auto", "local", "global"):
         raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
@@ -1225,12 +1290,26 @@ def fit_fast(
             f"the prior costs {value - free_value:+.3f} deg of {criterion} "
             f"({value:.3f} with it, {free_value:.3f} without)"
         )
-    return _finish(problem, sc, criterion, fo.weights(best_x), value, "fast", seed, len(results),
-                   obj.evaluations, "callback" if ms.stopped else "converged", t_start,
-                   starts=diag.starts, spread_percent=diag.spread_percent,
-                   identifiable=diag.identifiable, on_bound=diag.on_bound,
-                   unidentified=diag.unidentified, notes=tuple(notes),
-                   possibly_local=possibly_local)  # fmt: skip
+    return _finish(
+        problem,
+        sc,
+        criterion,
+        fo.weights(best_x),
+        value,
+        "fast",
+        seed,
+        len(results),
+        obj.evaluations,
+        "callback" if ms.stopped else "converged",
+        t_start,
+        starts=diag.starts,
+        spread_percent=diag.spread_percent,
+        identifiable=diag.identifiable,
+        on_bound=diag.on_bound,
+        unidentified=diag.unidentified,
+        notes=tuple(notes),
+        possibly_local=possibly_local,
+    )
 
 
 def fit_weights(
@@ -1295,9 +1374,14 @@ class CrossExamination:
 
 
 def cross_examine(
-    problem: ReachProblem, scenario: Scenario | str | int = "4", method: str = "fast",
-    criteria: Sequence[str] = CRITERIA, *, progress: Progress | None = None, **options,
-) -> CrossExamination:  # fmt: skip
+    problem: ReachProblem,
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    criteria: Sequence[str] = CRITERIA,
+    *,
+    progress: Progress | None = None,
+    **options,
+) -> CrossExamination:
     """Fit with each criterion, score every solution with all three, keep the best overall.
 
     The paper determined the final set "from three solutions based on their respective three
@@ -1312,8 +1396,12 @@ def cross_examine(
         raise FitError("cross_examine reports through progress=, not callback=")
     fits: dict[str, FitResult] = {}
     stop = False
-    total = max(1, int(options.get("max_iterations", ANNEAL_ITERATIONS)) if method == "anneal"
-                else int(options.get("starts", 3)))  # fmt: skip
+    total = max(
+        1,
+        int(options.get("max_iterations", ANNEAL_ITERATIONS))
+        if method == "anneal"
+        else int(options.get("starts", 3)),
+    )
     for k, c in enumerate(criteria):
 
         def on_step(i: int, best_w: ArrayLike, best_v: float, k: int = k) -> bool:
@@ -1330,15 +1418,21 @@ def cross_examine(
 
 
 def fit_trial(
-    problem: ReachProblem, criterion: str = "ALL", scenario: Scenario | str | int = "4",
-    method: str = "fast", *, progress: Progress | None = None, **options,
-) -> tuple[FitResult, NDArray[np.float64] | None]:  # fmt: skip
+    problem: ReachProblem,
+    criterion: str = "ALL",
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    *,
+    progress: Progress | None = None,
+    **options,
+) -> tuple[FitResult, NDArray[np.float64] | None]:
     """One fit (``criterion`` C1, C2 or C3) or the paper's cross-examination (``'ALL'``), with
     ``progress`` as in :func:`cross_examine`. Returns the result and, for a complete
     cross-examination, its 3x3 table (rows: fitted with, columns: scored with C1-C3)."""
     if criterion != "ALL":
-        return cross_examine(problem, scenario, method, (criterion,), progress=progress,
-                             **options).result, None  # fmt: skip
+        return cross_examine(
+            problem, scenario, method, (criterion,), progress=progress, **options
+        ).result, None
     xe = cross_examine(problem, scenario, method, CRITERIA, progress=progress, **options)
     if xe.stopped:  # stopped part-way (even in the last fit): the best fit made so far
         return min(xe.fits.values(), key=lambda r: r.criteria["C1"]), None

@@ -363,16 +363,23 @@ def predict(
     return Prediction(thetas, hand, target, err, closed_loop, tuple(warnings), state)
 
 
-def _arrival(err: NDArray[np.float64], limits: RangeOfMotion | None,
-             state: NDArray[np.int8] | None, on_unreachable: str) -> list[str]:  # fmt: skip
+def _arrival(
+    err: NDArray[np.float64],
+    limits: RangeOfMotion | None,
+    state: NDArray[np.int8] | None,
+    on_unreachable: str,
+) -> list[str]:
     """Whenever a closed-loop hand ends away from its target, say so (never a silent wrong
     answer): raise :class:`OutOfReachError` or, clamping, return the warning; also warn of a
     path strayed from on the way."""
     missing = float(err[-1])
     if missing > REACH_TOLERANCE_M:
         if limits is not None and state is not None:
-            held = [f"θ{i + 1} {limits.names[i][0 if side < 0 else 1]}"
-                    for i, side in enumerate(state[-1]) if side != 0]  # fmt: skip
+            held = [
+                f"θ{i + 1} {limits.names[i][0 if side < 0 else 1]}"
+                for i, side in enumerate(state[-1])
+                if side != 0
+            ]
             msg = (
                 f"within the range of motion the hand stops {missing * 1000:.0f} mm short of the "
                 f"target (at their limits: {', '.join(held) or 'none; the path leads it astray'})"
@@ -389,8 +396,10 @@ def _arrival(err: NDArray[np.float64], limits: RangeOfMotion | None,
         return [msg]
     if float(err.max()) > STRAY_WARNING_M:
         worst = int(np.argmax(err))
-        return [f"the hand strays up to {err[worst] * 1000:.0f} mm from its path (frame "
-                f"{worst}) before it arrives"]  # fmt: skip
+        return [
+            f"the hand strays up to {err[worst] * 1000:.0f} mm from its path (frame "
+            f"{worst}) before it arrives"
+        ]
     return []
 
 

@@ -269,8 +269,10 @@ def _auto_side(trial: Trial, preset: str, mapping, vertical) -> Landmarks:
     lm = found[side]
     if len(found) == 2:
         other = "left" if side == "right" else "right"
-        note = (f"side auto: the {side} arm (its wrist travels {travel[side]:.2f} m, the {other} "
-                f"{travel[other]:.2f} m)")  # fmt: skip
+        note = (
+            f"side auto: the {side} arm (its wrist travels {travel[side]:.2f} m, the {other} "
+            f"{travel[other]:.2f} m)"
+        )
     else:
         note = f"side auto: the {side} arm (the other cannot be read)"
     return Landmarks(lm.positions, lm.preset, lm.sources, lm.vertical, side, (note, *lm.warnings))

@@ -172,8 +172,9 @@ def step_derivatives(
     """Derivatives of each step of a trajectory: ``df/dTheta`` and ``df/dz``, each (T - 1, 7, 7).
 
     ``theta`` (T - 1, 7) the postures the steps start from, ``increments`` (T - 1, 3) m, ``q``
-    (7,) or one per posture (T - 1, 7). All steps at once (they are independent given the postures). ``[t, i, k]`` is the
-    derivative of step t's increment of angle i with respect to angle k or log-weight k.
+    (7,) or one per posture (T - 1, 7). All steps at once (they are independent given the
+    postures). ``[t, i, k]`` is the derivative of step t's increment of angle i with respect
+    to angle k or log-weight k.
     """
     th = np.asarray(theta, dtype=float)
     dr = np.asarray(increments, dtype=float)
@@ -216,8 +217,9 @@ def open_loop_sensitivity(
     onto K fitted parameters (``z = groups @ x``). The first frame's sensitivity is zero.
     """
     th = np.asarray(theta, dtype=float)
-    return open_loop_sensitivity_batch(linkage, th[None], increments, np.asarray(q)[None], lam2,
-                                       groups)[0]  # fmt: skip
+    return open_loop_sensitivity_batch(
+        linkage, th[None], increments, np.asarray(q)[None], lam2, groups
+    )[0]
 
 
 def open_loop_sensitivity_batch(
@@ -234,8 +236,9 @@ def open_loop_sensitivity_batch(
     n, T = th.shape[:2]
     inc = np.asarray(increments, dtype=float)
     qq = np.repeat(np.asarray(q, dtype=float), T - 1, axis=0)
-    dfdth, dfdz = step_derivatives(linkage, th[:, :-1].reshape(-1, 7), np.tile(inc, (n, 1)), qq,
-                                   lam2)  # fmt: skip
+    dfdth, dfdz = step_derivatives(
+        linkage, th[:, :-1].reshape(-1, 7), np.tile(inc, (n, 1)), qq, lam2
+    )
     G = np.eye(7) if groups is None else np.asarray(groups, dtype=float)
     F = (dfdz @ G).reshape(n, T - 1, 7, G.shape[1])
     step = (np.eye(7)[None] + dfdth).reshape(n, T - 1, 7, 7)

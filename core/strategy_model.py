@@ -134,8 +134,9 @@ class StrategyModel:
     name: str = "model"
 
     @classmethod
-    def fit(cls, features: ArrayLike, weights: ArrayLike, ridge: float = 1.0,
-            name: str = "model") -> StrategyModel:  # fmt: skip
+    def fit(
+        cls, features: ArrayLike, weights: ArrayLike, ridge: float = 1.0, name: str = "model"
+    ) -> StrategyModel:
         """Ridge regression of each trial's centred log-weights (``weights`` (n, 4) or (n, 7),
         e.g. its own fit) on its ``features`` (n, 8). ``ridge`` >= 0 (on standardised
         features); with fewer than 2 trials only the intercept is fitted."""
@@ -212,15 +213,26 @@ class StrategyModel:
             ridge, trials = float(d["ridge"]), int(d["trials"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ErgoReachError(f"{where}: a field is missing or not a number ({exc})") from None
-        shapes = {"intercept": (4,), "coef": (4, len(FEATURES)), "mean": (len(FEATURES),),
-                  "scale": (len(FEATURES),)}  # fmt: skip
+        shapes = {
+            "intercept": (4,),
+            "coef": (4, len(FEATURES)),
+            "mean": (len(FEATURES),),
+            "scale": (len(FEATURES),),
+        }
         for k, shape in shapes.items():
             if arrays[k].shape != shape or not np.all(np.isfinite(arrays[k])):
                 raise ErgoReachError(f"{where}: {k} must be {shape} finite numbers")
         if not np.all(arrays["scale"] > 0):
             raise ErgoReachError(f"{where}: scale must be positive")
-        return cls(arrays["intercept"], arrays["coef"], arrays["mean"], arrays["scale"], ridge,
-                   trials, str(d.get("name", "model")))  # fmt: skip
+        return cls(
+            arrays["intercept"],
+            arrays["coef"],
+            arrays["mean"],
+            arrays["scale"],
+            ridge,
+            trials,
+            str(d.get("name", "model")),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> StrategyModel:

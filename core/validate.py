@@ -54,8 +54,9 @@ def _c1(problem: ReachProblem, weights) -> float:
     return float(problem.criterion("C1", weights))
 
 
-def _choose_ridge(feats: np.ndarray, own: np.ndarray, probs: list[ReachProblem],
-                  groups: list[str]) -> float:  # fmt: skip
+def _choose_ridge(
+    feats: np.ndarray, own: np.ndarray, probs: list[ReachProblem], groups: list[str]
+) -> float:
     """The ridge whose inner leave-one-group-out C1 over these trials is lowest."""
     names = sorted(set(groups))
     if len(names) < 3:
@@ -111,17 +112,21 @@ def validate(
     own = np.array(run_tasks(_own_task, own_tasks, jobs=jobs, scheduler=scheduler))
     say(f"fitting {len(folds)} pooled weight sets, one per fold")
     pooled_tasks = [
-        ([p for p, h in zip(probs, grp) if h != g], criterion,
-         {**fit_options, "rng": seed + 10000 + j})
+        (
+            [p for p, h in zip(probs, grp) if h != g],
+            criterion,
+            {**fit_options, "rng": seed + 10000 + j},
+        )
         for j, g in enumerate(folds)
-    ]  # fmt: skip
+    ]
     pooled = run_tasks(_pooled_task, pooled_tasks, jobs=jobs, scheduler=scheduler)
     feats = np.array([problem_features(p) for p in probs])
     rows = []
     for g, pooled_w in zip(folds, pooled):
         train = [i for i, h in enumerate(grp) if h != g]
-        ridge = _choose_ridge(feats[train], own[train], [probs[i] for i in train],
-                              [grp[i] for i in train])  # fmt: skip
+        ridge = _choose_ridge(
+            feats[train], own[train], [probs[i] for i in train], [grp[i] for i in train]
+        )
         model = StrategyModel.fit(feats[train], own[train], ridge)
         for i in (i for i, h in enumerate(grp) if h == g):
             p = probs[i]
@@ -135,8 +140,9 @@ def validate(
                 "model": _c1(p, model.weights(feats[i])),
                 "own": _c1(p, own[i]),
             }
-            rows.append({"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge,
-                         "c1": c1})  # fmt: skip
+            rows.append(
+                {"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge, "c1": c1}
+            )
     ridge = _choose_ridge(feats, own, probs, grp)
     model = StrategyModel.fit(feats, own, ridge)
     return {
@@ -216,8 +222,11 @@ def table(result: dict) -> str:
     """The printed table: one row per held-out trial, C1 in degrees per method, then the summary."""
     width = max([5] + [len(r["trial"]) for r in result["held_out"]])
     head = f"{'held out':<{width}} " + " ".join(f"{m:>7}" for m in METHODS)
-    lines = ["C1 (deg) predicting each held-out trial; own = its own fit (the lower bound)", head,
-             "-" * len(head)]  # fmt: skip
+    lines = [
+        "C1 (deg) predicting each held-out trial; own = its own fit (the lower bound)",
+        head,
+        "-" * len(head),
+    ]
     for r in result["held_out"]:
         lines.append(f"{r['trial']:<{width}} " + " ".join(f"{r['c1'][m]:>7.2f}" for m in METHODS))
     s = result["summary"]
