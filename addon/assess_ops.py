@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..core.errors import ErgoReachError
 from . import convert, ids, rig, workflow
 from .panels import _MannequinSidebar
-from .reporting import NeedsMannequin, reports_errors
+from .reporting import NeedsMannequin, poll_object_mode, reports_errors
 
 #: Colour (RGBA) of each envelope: torso still, torso free.
 ENVELOPE_COLOURS = {"still": (0.2, 0.55, 1.0, 0.25), "free": (1.0, 0.6, 0.15, 0.15)}
@@ -149,6 +149,11 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator(ids.ASSESS_ACTION, icon="CHECKMARK")
         row.operator(ids.ADD_REACH_ENVELOPE, icon="MESH_UVSPHERE")
+        target = context.scene.ergoreach.bake_target
+        if target is not None:
+            op = layout.operator(ids.DESIGN_CHECK, text=f"Design Check: {target.name}",
+                                 icon="COMMUNITY")  # fmt: skip
+            op.target = target.name
         actions = workflow.assessed_actions(obj)
         if len(actions) > 1:
             col = layout.column(align=True)
@@ -161,7 +166,60 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
                 )
 
 
-classes = (ERGOREACH_OT_assess_action, ERGOREACH_OT_add_reach_envelope, ERGOREACH_PT_assessment)
+class ERGOREACH_OT_design_check(bpy.types.Operator):
+    """Bake the same reach for several bodies (default: 5th-percentile woman, 50th and 95th man)
+    and report for each whether it reaches the target and its RULA score"""
+
+    bl_idname = ids.DESIGN_CHECK
+    bl_label = "Design Check"
+    bl_options = {"REGISTER", "UNDO"}
+
+    target: StringProperty(name="Target", description="The object the hand reaches for")
+    bodies: StringProperty(
+        name="Bodies",
+        default="F5,M50,M95",
+        description="Sex letter and ANSUR II stature percentile per body, comma-separated",
+    )
+    layout: EnumProperty(
+        name="Layout",
+        items=(
+            ("OVERLAID", "Overlaid", "Every body in the same seat, reaching the same target"),
+            ("SIDE_BY_SIDE", "Side by Side", "Bodies 1 m apart, each with a copy of the target"),
+        ),
+        default="OVERLAID",
+    )
+    grip: EnumProperty(
+        name="Grip Point",
+        items=(("PALM", "Palm", ""), ("FINGERTIPS", "Fingertips", ""), ("WRIST", "Wrist", "")),
+        default="PALM",
+    )
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return poll_object_mode(cls, context)
+
+    @reports_errors
+    def execute(self, context):
+        picked = context.scene.ergoreach.bake_target
+        target = self.target or (picked.name if picked is not None else "")
+        rows = workflow.design_check(context, target, self.bodies, layout=self.layout,
+                                     grip=self.grip)  # fmt: skip
+        for r in rows:
+            reach = "reaches" if r["reached"] else f"stops {r['missing_mm']:.0f} mm short"
+            self.report(
+                {"INFO"},
+                f"{r['body']} ({r['stature_m']:.2f} m): {reach}; RULA max {r['rula_max']}, "
+                f"action level {r['action_level_max']}, worst {r['worst_joint']}",
+            )
+        return {"FINISHED"}
+
+
+classes = (
+    ERGOREACH_OT_assess_action,
+    ERGOREACH_OT_add_reach_envelope,
+    ERGOREACH_OT_design_check,
+    ERGOREACH_PT_assessment,
+)
 
 
 register, unregister = bpy.utils.register_classes_factory(classes)

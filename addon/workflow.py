@@ -721,3 +721,101 @@ def assessed_actions(obj) -> list:
         for a in bpy.data.actions
         if ASSESSMENT_KEY in a.keys() and a.get("ergoreach_mannequin") == obj
     ]
+
+
+# --- design check ------------------------------------------------------------------------------
+
+#: The bodies a design check bakes by default: 5th-percentile woman, 50th and 95th man (ANSUR II
+#: stature; core.linkage).
+DESIGN_CHECK_BODIES = (("FEMALE", 5.0), ("MALE", 50.0), ("MALE", 95.0))
+
+
+def parse_bodies(text: str) -> tuple[tuple[str, float], ...]:
+    """``"F5,M50,M95"`` -> ``(("FEMALE", 5.0), ...)``: a sex letter and a percentile (1-99)."""
+    out = []
+    for part in (p.strip().upper() for p in str(text).split(",") if p.strip()):
+        sex = {"F": "FEMALE", "M": "MALE"}.get(part[:1])
+        try:
+            pct = float(part[1:])
+        except ValueError:
+            pct = math.nan
+        if sex is None or not (1.0 <= pct <= 99.0):
+            raise ErgoReachError(
+                f"body {part!r}: give a sex letter and a percentile 1-99, e.g. F5,M50,M95"
+            )
+        out.append((sex, pct))
+    if not out:
+        raise ErgoReachError("a design check needs at least one body, e.g. F5,M50,M95")
+    return tuple(out)
+
+
+def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: str = "OVERLAID",
+                 spacing: float = 1.0, **bake):  # fmt: skip
+    """Bake the same reach to ``target`` for each body (sex, percentile): a mannequin per body,
+    seated where the active mannequin sits (or at the 3D cursor), all at the same place
+    (``'OVERLAID'``, the check itself) or ``spacing`` metres apart along the seat's x axis
+    with a copy of the target each (``'SIDE_BY_SIDE'``, to look at). ``bake`` are Bake Reach
+    options (a target out of reach is stopped short of, and said). Returns one row per body:
+    ``{"body", "mannequin", "stature_m", "reached", "missing_mm", "rula_max",
+    "action_level_max", "worst_joint"}``. On any failure every mannequin made is removed."""
+    from ..core.linkage import stature_at_percentile
+    from ..core.predict import REACH_TOLERANCE_M
+
+    if layout not in ("OVERLAID", "SIDE_BY_SIDE"):
+        raise ErgoReachError(f"layout {layout!r}: use OVERLAID or SIDE_BY_SIDE")
+    goal = bpy.data.objects.get(target) if target else None
+    if goal is None:
+        raise ErgoReachError(f"target object {target!r} not found")
+    ref = active_mannequin(context)
+    base = (np.array(ref.matrix_world) if ref is not None
+            else np.array(context.scene.cursor.matrix))  # fmt: skip
+    scale = 1.0 / convert.metres_per_unit(context.scene)
+    created: list = []
+    rows = []
+    try:
+        chosen = parse_bodies(bodies) if isinstance(bodies, str) else tuple(bodies)
+        for i, (sex, pct) in enumerate(chosen):  # fmt: skip
+            stature = stature_at_percentile(sex, pct)
+            shift = base[:3, 0] / np.linalg.norm(base[:3, 0]) * spacing * scale * i
+            if layout == "OVERLAID":
+                shift = shift * 0.0
+            label = f"{sex[0]}{pct:g}"
+            obj = rig.build_mannequin(context, Linkage.from_stature(stature, sex), stature, sex,
+                                      ref.ergoreach.seat_height if ref else 0.45,
+                                      name=_unique(bpy.data.objects, f"Check {label}"),
+                                      location=tuple(base[:3, 3] + shift))  # fmt: skip
+            created.extend(rig.mannequin_blocks(obj))
+            obj.rotation_euler = _matrix_euler(base)
+            aim = goal.name
+            if np.any(shift):
+                copy = bpy.data.objects.new(_unique(bpy.data.objects, f"{goal.name} {label}"), None)
+                created.append(copy)
+                (context.collection or context.scene.collection).objects.link(copy)
+                copy.location = tuple(np.array(goal.matrix_world.translation) + shift)
+                aim = copy.name
+            context.view_layer.update()
+            action, pred, _ = bake_reach(context, obj.name, source="TARGET", target=aim,
+                                         **{"allow_clamp": True, **bake})  # fmt: skip
+            created.append(action)
+            summary = dict(action.get(ASSESSMENT_KEY, {}))
+            rows.append({
+                "body": label, "mannequin": obj.name, "stature_m": stature,
+                "reached": bool(pred.final_error <= REACH_TOLERANCE_M),
+                "missing_mm": float(pred.final_error * 1000.0),
+                "rula_max": summary.get("rula_max"),
+                "action_level_max": summary.get("action_level_max"),
+                "worst_joint": summary.get("worst_joint"),
+            })  # fmt: skip
+    except Exception:
+        rig.remove_blocks(created)
+        raise
+    if ref is not None:
+        context.view_layer.objects.active = ref
+    return rows
+
+
+def _matrix_euler(m: np.ndarray):
+    import mathutils
+
+    _, rotation, _ = mathutils.Matrix(m.tolist()).decompose()
+    return rotation.to_euler("XYZ")

@@ -785,3 +785,43 @@ def test_bake_with_auto_and_strategy_model_weights(scene, tmp_path):
         assert StrategyModel.load(saved).trials == 12  # the good one stays
     finally:
         saved.unlink(missing_ok=True)
+
+
+def test_design_check_bakes_each_body_and_reports_reach_and_score(scene):
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.linkage import stature_at_percentile
+
+    bpy.ops.ergoreach.add_mannequin()
+    ref = bpy.context.object
+    from ergoreach.core.linkage import Linkage
+
+    # a shelf ahead and up, farther from L5/S1 than the small woman's arm and torso reach,
+    # nearer than the tall man's
+    reach = [Linkage.from_percentile(s, p).max_reach for s, p in (("FEMALE", 5), ("MALE", 95))]
+    direction = np.array([0.1, 0.8, 0.6]) / np.linalg.norm([0.1, 0.8, 0.6])
+    far = convert.model_to_world(ref, direction * np.mean(reach))
+    add_target(scene, "Shelf", tuple(np.asarray(far).ravel()))
+    before = len(bpy.data.objects)
+    rows = workflow.design_check(bpy.context, "Shelf", grip="WRIST")
+    assert [r["body"] for r in rows] == ["F5", "M50", "M95"]
+    assert [round(r["stature_m"], 4) for r in rows] == [
+        round(stature_at_percentile(s, p), 4) for s, p in workflow.DESIGN_CHECK_BODIES
+    ]
+    # a far shelf: the small woman stops short, the tall man reaches it; each is scored
+    assert not rows[0]["reached"] and rows[0]["missing_mm"] > 1.0
+    assert rows[2]["reached"] and all(r["rula_max"] >= 1 for r in rows)
+    assert bpy.context.view_layer.objects.active == ref  # the user's mannequin stays active
+    for r in rows:  # every checked body sits where the reference does
+        obj = bpy.data.objects[r["mannequin"]]
+        assert np.allclose(obj.matrix_world.translation, ref.matrix_world.translation)
+    side = workflow.design_check(bpy.context, "Shelf", "F50,M50", layout="SIDE_BY_SIDE")
+    a, b = (bpy.data.objects[r["mannequin"]] for r in side)
+    assert np.linalg.norm(np.array(b.matrix_world.translation - a.matrix_world.translation)) > 0.9
+    assert bpy.ops.ergoreach.design_check(target="Shelf", bodies="M50") == {"FINISHED"}
+    n = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="percentile 1-99"):
+        bpy.ops.ergoreach.design_check(target="Shelf", bodies="M50,X3")
+    with pytest.raises(RuntimeError, match="not found"):
+        bpy.ops.ergoreach.design_check(target="Nope")
+    assert len(bpy.data.objects) == n  # a refused check leaves nothing behind
+    assert len(bpy.data.objects) > before
