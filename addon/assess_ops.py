@@ -7,6 +7,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..core.errors import ErgoReachError
 from . import convert, ids, rig, workflow
+from .bake_ops import GRIP_ITEMS
 from .panels import _MannequinSidebar
 from .reporting import NeedsMannequin, poll_object_mode, reports_errors
 
@@ -187,11 +188,13 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
             ("SIDE_BY_SIDE", "Side by Side", "Bodies 1 m apart, each with a copy of the target"),
         ),
         default="OVERLAID",
+        description="Where the checked bodies sit",
     )
     grip: EnumProperty(
         name="Grip Point",
-        items=(("PALM", "Palm", ""), ("FINGERTIPS", "Fingertips", ""), ("WRIST", "Wrist", "")),
+        items=GRIP_ITEMS,
         default="PALM",
+        description="The point of the hand that arrives at the target",
     )
 
     @classmethod

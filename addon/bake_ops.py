@@ -306,6 +306,7 @@ class ERGOREACH_OT_export_reach(bpy.types.Operator, ExportHelper):
             ("GLTF", "glTF Binary", "The armature and its animation (.glb)"),
         ),
         default="BVH",
+        description="The file format, written by Blender's own exporter",
     )
 
     @classmethod
