@@ -54,7 +54,7 @@ def test_bvh_round_trip_and_fbx_gltf_exports(scene, tmp_path):
     print(f"BVH round trip: largest bone direction change {angle.max():.4f} deg")
     assert angle.max() < 0.5, angle.max()
     assert np.ptp(before[:, 3], axis=0).max() > 0.1  # the forearm really moved
-    for fmt, ext in (("FBX", ".fbx"), ("GLTF", ".glb")):
+    for fmt, ext in (("FBX", ".fbx"),):
         p = export_reach(bpy.context, str(tmp_path / "reach"), fmt, mannequin=m.name)
         assert p.suffix == ext and p.stat().st_size > 1000
     with pytest.raises(Exception, match="no such folder"):
@@ -74,3 +74,42 @@ def test_export_operator_and_api(scene, tmp_path):
     assert bpy.ops.ergoreach.export_reach(filepath=str(tmp_path / "a.bvh")) == {"FINISHED"}
     assert (tmp_path / "a.bvh").is_file()
     assert api.export(str(tmp_path / "b.fbx"), "FBX").suffix == ".fbx"
+
+
+GLTF_SCRIPT = """
+import sys, tempfile
+from pathlib import Path
+pkg = Path(tempfile.mkdtemp())
+(pkg / "ergoreach").symlink_to(Path(sys.argv[1]), target_is_directory=True)
+sys.path.insert(0, str(pkg))
+import bpy, ergoreach
+ergoreach.register()
+from ergoreach.addon import convert, workflow
+from ergoreach.addon.export import export_reach
+bpy.ops.ergoreach.add_mannequin()
+m = bpy.context.object
+t = bpy.data.objects.new("T", None)
+bpy.context.scene.collection.objects.link(t)
+hand = convert.evaluated_bone_head_world(m, "hand.R", bpy.context.evaluated_depsgraph_get())
+t.location = tuple(hand + convert.model_to_world_matrix(m)[:3, :3] @ [0.1, 0.3, 0.15])
+workflow.bake_reach(bpy.context, source="TARGET", target="T")
+p = export_reach(bpy.context, sys.argv[2], "GLTF")
+print("WROTE", p, p.stat().st_size)
+"""
+
+
+def test_gltf_export(tmp_path):
+    # In a process of its own: on Blender 4.2 and 4.5 the glTF exporter leaves the process
+    # unable to exit (seen under pytest, not in Blender itself), which would stall the suite.
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    script = tmp_path / "gltf.py"
+    script.write_text(GLTF_SCRIPT)
+    out = tmp_path / "reach.glb"
+    run = subprocess.run([sys.executable, str(script), str(ROOT), str(out)], capture_output=True,
+                         text=True, timeout=300)  # fmt: skip
+    assert "WROTE" in run.stdout, run.stdout[-2000:] + run.stderr[-2000:]
+    assert out.stat().st_size > 1000 and out.read_bytes()[:4] == b"glTF"
