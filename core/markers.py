@@ -93,34 +93,17 @@ def base_frame_from_pelvis(
     return BaseFrame(origin=(r + left) / 2.0, rotation=np.stack([x, y, z]))
 
 
-def _branch_candidates(
-    u2: NDArray[np.float64], f3: NDArray[np.float64]
-) -> list[tuple[float, float, float, float]]:
-    """The four (t4, t5, t6, t7) solutions for one frame.
-
-    ``u2`` is the unit upper-arm vector in frame [2], ``f3`` the unit forearm vector in frame
-    [3] of the principal upper-arm branch (|t5| <= pi/2). The other upper-arm branch turns
-    frame [3] by pi about its x axis, so its forearm vector is (f_x, -f_y, -f_z).
-    """
-    t5 = math.asin(max(-1.0, min(1.0, -u2[0])))
-    t4 = math.atan2(u2[1], -u2[2])
-    out = []
-    for a4, a5, (fx, fy, fz) in (
-        (t4, t5, (f3[0], f3[1], f3[2])),
-        (t4 + math.pi, math.pi - t5, (f3[0], -f3[1], -f3[2])),
-    ):
-        t6 = math.asin(max(-1.0, min(1.0, -fz)))
-        t7 = math.atan2(fy, fx)
-        out.append((a4, a5, t6, t7))
-        out.append((a4, a5, math.pi - t6, t7 + math.pi))
-    return out
-
-
 _CHUNK = 1 << 16
 
 
 def _all_branch_candidates(u2: NDArray[np.float64], f3: NDArray[np.float64]) -> NDArray:
-    """:func:`_branch_candidates` for every frame: (T, 4, 4), the same four in the same order."""
+    """The four (t4, t5, t6, t7) solutions of every frame: (T, 4, 4).
+
+    ``u2`` (T, 3) is the unit upper-arm vector in frame [2], ``f3`` (T, 3) the unit forearm
+    vector in frame [3] of the principal upper-arm branch (|t5| <= pi/2). The other upper-arm
+    branch turns frame [3] by pi about its x axis, so its forearm vector is (f_x, -f_y, -f_z).
+    Each upper-arm branch has two forearm solutions (t6, t7) and (pi - t6, t7 + pi).
+    """
     t5 = np.arcsin(np.clip(-u2[:, 0], -1.0, 1.0))
     t4 = np.arctan2(u2[:, 1], -u2[:, 2])
     out = np.empty((len(u2), 4, 4))
@@ -207,7 +190,7 @@ def angles_from_joints(
     prev = before = ref
     # Last values of t4 and t7 taken while the markers determined them well.
     anchor4, anchor7 = ref[3], ref[6]
-    # The four branch candidates of every frame at once (see _branch_candidates), as lists:
+    # The four branch candidates of every frame at once (_all_branch_candidates), as lists:
     # the loop below only chooses among them, frame by frame.
     all_cands = _all_branch_candidates(u2, f3)
     all_fixed = np.stack([t1, t2, t3], axis=1)
