@@ -588,21 +588,10 @@ class _FastObjective:
         return np.exp(-2.0 * z)
 
     def screen(self, X: NDArray[np.float64], with_prior: bool = True) -> NDArray[np.float64]:
-        """The penalised criterion of each candidate X (M, k), all at once."""
-        q = self._q_batch(X)
-        c = self.obj.criterion
-        self.obj.evaluations += len(X)
-        total = np.zeros(len(X))
-        for p in self.obj.problems:
-            inc = np.diff(p.hand_path, axis=0)
-            if c == "C2":
-                d = one_step_batch(p.linkage, p.theta[:-1], inc, q)
-                err = d - np.diff(p.theta, axis=0)[None]
-            else:
-                th = open_loop_batch(p.linkage, p.theta[0], inc, q)
-                err = th[:, -1:] - p.theta[-1:] if c == "C3" else th[:, 1:] - p.theta[1:]
-            total += np.mean(np.abs(err), axis=(1, 2)) * _DEG
-        v = total / len(self.obj.problems)
+        """The penalised criterion of each candidate X (M, k), all at once (the mean |error|
+        of :meth:`forward_batch`: its scaling makes that the mean of the problems' criteria)."""
+        r, _ = self.forward_batch(X)
+        v = np.mean(np.abs(r), axis=1)
         v = np.where(np.isfinite(v), v, np.inf)
         if with_prior and self.prior_log is not None:
             v = v + np.array([self._prior_term(x) for x in X])
