@@ -381,11 +381,9 @@ REACH_DEPENDENT = ("AUTO", "MODEL")
 def reach_weights(weights: str, linkage, theta0, path) -> tuple[np.ndarray, str]:
     """Per-angle weights (7,) for ``AUTO`` (the movement type's preset) or ``MODEL`` (the saved
     strategy model), from the reach's start posture and its path's end (model frame)."""
-    from ..core.kinematics import wrist_position
-    from ..core.strategy_model import strategy_for_reach
+    from ..core.strategy_model import path_target, strategy_for_reach
 
-    hand = wrist_position(linkage, theta0)
-    target = np.asarray(path[-1]) - np.asarray(path[0]) + hand
+    _, target = path_target(linkage, theta0, path)
     model = strategy_model() if weights == "MODEL" else None
     s = strategy_for_reach(weights, linkage, theta0, target, model)
     shares = ", ".join(f"{v:.0f}" for v in s.segment_percent)

@@ -97,11 +97,18 @@ def reach_features(linkage: Linkage, theta0: ArrayLike, target: ArrayLike) -> ND
     return np.array([*direction, dist / arm, height, *onehot])
 
 
+def path_target(linkage: Linkage, theta0: ArrayLike, path: ArrayLike) -> tuple[NDArray, NDArray]:
+    """The hand at ``theta0`` and where a hand ``path`` (T, 3) ends once shifted to start
+    there, as the prediction shifts it (m, model frame)."""
+    hand0 = wrist_position(linkage, np.asarray(theta0, dtype=float))
+    p = np.asarray(path, dtype=float)
+    return hand0, p[-1] - p[0] + hand0
+
+
 def problem_features(problem: ReachProblem) -> NDArray[np.float64]:
     """:func:`reach_features` of a measured reach: its first posture and the end of its hand
-    path (shifted to start at the model's hand, as the prediction does)."""
-    hand0 = wrist_position(problem.linkage, problem.theta[0])
-    target = problem.hand_path[-1] - problem.hand_path[0] + hand0
+    path (:func:`path_target`)."""
+    _, target = path_target(problem.linkage, problem.theta[0], problem.hand_path)
     return reach_features(problem.linkage, problem.theta[0], target)
 
 

@@ -28,11 +28,10 @@ import numpy as np
 from .criteria import ReachProblem
 from .errors import ErgoReachError
 from .fit import fit_pooled, fit_weights
-from .kinematics import wrist_position
 from .parallel import run_tasks
 from .readers import Trial
 from .strategies import STRATEGY_PRESETS
-from .strategy_model import StrategyModel, auto_strategy, problem_features
+from .strategy_model import StrategyModel, auto_strategy, path_target, problem_features
 from .trials import TrialOptions, prepare_trial
 
 #: Ridge penalties the inner cross-validation chooses from (on standardised features).
@@ -130,8 +129,7 @@ def validate(
         model = StrategyModel.fit(feats[train], own[train], ridge)
         for i in (i for i, h in enumerate(grp) if h == g):
             p = probs[i]
-            hand0 = wrist_position(p.linkage, p.theta[0])
-            target = p.hand_path[-1] - p.hand_path[0] + hand0
+            hand0, target = path_target(p.linkage, p.theta[0], p.hand_path)
             c1 = {
                 "equal": _c1(p, STRATEGY_PRESETS["EQUAL"].weights),
                 **{k: _c1(p, STRATEGY_PRESETS[k].weights) for k in ("AP", "ML", "UD")},
