@@ -554,8 +554,25 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         if released:
             described += f"; {released}"
     action = convert.write_action(obj, f"{obj.name} reach", start, channels, replace=old)
+    action[BAKE_KEY] = {
+        "hand": "RIGHT",
+        "frame_start": start,
+        "frames": len(pred.theta),
+        "grip": opts.grip.upper(),
+        "weights": convert.weights_to_blender(w),
+        "closed_loop": bool(opts.closed_loop),
+        "path": [float(v) for v in np.asarray(path, dtype=float).ravel()],
+    }
     assess_action(context, obj, action)
     return action, pred, described
+
+
+#: What the last bake into an action did, stored on it (``action["ergoreach_bake"]``): the hand
+#: (``'RIGHT'``/``'LEFT'``), its first frame and
+#: frame count, the grip, the weights (a held angle's as ``convert.HELD_WEIGHT``), closed loop,
+#: and the hand path in the mannequin's model frame (metres, flattened T x 3), so that a reach
+#: can be re-solved on another body (see ``retarget``).
+BAKE_KEY = "ergoreach_bake"
 
 
 #: Frame numbers are kept as 32-bit floats in keyframes: exact integers up to 2**24.
