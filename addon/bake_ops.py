@@ -77,6 +77,13 @@ def _strategy_names(context):
         return []
 
 
+HAND_ITEMS = (
+    ("RIGHT", "Right", "The right hand reaches"),
+    ("LEFT", "Left", "The left hand reaches: the right-arm model mirrored, same limits"),
+    ("AUTO", "Auto", "The hand on the target's side (a trial's own side)"),
+)
+
+
 class ERGOREACH_OT_bake_reach(bpy.types.Operator):
     """Bake a predicted reach onto the active mannequin along a hand path"""
 
@@ -163,6 +170,18 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         "paper's unlimited model; the mannequin's limits are then turned off if the reach "
         "leaves them)",
     )
+    hand: EnumProperty(
+        name="Hand",
+        items=HAND_ITEMS,
+        default="RIGHT",
+        description="The hand that reaches (the other rests on the thigh)",
+    )
+    gaze: BoolProperty(
+        name="Look at Target",
+        default=True,
+        description="Turn the neck and head toward the target during the reach (a damped "
+        "look-at within the neck's range of motion; not part of the paper's model)",
+    )
     mannequin: StringProperty(
         name="Mannequin", description="Empty: the active object", search=_search(_mannequin_names)
     )
@@ -200,12 +219,15 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
             allow_clamp=self.allow_clamp,
             grip=self.grip,
             use_limits=self.use_limits,
+            hand=self.hand,
+            gaze=self.gaze,
         )
         for w in pred.warnings:
             self.report({"WARNING"}, w)
         obj = workflow.active_mannequin(context, self.mannequin or None)
         start = context.scene.frame_current  # the bake leaves the scene at the reach's start
-        for line in workflow.limit_report(pred, convert.mannequin_rom(obj), start)[:7]:
+        rom = convert.mannequin_rom(obj, convert.action_hand(action))
+        for line in workflow.limit_report(pred, rom, start)[:7]:
             self.report({"INFO"}, line)
         self.report(
             {"INFO"},

@@ -56,6 +56,17 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="ignore the mannequin's range of motion (the paper's unlimited model)",
     )
+    b.add_argument(
+        "--hand",
+        default="right",
+        choices=["right", "left", "auto"],
+        help="the hand that reaches (auto: the one on each target's side)",
+    )
+    b.add_argument(
+        "--no-gaze",
+        action="store_true",
+        help="keep the head still (default: it looks at the target)",
+    )
     b.add_argument("--out", help="save the scene to this .blend")
     b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
     b.add_argument("--render-dir", default="render")
@@ -175,13 +186,15 @@ def _bake(args) -> int:
             replace=i > 0,
             grip=args.grip.upper(),
             use_limits=not args.no_limits,
+            hand=args.hand.upper(),
+            gaze=not args.no_gaze,
             **weights,
         )
         print(
             f"baked {label}: frames {frame}-{frame + len(pred.theta) - 1} into {action.name} ({described}), "
             f"hand error {pred.max_hand_error * 1000:.2f} mm"
         )
-        rom = convert.mannequin_rom(bpy.data.objects[name])
+        rom = convert.mannequin_rom(bpy.data.objects[name], convert.action_hand(action))
         for line in workflow.limit_report(pred, rom, frame):
             print(f"  {line}")
         frame += len(pred.theta) - 1 + args.pause

@@ -81,21 +81,40 @@ def bone_frames_rest(alpha: float) -> dict[str, np.ndarray]:
     Y); the upper arm and forearm rest along -Z0 with X = X0 and Z = Y0, so t4 and t7 turn about
     bone X and t5 and t6 about bone Z. The clavicle's axis Z1 is not a bone axis (the clavicle
     is at alpha to the torso), hence axis-angle with the axis locked to Z1 in bone space.
+
+    The left arm's bones are the right ones mirrored (x -> -x) with their X axis flipped to stay
+    right-handed, ``S B D`` (S, D = diag(-1, 1, 1)), as Blender's Symmetrize makes them; the
+    torso's frame is its own mirror.
     """
     sa, ca = math.sin(alpha), math.cos(alpha)
     arm = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # columns (1,0,0), (0,0,-1), (0,1,0)
-    return {
+    right = {
         ids.SPINE: np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),  # X0, Z0, -Y0 as columns
         ids.CLAVICLE: np.array([[ca, sa, 0.0], [0, 0, -1], [-sa, ca, 0]]),
         ids.UPPER_ARM: arm,
         ids.FOREARM: arm,
         ids.HAND: arm,
     }
+    out = dict(right)
+    for bone, mirrored in _LEFT_OF.items():
+        out[mirrored] = MIRROR @ right[bone] @ MIRROR
+    return out
 
 
-def clavicle_axis(alpha: float) -> tuple[float, float, float]:
-    """The torso axis Z1 in the clavicle bone's rest frame."""
-    return (-math.sin(alpha), math.cos(alpha), 0.0)
+#: x -> -x, in the model frame and (the same matrix) in armature space and in bone space.
+MIRROR = np.diag([-1.0, 1.0, 1.0])
+_LEFT_OF = {
+    ids.CLAVICLE: ids.CLAVICLE_L,
+    ids.UPPER_ARM: ids.UPPER_ARM_L,
+    ids.FOREARM: ids.FOREARM_L,
+    ids.HAND: ids.HAND_L,
+}
+
+
+def clavicle_axis(alpha: float, hand: str = "RIGHT") -> tuple[float, float, float]:
+    """The torso axis Z1 in the (right or left) clavicle bone's rest frame."""
+    x = -math.sin(alpha) if hand == "RIGHT" else math.sin(alpha)
+    return (x, math.cos(alpha), 0.0)
 
 
 #: (bone, data path, array index, sign) of each angle: the one table that maps the seven angles
@@ -109,6 +128,40 @@ ANGLE_CHANNELS = (
     (ids.FOREARM, "rotation_euler", 2, 1.0),
     (ids.FOREARM, "rotation_euler", 0, 1.0),
 )
+#: The same for the left hand, whose angles are those of the mirrored model. Mirroring a bone's
+#: local rotation (``D R D``) keeps a turn about bone X and reverses turns about bone Y and Z
+#: (and the clavicle's, whose axis mirrors too); the torso is shared, so its t2 channel flips.
+ANGLE_CHANNELS_LEFT = tuple(
+    (_LEFT_OF.get(bone, bone), prop, index, sign * (1.0 if index == 0 and prop == "rotation_euler" else -1.0))
+    for bone, prop, index, sign in ANGLE_CHANNELS
+)  # fmt: skip
+#: The angles that belong to an arm (not the shared torso): t3..t7.
+ARM_ANGLES = (2, 3, 4, 5, 6)
+
+
+def angle_table(hand: str = "RIGHT"):
+    """:data:`ANGLE_CHANNELS` for ``'RIGHT'``, :data:`ANGLE_CHANNELS_LEFT` for ``'LEFT'``."""
+    if hand not in ids.HANDS:
+        raise ErgoReachError(f"hand {hand!r}: use {', '.join(ids.HANDS)}")
+    return ANGLE_CHANNELS if hand == "RIGHT" else ANGLE_CHANNELS_LEFT
+
+
+def other_hand(hand: str) -> str:
+    return "LEFT" if hand == "RIGHT" else "RIGHT"
+
+
+def mirror_points(points) -> np.ndarray:
+    """Model-frame points (..., 3) in the mirrored frame of the left arm (and back)."""
+    return np.asarray(points, dtype=float) @ MIRROR
+
+
+def torso_for(hand: str, theta, of_hand: str):
+    """theta1, theta2 (T, 2) of postures ``theta`` (T, 7) of ``of_hand``'s model, in ``hand``'s
+    model (t2 flips between the two)."""
+    t = np.atleast_2d(np.asarray(theta, dtype=float))[:, :2].copy()
+    if hand != of_hand:
+        t[:, 1] *= -1.0
+    return t
 
 
 #: The channels of :data:`ANGLE_CHANNELS` whose limits a Limit Rotation constraint carries on
@@ -119,11 +172,13 @@ ANGLE_CHANNELS = (
 #: axis-angle (t3) has no Euler channel to limit. Measured: 300 seeded postures within the
 #: default limits evaluate on the rig to the core's wrist within 1e-5 m.
 CONSTRAINED_ANGLES = (0, 1, 3, 5, 6)
+ARM_CONSTRAINED = tuple(i for i in CONSTRAINED_ANGLES if i in ARM_ANGLES)
 LIMIT_CONSTRAINT = "ErgoReach range of motion"
 
 
-def mannequin_rom(obj):
-    """The mannequin's range of motion as a core table, or None when its limits are off."""
+def mannequin_rom(obj, hand: str = "RIGHT"):
+    """The mannequin's range of motion as a core table in ``hand``'s model's signs (the left
+    arm's is mirrored), or None when its limits are off."""
     from ..core.rom import RangeOfMotion, default_rom
 
     p = obj.ergoreach
@@ -136,7 +191,8 @@ def mannequin_rom(obj):
         s if abs(lo - blo) < 1e-6 and abs(hi - bhi) < 1e-6 else "set on the mannequin"
         for s, lo, hi, blo, bhi in zip(base.sources, lower, upper, base.lower, base.upper)
     )
-    return RangeOfMotion(lower, upper, base.names, sources)
+    rom = RangeOfMotion(lower, upper, base.names, sources)
+    return rom if angle_table(hand) is ANGLE_CHANNELS else rom.mirrored()
 
 
 def set_mannequin_rom(obj, rom) -> None:
@@ -148,35 +204,39 @@ def set_mannequin_rom(obj, rom) -> None:
 
 
 def sync_limit_constraints(obj) -> None:
-    """Make the rig's Limit Rotation constraints carry the mannequin's limits (muted when its
-    limits are off)."""
+    """Make the rig's Limit Rotation constraints carry the mannequin's limits on both arms
+    (muted when its limits are off)."""
     p = obj.ergoreach
     if obj.pose is None:
         return
     on = bool(p.use_limits)
-    for i in CONSTRAINED_ANGLES:
-        bone, _prop, index, sign = ANGLE_CHANNELS[i]
-        pb = obj.pose.bones.get(bone)
-        if pb is None:
-            continue
-        c = pb.constraints.get(LIMIT_CONSTRAINT)
-        if c is None:
-            c = pb.constraints.new("LIMIT_ROTATION")
-            c.name = LIMIT_CONSTRAINT
-            c.owner_space = "LOCAL"
-            c.use_transform_limit = True  # rotating the bone in the viewport stops at the limit
-        axis = "xyz"[index]
-        lo, hi = sorted((sign * float(p.limit_lower[i]), sign * float(p.limit_upper[i])))
-        setattr(c, f"use_limit_{axis}", True)
-        setattr(c, f"min_{axis}", lo)
-        setattr(c, f"max_{axis}", hi)
-        c.mute = not on
+    for table in (ANGLE_CHANNELS, ANGLE_CHANNELS_LEFT):
+        # the shared torso carries the limits once, in the body's (right-arm model's) signs
+        chosen = CONSTRAINED_ANGLES if table is ANGLE_CHANNELS else ARM_CONSTRAINED
+        for i in chosen:
+            bone, _prop, index, sign = table[i]
+            pb = obj.pose.bones.get(bone)
+            if pb is None:
+                continue
+            c = pb.constraints.get(LIMIT_CONSTRAINT)
+            if c is None:
+                c = pb.constraints.new("LIMIT_ROTATION")
+                c.name = LIMIT_CONSTRAINT
+                c.owner_space = "LOCAL"
+                c.use_transform_limit = True  # rotating the bone in the viewport stops there
+            axis = "xyz"[index]
+            lo, hi = sorted((sign * float(p.limit_lower[i]), sign * float(p.limit_upper[i])))
+            setattr(c, f"use_limit_{axis}", True)
+            setattr(c, f"min_{axis}", lo)
+            setattr(c, f"max_{axis}", hi)
+            c.mute = not on
 
 
-def release_limits_for(obj, theta, what: str) -> str | None:
-    """If postures ``theta`` (T, 7) leave the mannequin's limits, turn its limits off so that
-    the rig shows them as they are, and say so; None when nothing had to change."""
-    rom = mannequin_rom(obj)
+def release_limits_for(obj, theta, what: str, hand: str = "RIGHT") -> str | None:
+    """If postures ``theta`` (T, 7) of ``hand``'s model leave the mannequin's limits, turn its
+    limits off so that the rig shows them as they are, and say so; None when nothing had to
+    change."""
+    rom = mannequin_rom(obj, hand)
     if rom is None:
         return None
     inside = rom.contains(np.asarray(theta, dtype=float))
@@ -191,26 +251,31 @@ def release_limits_for(obj, theta, what: str) -> str | None:
     )
 
 
-def set_angles(obj, theta) -> None:
-    """Pose mannequin ``obj`` at the seven angles ``theta`` (7,) in radians."""
+def set_angles(obj, theta, hand: str = "RIGHT", arm_only: bool = False) -> None:
+    """Pose mannequin ``obj`` at the seven angles ``theta`` (7,) in radians of ``hand``'s model
+    (``arm_only``: the arm's t3..t7, leaving the shared torso as it is)."""
     t = [float(v) for v in np.asarray(theta, dtype=float).ravel()]
     if len(t) != 7:
         raise ValueError(f"need 7 angles, got {len(t)}")
+    table = angle_table(hand)
     # Locked components stay 0; the clavicle's axis-angle keeps its axis on Z1.
     values: dict[tuple[str, str], list[float]] = {
-        (ids.CLAVICLE, "rotation_axis_angle"): [0.0, *clavicle_axis(obj.ergoreach.alpha)]
+        (table[2][0], "rotation_axis_angle"): [0.0, *clavicle_axis(obj.ergoreach.alpha, hand)]
     }
-    for (bone, prop, index, sign), v in zip(ANGLE_CHANNELS, t):
+    for i, ((bone, prop, index, sign), v) in enumerate(zip(table, t)):
+        if arm_only and i not in ARM_ANGLES:
+            continue
         values.setdefault((bone, prop), [0.0, 0.0, 0.0])[index] = sign * v
     for (bone, prop), v in values.items():
         setattr(obj.pose.bones[bone], prop, v)
 
 
-def get_angles(obj) -> np.ndarray:
-    """The seven angles (7,) rad of mannequin ``obj``'s current pose (not the evaluated one)."""
+def get_angles(obj, hand: str = "RIGHT") -> np.ndarray:
+    """The seven angles (7,) rad of ``hand``'s model in mannequin ``obj``'s current pose (not
+    the evaluated one)."""
     pb = obj.pose.bones
     return np.array(
-        [sign * getattr(pb[bone], prop)[index] for bone, prop, index, sign in ANGLE_CHANNELS]
+        [sign * getattr(pb[bone], prop)[index] for bone, prop, index, sign in angle_table(hand)]
     )
 
 
@@ -255,14 +320,25 @@ def read_fcurves(action) -> list:
     return [] if bag is None else list(bag.fcurves)
 
 
-def action_angles(action) -> tuple[np.ndarray, np.ndarray]:
-    """Every whole frame (T,) of ``action``'s range and the seven angles (T, 7) rad it keys
-    (an angle it does not key stays 0)."""
+#: The record a bake leaves on its action (see ``workflow.bake_reach``).
+BAKE_KEY = "ergoreach_bake"
+
+
+def action_hand(action) -> str:
+    """The hand an action moves: the one its bake recorded, else the right (measured trials)."""
+    record = action.get(BAKE_KEY) if action is not None else None
+    hand = record.get("hand", "RIGHT") if record is not None else "RIGHT"
+    return hand if hand in ids.HANDS else "RIGHT"
+
+
+def action_angles(action, hand: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Every whole frame (T,) of ``action``'s range and the seven angles (T, 7) rad it keys for
+    ``hand``'s model (default: :func:`action_hand`); an angle it does not key stays 0."""
     start, end = (int(round(v)) for v in action.frame_range)
     frames = np.arange(start, end + 1)
     by_channel = {(fc.data_path, fc.array_index): fc for fc in read_fcurves(action)}
     theta = np.zeros((len(frames), 7))
-    for i, (bone, prop, index, sign) in enumerate(ANGLE_CHANNELS):
+    for i, (bone, prop, index, sign) in enumerate(angle_table(hand or action_hand(action))):
         fc = by_channel.get((f'pose.bones["{bone}"].{prop}', index))
         if fc is not None:
             theta[:, i] = [sign * fc.evaluate(float(f)) for f in frames]
@@ -423,12 +499,28 @@ def ensure_limit_properties(obj) -> None:
                         description=f"θ{i + 1} at its limit: -1 lower, +1 upper, 0 inside (model signs)")  # fmt: skip
 
 
-def angle_channels(theta: np.ndarray):
-    """Channels of :func:`write_action` that animate the seven angles (T, 7) rad."""
+def angle_channels(theta: np.ndarray, hand: str = "RIGHT", arm_only: bool = False):
+    """Channels of :func:`write_action` that animate the seven angles (T, 7) rad of ``hand``'s
+    model (``arm_only``: t3..t7, not the shared torso)."""
     t = np.asarray(theta, dtype=float)
     out = []
-    for i, (bone, prop, index, sign) in enumerate(ANGLE_CHANNELS):
+    for i, (bone, prop, index, sign) in enumerate(angle_table(hand)):
+        if arm_only and i not in ARM_ANGLES:
+            continue
         out.append((f'pose.bones["{bone}"].{prop}', index, sign * t[:, i], bone))
+    return out
+
+
+def gaze_channels(pitch_yaw: np.ndarray, share: float = 0.5):
+    """Channels turning the neck and the head by (pitch, yaw) (T, 2) rad of
+    ``core.rest_arm.gaze_angles``, ``share`` of it on the neck and the rest on the head. Their
+    bones' X points to the subject's left (a look up is a turn about -X) and Y up the neck."""
+    py = np.asarray(pitch_yaw, dtype=float)
+    out = []
+    for bone, part in ((ids.NECK, share), (ids.HEAD, 1.0 - share)):
+        path = f'pose.bones["{bone}"].rotation_euler'
+        out.append((path, 0, -part * py[:, 0], bone))
+        out.append((path, 1, part * py[:, 1], bone))
     return out
 
 

@@ -8,6 +8,17 @@ CLAVICLE = "shoulder.R"
 UPPER_ARM = "upper_arm.R"
 FOREARM = "forearm.R"
 HAND = "hand.R"
+#: The left arm's chain: the right one mirrored, with the same seven angles (MODEL.md: the left
+#: arm is the right-arm model in the frame mirrored x -> -x).
+CLAVICLE_L = "shoulder.L"
+UPPER_ARM_L = "upper_arm.L"
+FOREARM_L = "forearm.L"
+HAND_L = "hand.L"
+#: Which hand reaches: bone chain ``...R`` or its mirror ``...L``.
+HANDS = ("RIGHT", "LEFT")
+#: The head's bones, turned by the gaze.
+NECK = "neck"
+HEAD = "head"
 PANEL_CATEGORY = "ErgoReach"
 IMPORT_TRIAL = "ergoreach.import_trial"
 FIT_WEIGHTS = "ergoreach.fit_weights"
@@ -27,3 +38,4 @@ RESET_ROM = "ergoreach.reset_range_of_motion"
 ASSESS_ACTION = "ergoreach.assess_action"
 ADD_REACH_ENVELOPE = "ergoreach.add_reach_envelope"
 CLI_COMMAND = "ergoreach"
+APPLY_TO_CHARACTER = "ergoreach.apply_to_character"

@@ -69,17 +69,20 @@ def _layout(linkage: Linkage, stature: float, seat_height: float) -> tuple[float
     bones[ids.FOREARM] = chain(ids.FOREARM, joints[3], joints[4], ids.UPPER_ARM)
     bones[ids.HAND] = chain(ids.HAND, joints[4], hand_tip, ids.FOREARM)
     neck_top = joints[1] + np.array([0.0, 0.0, NECK * s])
-    bones["neck"] = (to_arm(joints[1]), to_arm(neck_top), fwd, ids.SPINE, False)
-    bones["head"] = (to_arm(neck_top), to_arm(neck_top + [0, 0, HEAD * s]), fwd, "neck", True)
-    # The left arm rests on the thigh: upper arm down, forearm forward.
-    l_acr = joints[2] * np.array([-1.0, 1.0, 1.0])
-    l_elb = l_acr + np.array([0.0, 0.0, -linkage.l3])
-    l_wr = l_elb + np.array([0.0, linkage.l4, 0.0])
-    bones["shoulder.L"] = (to_arm(joints[1]), to_arm(l_acr), fwd, ids.SPINE, False)
-    bones["upper_arm.L"] = (to_arm(l_acr), to_arm(l_elb), fwd, "shoulder.L", True)
-    bones["forearm.L"] = (to_arm(l_elb), to_arm(l_wr), up, "upper_arm.L", True)
-    l_tip = l_wr + [0, hand_length(linkage), 0]
-    bones["hand.L"] = (to_arm(l_wr), to_arm(l_tip), up, "forearm.L", True)
+    bones[ids.NECK] = (to_arm(joints[1]), to_arm(neck_top), fwd, ids.SPINE, False)
+    bones[ids.HEAD] = (to_arm(neck_top), to_arm(neck_top + [0, 0, HEAD * s]), fwd, ids.NECK, True)
+    # The left arm is the right one mirrored (x -> -x), bone frames included, so that the same
+    # seven angles drive it (convert.ANGLE_CHANNELS_LEFT).
+    mirror = convert.MIRROR
+    for right, left, parent in (
+        (ids.CLAVICLE, ids.CLAVICLE_L, ids.SPINE),
+        (ids.UPPER_ARM, ids.UPPER_ARM_L, ids.CLAVICLE_L),
+        (ids.FOREARM, ids.FOREARM_L, ids.UPPER_ARM_L),
+        (ids.HAND, ids.HAND_L, ids.FOREARM_L),
+    ):
+        head, tail, _z, _parent, connect = bones[right]
+        z = arm_q @ frames[left][:, 2]
+        bones[left] = (head @ mirror, tail @ mirror, z, parent, connect)
     # Legs: thighs horizontal at hip height, shanks down to the ankles, feet on the floor.
     for side, sign in (("L", -1.0), ("R", 1.0)):
         hip = hip_mid + np.array([-sign * HIP_WIDTH * s / 2.0 * 0.9, 0.0, 0.0])
@@ -93,6 +96,19 @@ def _layout(linkage: Linkage, stature: float, seat_height: float) -> tuple[float
         bones[f"shin.{side}"] = (knee, ankle, fwd, f"thigh.{side}", True)
         bones[f"foot.{side}"] = (ankle, toe, up, f"shin.{side}", True)
     return h, bones
+
+
+#: Where the resting arm's fingertips lie: on top of the thigh, 0.8 of the way to the knee
+#: (shares of stature, in the arm's own model frame; the thigh of :func:`_layout`).
+REST_ON_THIGH = (0.095, -0.02 + 0.8 * THIGH, -0.07 + 0.042 + 0.012)
+#: The eye above the suprasternale, share of stature (the gaze's origin).
+EYE_ABOVE_SUPRASTERNALE = NECK + 0.55 * HEAD
+
+
+def rest_point(stature: float) -> np.ndarray:
+    """Model-frame point (m) where a resting arm's fingertips lie, in that arm's own frame (the
+    left arm's is mirrored, so the same point serves both)."""
+    return np.array(REST_ON_THIGH) * stature
 
 
 #: Capsule radius (fraction of stature) of each bone's piece of the body.
@@ -212,7 +228,7 @@ def _body_mesh(name: str, bones: dict, stature: float) -> bpy.types.Mesh:
     return mesh
 
 
-def _lock(pb, free_euler=(), axis_angle=False) -> None:
+def _lock(pb, free_euler=(), axis_angle=False, mode="ZXY") -> None:
     pb.lock_location = (True, True, True)
     pb.lock_scale = (True, True, True)
     if axis_angle:
@@ -221,9 +237,19 @@ def _lock(pb, free_euler=(), axis_angle=False) -> None:
         pb.lock_rotation = (True, True, True)  # the axis stays on Z1
         pb.lock_rotation_w = False  # the angle is free
         return
-    pb.rotation_mode = "ZXY" if free_euler else "XYZ"
+    pb.rotation_mode = mode if free_euler else "XYZ"
     pb.lock_rotation = tuple(i not in free_euler for i in range(3))
     pb.lock_rotation_w = True
+
+
+def rest_angles(linkage: Linkage, stature: float, torso=None, limits=None) -> np.ndarray:
+    """Angles (T, 7) of a resting arm (its own model's signs) while the torso takes ``torso``
+    (T, 2) (theta1, theta2 in that arm's frame; default upright): fingertips on the thigh."""
+    from ..core.rest_arm import resting_arm
+    from ..core.rom import default_rom
+
+    t = np.zeros((1, 2)) if torso is None else torso
+    return resting_arm(linkage, t, rest_point(stature), limits or default_rom())
 
 
 def build_mannequin(
@@ -278,10 +304,16 @@ def build_mannequin(
         for pb in obj.pose.bones:
             _lock(pb)
         _lock(obj.pose.bones[ids.SPINE], free_euler=(0, 2))
-        _lock(obj.pose.bones[ids.CLAVICLE], axis_angle=True)
-        _lock(obj.pose.bones[ids.UPPER_ARM], free_euler=(0, 2))
-        _lock(obj.pose.bones[ids.FOREARM], free_euler=(0, 2))
+        for hand in ids.HANDS:
+            table = convert.angle_table(hand)
+            _lock(obj.pose.bones[table[2][0]], axis_angle=True)
+            _lock(obj.pose.bones[table[3][0]], free_euler=(0, 2))
+            _lock(obj.pose.bones[table[5][0]], free_euler=(0, 2))
+        for bone in (ids.NECK, ids.HEAD):  # the gaze: pitch about X, then yaw about Y
+            _lock(obj.pose.bones[bone], free_euler=(0, 1), mode="XYZ")
         convert.set_angles(obj, np.zeros(7))
+        for hand in ids.HANDS:  # both arms rest on the thighs
+            convert.set_angles(obj, rest_angles(linkage, stature)[0], hand, arm_only=True)
         convert.sync_limit_constraints(obj)
         mesh = _body_mesh(f"{name} body", bones, stature)
         created.append(mesh)

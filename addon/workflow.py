@@ -22,7 +22,7 @@ from ..core.linkage import Linkage
 from ..core.markers import LANDMARKS
 from ..core.readers import read_trial
 from ..core.trials import TrialOptions, prepare_trial
-from . import convert, rig
+from . import convert, ids, rig
 
 
 def scene_rate(scene) -> float:
@@ -450,6 +450,8 @@ class BakeOptions:
     allow_clamp: bool = False
     grip: str = "PALM"
     use_limits: bool = True
+    hand: str = "RIGHT"
+    gaze: bool = True
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -496,6 +498,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     ``(action, Prediction, description)``. The reach starts at ``frame_start`` (default: the
     current frame) from the pose the mannequin has there.
 
+    ``hand`` ``'RIGHT'``, ``'LEFT'`` or ``'AUTO'`` (the hand on the target's side; a trial's
+    own side) reaches; the left arm is the right-arm model mirrored (x -> -x), with the same
+    angles and limits, and the Prediction's angles are in that mirrored model's signs. A trial's
+    hand path is taken in the reaching arm's own frame (a left hand performs a right-arm trial
+    mirrored). The other arm rests with its fingertips on the thigh while the torso moves.
+    ``gaze`` turns the neck and head toward the target (a damped look-at within the cervical
+    range of motion; not part of the paper's model, it moves no other joint).
+
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
     mannequin's range of motion (a target the limits keep it from is refused, or stopped short
@@ -504,7 +514,6 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     unlimited motion and turns the mannequin's limits off if the motion leaves them, so that
     the rig shows it as baked (the description says so). ``weights`` ``'AUTO'`` and
     ``'MODEL'`` choose the weights from where the reach goes."""
-    from ..core.kinematics import wrist_position
     from ..core.linkage import grip_linkage
     from ..core.predict import predict
 
@@ -513,13 +522,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     obj = require_mannequin(context, mannequin)
     if opts.source not in SOURCES:
         raise ErgoReachError(f"source {opts.source!r} is not one of {', '.join(SOURCES)}")
+    if opts.hand not in (*ids.HANDS, "AUTO"):
+        raise ErgoReachError(f"hand {opts.hand!r}: use RIGHT, LEFT or AUTO")
     rate = scene_rate(scene)
     start = scene.frame_current if opts.frame_start is None else int(opts.frame_start)
     scene.frame_set(start)
-    theta0 = convert.get_angles(obj)
-    L = grip_linkage(mannequin_linkage(obj), opts.grip.lower())
-    limits = convert.mannequin_rom(obj) if opts.use_limits else None
-    if opts.use_limits and limits is None:
+    body = mannequin_linkage(obj)
+    L = grip_linkage(body, opts.grip.lower())
+    if opts.use_limits and convert.mannequin_rom(obj) is None:
         raise ErgoReachError(
             f"{obj.name}'s range of motion is off: turn it on in the sidebar (Mannequin > Range "
             "of Motion) or bake without limits"
@@ -530,10 +540,12 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         )
     elif opts.weights == "MODEL":
         strategy_model()  # refuse before any work when there is none
-    path = _hand_path(context, obj, opts, wrist_position(L, theta0), rate)
+    hand, path, seen = _reach_path(context, obj, opts, L, rate)
     scene.frame_set(start)
+    theta0 = convert.get_angles(obj, hand)
     if opts.weights in REACH_DEPENDENT:
         w, described = reach_weights(opts.weights, L, theta0, path)
+    limits = convert.mannequin_rom(obj, hand) if opts.use_limits else None
     pred = predict(
         L,
         theta0,
@@ -545,34 +557,86 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     )
     check_frames(start, len(pred.theta))
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
-    channels = convert.angle_channels(pred.theta)
+    channels = convert.angle_channels(pred.theta, hand)
+    other = convert.other_hand(hand)
+    scale = convert.body_scale(obj)
+    rest = rig.rest_angles(body, obj.ergoreach.stature * scale,
+                           convert.torso_for(other, pred.theta, hand),
+                           convert.mannequin_rom(obj, other))  # fmt: skip
+    channels += convert.angle_channels(rest, other, arm_only=True)
+    if opts.gaze:
+        from ..core.rest_arm import gaze_angles
+
+        real = convert.torso_for("RIGHT", pred.theta, hand)
+        posture = np.column_stack([real, np.zeros((len(real), 5))])
+        look = gaze_angles(body, posture, _gaze_points(seen, len(pred.theta), opts, rate),
+                           rig.EYE_ABOVE_SUPRASTERNALE * obj.ergoreach.stature * scale, rate)  # fmt: skip
+        channels += convert.gaze_channels(look)
     if pred.limit_state is not None:
         convert.ensure_limit_properties(obj)
         channels += convert.limit_channels(pred.limit_state)
     else:
-        released = convert.release_limits_for(obj, pred.theta, "the unlimited reach")
+        released = convert.release_limits_for(obj, pred.theta, "the unlimited reach", hand)
         if released:
             described += f"; {released}"
     action = convert.write_action(obj, f"{obj.name} reach", start, channels, replace=old)
-    action[BAKE_KEY] = {
-        "hand": "RIGHT",
+    action[convert.BAKE_KEY] = {
+        "hand": hand,
         "frame_start": start,
         "frames": len(pred.theta),
         "grip": opts.grip.upper(),
         "weights": convert.weights_to_blender(w),
         "closed_loop": bool(opts.closed_loop),
-        "path": [float(v) for v in np.asarray(path, dtype=float).ravel()],
+        "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
     assess_action(context, obj, action)
+    if hand == "LEFT":
+        described += "; left hand (the right-arm model mirrored)"
     return action, pred, described
 
 
-#: What the last bake into an action did, stored on it (``action["ergoreach_bake"]``): the hand
-#: (``'RIGHT'``/``'LEFT'``), its first frame and
+#: What the last bake into an action did, stored on it (``action[convert.BAKE_KEY]``,
+#: ``"ergoreach_bake"``): the hand (``'RIGHT'``/``'LEFT'``), its first frame and
 #: frame count, the grip, the weights (a held angle's as ``convert.HELD_WEIGHT``), closed loop,
-#: and the hand path in the mannequin's model frame (metres, flattened T x 3), so that a reach
-#: can be re-solved on another body (see ``retarget``).
-BAKE_KEY = "ergoreach_bake"
+#: and the hand path in the mannequin's model frame (metres, flattened T x 3, not mirrored for
+#: a left hand), so that a reach can be re-solved on another body (see ``retarget``).
+BAKE_KEY = convert.BAKE_KEY
+#: How far ahead (s) the eyes look along a path the hand follows (they lead the hand).
+GAZE_LEAD_S = 0.3
+
+
+def _reach_path(context, obj, opts: BakeOptions, L, rate: float):
+    """``(hand, path in that hand's model, path in the mannequin's model frame)``: the
+    reaching hand (``AUTO`` resolved) and the grip point's path (T, 3)."""
+    from ..core.kinematics import wrist_position
+
+    def start_of(hand):
+        at = wrist_position(L, convert.get_angles(obj, hand))
+        return at if hand == "RIGHT" else convert.mirror_points(at)
+
+    hand = opts.hand
+    if opts.source == "TRIAL":
+        if hand == "AUTO":
+            hand = "LEFT" if find_trial(context.scene, opts.trial).side == "left" else "RIGHT"
+        own = _hand_path(context, obj, opts, start_of(hand), rate)  # the arm's own frame
+        return hand, own, own if hand == "RIGHT" else convert.mirror_points(own)
+    seen = _hand_path(context, obj, opts, start_of("RIGHT" if hand == "AUTO" else hand), rate)
+    if hand == "AUTO":
+        hand = "LEFT" if seen[-1, 0] < 0.0 else "RIGHT"
+        if hand == "LEFT":
+            seen = _hand_path(context, obj, opts, start_of(hand), rate)
+    return hand, (seen if hand == "RIGHT" else convert.mirror_points(seen)), seen
+
+
+def _gaze_points(seen: np.ndarray, frames: int, opts: BakeOptions, rate: float) -> np.ndarray:
+    """What the eyes look at in each frame (T, 3), model frame: the target of a reach to it (or
+    a trial path's end) from the first frame; along a path, the point the hand reaches
+    :data:`GAZE_LEAD_S` later."""
+    pts = np.asarray(seen, dtype=float)
+    if opts.source in ("TARGET", "TRIAL"):
+        return np.broadcast_to(pts[-1], (frames, 3))
+    ahead = np.minimum(np.arange(frames) + int(round(GAZE_LEAD_S * rate)), len(pts) - 1)
+    return pts[ahead]
 
 
 #: Frame numbers are kept as 32-bit floats in keyframes: exact integers up to 2**24.

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,6 +75,11 @@ _DEFAULTS = (
 )  # fmt: skip
 #: Tolerance (rad) within which an angle counts as sitting at its limit.
 AT_LIMIT_RAD = 1e-6
+
+
+def _swap_sides(text: str) -> str:
+    """``right`` <-> ``left`` in a limit's name (the mirrored arm's words)."""
+    return re.sub(r"\b(right|left)\b", lambda m: "left" if m.group(1) == "right" else "right", text)
 
 
 @dataclass(frozen=True)
@@ -135,6 +141,18 @@ class RangeOfMotion:
             "" if recline_deg is None else f" capped by a backrest reclined {hi:g}"
         )
         return RangeOfMotion(out.lower, out.upper, out.names, tuple(sources))
+
+    def mirrored(self) -> RangeOfMotion:
+        """The table in the left arm's model, the right-arm model mirrored (x -> -x): there the
+        torso's side bend θ2 counts the other way, so its limits swap and negate; θ3 turns the
+        left shoulder (forward is still positive) and the arm's angles mean the same on either
+        side. Mirroring twice gives the table back."""
+        lo, hi = list(self.lower), list(self.upper)
+        lo[1], hi[1] = -self.upper[1], -self.lower[1]
+        names = list(self.names)
+        names[1] = (self.names[1][1], self.names[1][0])
+        names[2] = (_swap_sides(self.names[2][0]), _swap_sides(self.names[2][1]))
+        return RangeOfMotion(tuple(lo), tuple(hi), tuple(names), self.sources)
 
     def contains(self, theta: ArrayLike, tol: float = AT_LIMIT_RAD) -> NDArray[np.bool_]:
         """Whether each posture (7,) or (T, 7) rad lies within the limits (to ``tol`` rad)."""

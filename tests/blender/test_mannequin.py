@@ -63,7 +63,69 @@ def test_only_the_seven_angles_are_free(scene):
         else:
             free += [(pb.name, "xyz"[i]) for i in range(3) if not pb.lock_rotation[i]]
     assert free == [("spine", "x"), ("spine", "z"), ("shoulder.R", "angle"), ("upper_arm.R", "x"),
-                    ("upper_arm.R", "z"), ("forearm.R", "x"), ("forearm.R", "z")]  # fmt: skip
+                    ("upper_arm.R", "z"), ("forearm.R", "x"), ("forearm.R", "z"),
+                    ("neck", "x"), ("neck", "y"), ("head", "x"), ("head", "y"),
+                    ("shoulder.L", "angle"), ("upper_arm.L", "x"), ("upper_arm.L", "z"),
+                    ("forearm.L", "x"), ("forearm.L", "z")]  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_left_arm_is_the_right_arm_mirrored(scene, seed):
+    """The left chain with the same seven angles puts every joint at the mirror image (x -> -x
+    in the model frame) of where the right chain's model puts it, at any posture."""
+    from ergoreach.addon import convert
+    from ergoreach.core import Linkage, forward_kinematics
+
+    bpy.ops.ergoreach.add_mannequin(stature=1.6, sex="FEMALE")
+    obj = bpy.context.object
+    obj.rotation_euler = (0.0, 0.0, -0.9)
+    obj.ergoreach.use_limits = False
+    p = obj.ergoreach
+    L = Linkage(p.l1, p.l2, p.l3, p.l4, p.alpha)
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for theta in rng.uniform(-math.pi, math.pi, (60, 7)):
+        convert.set_angles(obj, theta, "LEFT")
+        np.testing.assert_allclose(convert.get_angles(obj, "LEFT"), theta, atol=1e-6)
+        dg = bpy.context.evaluated_depsgraph_get()
+        fk = convert.mirror_points(forward_kinematics(L, theta))
+        m = convert.model_to_world_matrix(obj)
+        for bone, k in (("shoulder.L", 1), ("upper_arm.L", 2), ("forearm.L", 3), ("hand.L", 4)):
+            got = convert.evaluated_bone_head_world(obj, bone, dg)
+            worst = max(worst, float(np.linalg.norm(got - (m @ np.append(fk[k], 1))[:3])))
+    assert worst < 1e-5, worst
+    # A left-hand angle moves the left hand the mirrored way: +theta5 (adduction) toward the
+    # midline, which is +x in the model frame for the left arm; the right hand stays put.
+    convert.set_angles(obj, np.zeros(7), "LEFT")
+    convert.set_angles(obj, np.zeros(7), "RIGHT", arm_only=True)
+    right_before = wrist_world(obj)
+    convert.set_angles(obj, np.radians([0, 0, 0, 0, 30, 0, 0]), "LEFT")
+    dg = bpy.context.evaluated_depsgraph_get()
+    elbow = convert.world_to_model(obj, convert.evaluated_bone_head_world(obj, "forearm.L", dg))
+    assert elbow[0] > -p.l2 * math.sin(p.alpha) + 0.1
+    np.testing.assert_allclose(wrist_world(obj), right_before, atol=1e-9)
+
+
+def test_both_arms_rest_on_the_thighs_when_added(scene):
+    """A new mannequin's hands lie on its thighs (fingertips on top, toward the knee), the
+    elbows beside the torso: nothing passes through the body."""
+    from ergoreach.addon import convert
+
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    for side, sign in (("R", 1.0), ("L", -1.0)):
+        pb = ev.pose.bones[f"hand.{side}"]
+        tip = convert.world_to_model(obj, np.array(ev.matrix_world @ pb.tail))
+        elbow = convert.world_to_model(obj, np.array(ev.matrix_world @ pb.parent.head))
+        s = obj.ergoreach.stature
+        # on the thigh: over it sideways, toward the knee, just above its top
+        assert sign * tip[0] == pytest.approx(0.095 * s, abs=0.01), tip
+        assert 0.15 * s < tip[1] < 0.2 * s, tip
+        assert tip[2] == pytest.approx((-0.07 + 0.042 + 0.012) * s, abs=0.01), tip
+        # the elbow out of the torso (beside it, half depth 0.075 s) and above the seat
+        assert sign * elbow[0] > 0.075 * s and elbow[2] > 0.0, elbow
 
 
 def test_angles_are_shown_by_the_papers_names_and_move_the_rig(scene):
@@ -182,9 +244,12 @@ def test_range_of_motion_file_round_trip(scene, tmp_path):
 
 
 def test_zero_pose_is_anatomical_and_faces_minus_y(scene):
+    from ergoreach.addon import convert
+
     bpy.ops.ergoreach.add_mannequin()
     obj = bpy.context.object
     p = obj.ergoreach
+    convert.set_angles(obj, np.zeros(7))  # added resting; the model's zero pose hangs the arm
     w = wrist_world(obj)
     # arm hanging at the right side: right is -X when facing -Y
     assert w[0] == pytest.approx(-p.l2 * math.sin(p.alpha), abs=1e-6)

@@ -41,6 +41,7 @@ def test_a_mannequin_has_its_size_in_any_scene_unit(unit_scene, unit):
     L = workflow.mannequin_linkage(obj)
     assert L.arm_length == pytest.approx(0.186 * 1.75 + 0.146 * 1.75)
     # the straight arm hanging: shoulder to wrist is the arm length in scene units
+    convert.set_angles(obj, np.zeros(7))
     dg = bpy.context.evaluated_depsgraph_get()
     shoulder = convert.evaluated_bone_head_world(obj, "upper_arm.R", dg)
     wrist = convert.evaluated_bone_head_world(obj, "hand.R", dg)
@@ -61,6 +62,7 @@ def test_at_centimetres_a_bake_80_cm_away_lands_on_it(unit_scene):
     unit_scene.render.fps = 25
     bpy.ops.ergoreach.add_mannequin(stature=1.75)
     obj = bpy.context.object
+    convert.set_angles(obj, np.zeros(7))  # from the arm hanging straight
     start = evaluated_wrist(obj)
     # 80 cm from the hand, forward and up, on the desk in front of the mannequin
     goal_model = np.array([0.30, 0.70, 0.28])

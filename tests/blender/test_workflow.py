@@ -249,8 +249,8 @@ def test_bake_reach_to_a_target_from_a_script(scene):
         else action.fcurves
     )
     # seven angles, seven range-of-motion flags, the RULA score and action level and four
-    # posture zones per frame
-    assert len(fcurves) == 20 and all(len(fc.keyframe_points) == 26 for fc in fcurves)
+    # posture zones per frame, the resting arm's five angles and the gaze's four channels
+    assert len(fcurves) == 29 and all(len(fc.keyframe_points) == 26 for fc in fcurves)
     assert sum(fc.data_path.startswith('["ergoreach_limit_theta') for fc in fcurves) == 7
     assert {'["ergoreach_rula"]', '["ergoreach_action_level"]'} <= {fc.data_path for fc in fcurves}
 
@@ -262,6 +262,7 @@ def test_bake_puts_the_palm_on_the_target_within_the_limits(scene):
     bpy.ops.ergoreach.add_mannequin()
     obj = bpy.context.object
     scene.render.fps = 25
+    convert.set_angles(obj, np.zeros(7))  # from the arm hanging straight
     # On the desk far to the left: the unlimited AP preset leans 77 deg sideways for it.
     target = add_target(scene, "Left", tuple(convert.model_to_world(obj, [-0.55, 0.40, 0.18])))
     assert bpy.ops.ergoreach.bake_reach(source="TARGET", target="Left", duration=1.2) == {

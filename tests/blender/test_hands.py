@@ -1,0 +1,202 @@
+"""Both hands, the resting arm and the gaze, on the real rig."""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+
+def add_target(scene, name, location):
+    empty = bpy.data.objects.new(name, None)
+    scene.collection.objects.link(empty)
+    empty.location = location
+    return empty
+
+
+def grip_world(obj, side, grip="palm"):
+    """The evaluated grip point of hand ``side`` ('R' or 'L'), world space."""
+    from ergoreach.addon import workflow
+    from ergoreach.core.linkage import grip_offset
+
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    pb = ev.pose.bones[f"hand.{side}"]
+    wrist = np.array(ev.matrix_world @ pb.head)
+    tip = np.array(ev.matrix_world @ pb.tail)
+    off = grip_offset(workflow.mannequin_linkage(obj), grip)
+    return wrist + off * (tip - wrist) / np.linalg.norm(tip - wrist)
+
+
+def model_point(obj, world):
+    from ergoreach.addon import convert
+
+    return convert.world_to_model(obj, np.asarray(world, dtype=float))
+
+
+@pytest.mark.parametrize(
+    "goal",
+    [(0.30, 0.45, 0.20), (0.55, 0.30, 0.05), (0.15, 0.60, 0.55), (-0.20, 0.50, 0.10)],
+)
+def test_a_left_hand_reach_is_the_right_hand_reach_mirrored(scene, goal):
+    """The left hand to a target and the right hand to its mirror image land within the same
+    bound (5 mm at the palm, the bound of the right-hand test), with the same angles."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.65, sex="FEMALE")
+    obj = bpy.context.object
+    obj.rotation_euler = (0.0, 0.0, 0.4)
+    bpy.context.view_layer.update()  # the targets are placed through its new matrix
+    right = add_target(scene, "Right", tuple(convert.model_to_world(obj, goal)))
+    left_goal = convert.mirror_points(goal)
+    left = add_target(scene, "Left", tuple(convert.model_to_world(obj, left_goal)))
+    _, pred_l, described = workflow.bake_reach(
+        bpy.context, source="TARGET", target="Left", hand="LEFT", frame_start=1
+    )
+    assert "left hand" in described
+    end = 1 + len(pred_l.theta) - 1
+    scene.frame_set(end)
+    miss_l = np.linalg.norm(grip_world(obj, "L") - np.array(left.location))
+    theta_l = convert.get_angles(obj, "LEFT")
+    # the resting right hand has not moved to the target
+    assert np.linalg.norm(grip_world(obj, "R") - np.array(right.location)) > 0.1
+    _, pred_r, _ = workflow.bake_reach(
+        bpy.context, source="TARGET", target="Right", hand="RIGHT", frame_start=1
+    )
+    scene.frame_set(end)
+    miss_r = np.linalg.norm(grip_world(obj, "R") - np.array(right.location))
+    assert miss_l < 0.005 and miss_r < 0.005, (miss_l, miss_r)
+    np.testing.assert_allclose(pred_l.theta, pred_r.theta, atol=1e-6)  # float32 keys
+    np.testing.assert_allclose(theta_l, convert.get_angles(obj, "RIGHT"), atol=1e-5)
+    # the limits hold on the left arm as on the right
+    rom = convert.mannequin_rom(obj, "LEFT")
+    assert np.all(rom.contains(pred_l.theta, tol=1e-6))
+
+
+def test_auto_picks_the_hand_on_the_targets_side(scene):
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "Far left", tuple(convert.model_to_world(obj, [-0.45, 0.40, 0.15])))
+    add_target(scene, "Right", tuple(convert.model_to_world(obj, [0.35, 0.40, 0.15])))
+    action, _, _ = workflow.bake_reach(bpy.context, target="Far left", hand="AUTO")
+    assert action[convert.BAKE_KEY]["hand"] == "LEFT"
+    action, _, _ = workflow.bake_reach(bpy.context, target="Right", hand="AUTO")
+    assert action[convert.BAKE_KEY]["hand"] == "RIGHT"
+    assert bpy.ops.ergoreach.bake_reach(target="Far left", hand="AUTO") == {"FINISHED"}
+    with pytest.raises(Exception, match="hand 'BOTH'"):
+        workflow.bake_reach(bpy.context, target="Right", hand="BOTH")
+
+
+def test_a_left_hand_reach_is_assessed_and_reported_as_the_left_arm(scene):
+    """The assessment reads the reaching arm: a left-hand reach and its mirror score the same."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "L", tuple(convert.model_to_world(obj, [-0.30, 0.55, 0.45])))
+    add_target(scene, "R", tuple(convert.model_to_world(obj, [0.30, 0.55, 0.45])))
+    a_l, _, _ = workflow.bake_reach(bpy.context, target="L", hand="LEFT")
+    a_r, _, _ = workflow.bake_reach(bpy.context, target="R", hand="RIGHT")
+    s_l, s_r = dict(a_l[workflow.ASSESSMENT_KEY]), dict(a_r[workflow.ASSESSMENT_KEY])
+    assert s_l["rula_max"] == s_r["rula_max"] and s_l["worst_joint"] == s_r["worst_joint"]
+    _, th_l = convert.action_angles(a_l)
+    _, th_r = convert.action_angles(a_r)
+    np.testing.assert_allclose(th_l, th_r, atol=1e-5)
+
+
+def test_the_resting_hand_stays_on_the_thigh_while_the_torso_moves(scene):
+    """A right-hand reach far to the left bends and turns the torso; the left fingertips stay
+    on the left thigh (within 2 cm of their rest point, never below its top) and the left
+    elbow stays out of the torso."""
+    from ergoreach.addon import convert, rig, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.8)
+    obj = bpy.context.object
+    add_target(scene, "Far", tuple(convert.model_to_world(obj, [-0.50, 0.45, 0.10])))
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Far", hand="RIGHT", duration=1.2)
+    assert np.degrees(np.ptp(pred.theta[:, :2], axis=0)).max() > 15  # the torso really moves
+    s = obj.ergoreach.stature
+    rest = convert.mirror_points(rig.rest_point(s))
+    worst = 0.0
+    for f in range(1, len(pred.theta) + 1):
+        scene.frame_set(f)
+        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        tip = model_point(obj, ev.matrix_world @ ev.pose.bones["hand.L"].tail)
+        elbow = model_point(obj, ev.matrix_world @ ev.pose.bones["forearm.L"].head)
+        worst = max(worst, float(np.linalg.norm(tip - rest)))
+        assert tip[2] > rest[2] - 0.01, (f, tip)
+        # the elbow beside the torso: farther from its axis (through L5/S1, along the posed
+        # torso) than the torso's half depth
+        th = pred.theta[f - 1]
+        axis = np.array(
+            [np.sin(th[1]), -np.sin(th[0]) * np.cos(th[1]), np.cos(th[0]) * np.cos(th[1])]
+        )
+        radial = elbow - np.dot(elbow, axis) * axis
+        assert np.linalg.norm(radial) > 0.075 * s, (f, elbow)
+    assert worst < 0.02, worst
+
+
+def test_the_head_looks_at_the_target_and_can_be_switched_off(scene):
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    # on the desk ahead and to the left: within the neck's range (the eyes are not modelled)
+    goal = add_target(scene, "Desk", tuple(convert.model_to_world(obj, [-0.20, 0.55, 0.25])))
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Desk", hand="AUTO", duration=1.0)
+    scene.frame_set(len(pred.theta))
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    head = ev.pose.bones["head"]
+    m = np.array(ev.matrix_world @ head.matrix)
+    forward = m[:3, 2] / np.linalg.norm(m[:3, 2])
+    eye = np.array(ev.matrix_world @ head.head) + 0.55 * (
+        np.array(ev.matrix_world @ head.tail) - np.array(ev.matrix_world @ head.head)
+    )
+    to_goal = np.array(goal.location) - eye
+    angle = math.degrees(math.acos(np.dot(forward, to_goal) / np.linalg.norm(to_goal)))
+    assert angle < 6.0, angle
+    # it turned left and looked down (a look down is a turn about the bone's +X, its left)
+    neck = obj.pose.bones["neck"].rotation_euler
+    assert neck[1] > math.radians(5) and neck[0] > math.radians(5)
+    # off: the head keeps its pose
+    obj.pose.bones["neck"].rotation_euler = (0.0, 0.0, 0.0)
+    obj.pose.bones["head"].rotation_euler = (0.0, 0.0, 0.0)
+    action, _, _ = workflow.bake_reach(bpy.context, target="Desk", gaze=False, frame_start=1)
+    paths = {fc.data_path for fc in convert.read_fcurves(action)}
+    assert 'pose.bones["neck"].rotation_euler' not in paths
+
+
+def test_the_gaze_stays_within_the_necks_range(scene):
+    """A target behind the shoulder: the head turns to its 60 deg limit and no further."""
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.rest_arm import GAZE_YAW_DEG
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "Behind", tuple(convert.model_to_world(obj, [0.55, -0.05, 0.30])))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Behind", allow_clamp=True)
+    fc = {(c.data_path, c.array_index): c for c in convert.read_fcurves(action)}
+    yaw = sum(
+        np.array([k.co[1] for k in fc[(f'pose.bones["{b}"].rotation_euler', 1)].keyframe_points])
+        for b in ("neck", "head")
+    )
+    assert math.degrees(yaw.min()) >= GAZE_YAW_DEG[0] - 1e-3
+    assert math.degrees(yaw.min()) < -50  # it turned right, most of the way
+
+
+def test_command_line_bakes_with_the_left_hand(scene, capsys):
+    from ergoreach.addon import command
+
+    bpy.ops.ergoreach.add_mannequin()
+    rc = command.main(["bake", "--target", "0.35,-0.45,0.75", "--hand", "auto", "--no-gaze"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "left hand" in out

@@ -1,0 +1,90 @@
+import math
+
+import numpy as np
+import pytest
+
+from core.kinematics import forward_kinematics
+from core.linkage import Linkage, grip_linkage
+from core.rest_arm import (
+    GAZE_PITCH_DEG,
+    GAZE_YAW_DEG,
+    gaze_angles,
+    looking_direction,
+    resting_arm,
+)
+from core.rom import default_rom
+
+L = Linkage.from_stature(1.75)
+THIGH_POINT = np.array([0.095, -0.02 + 0.8 * 0.245, -0.07 + 0.054]) * 1.75
+
+
+def torso_axes(t1, t2):
+    s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
+    return np.array([[c2, 0, s2], [s1 * s2, c1, -s1 * c2], [-c1 * s2, s1, c1 * c2]])
+
+
+def test_the_resting_fingertips_stay_on_their_point_within_the_limits():
+    rng = np.random.default_rng(3)
+    torso = np.radians(np.column_stack([rng.uniform(-45, 10, 200), rng.uniform(-25, 25, 200)]))
+    rom = default_rom()
+    theta = resting_arm(L, torso, THIGH_POINT, rom)
+    np.testing.assert_array_equal(theta[:, :2], torso)
+    assert np.all(theta[:, 2] == 0.0)  # the clavicle stays
+    assert np.all(rom.contains(theta, tol=1e-9))
+    tips = forward_kinematics(grip_linkage(L, "fingertips"), theta)[:, 4]
+    miss = np.linalg.norm(tips - THIGH_POINT, axis=1)
+    # the preference pulls a few millimetres off the point; it never lets go of it
+    assert np.median(miss) < 0.006 and miss.max() < 0.02, (np.median(miss), miss.max())
+    # upright, a natural rest: elbow bent 60-100 deg, upper arm near the side
+    up = resting_arm(L, np.zeros((1, 2)), THIGH_POINT, rom)[0]
+    assert 60 < math.degrees(up[6]) < 100 and -35 < math.degrees(up[3]) < 10
+    # smooth in the torso: nearby torsos, nearby arms
+    path = np.radians(np.column_stack([np.linspace(0, -40, 50), np.linspace(0, 20, 50)]))
+    arm = resting_arm(L, path, THIGH_POINT, rom)
+    assert np.abs(np.diff(arm[:, 3:], axis=0)).max() < math.radians(3)
+
+
+def test_the_head_looks_where_it_can_and_stops_at_the_necks_limits():
+    rng = np.random.default_rng(7)
+    eye = 0.2
+    for _ in range(100):
+        t1, t2 = np.radians(rng.uniform(-40, 10)), np.radians(rng.uniform(-25, 25))
+        posture = np.zeros((40, 7))
+        posture[:, 0], posture[:, 1] = t1, t2
+        target = rng.uniform([-0.8, -0.3, -0.4], [0.8, 0.9, 1.2])
+        look = gaze_angles(L, posture, target, eye, rate=25.0)
+        assert np.all(np.degrees(look[:, 0]) >= GAZE_PITCH_DEG[0] - 1e-9)
+        assert np.all(np.degrees(look[:, 0]) <= GAZE_PITCH_DEG[1] + 1e-9)
+        assert np.all(np.degrees(np.abs(look[:, 1])) <= GAZE_YAW_DEG[1] + 1e-9)
+        R = torso_axes(t1, t2)
+        want = target - (L.l1 + eye) * R[:, 2]
+        want /= np.linalg.norm(want)
+        got = R @ looking_direction(look[-1:])[0]
+        inside = np.all(np.abs(look[-1]) < np.radians([44.0, 59.0]))
+        if inside:  # settled after 1.6 s: looking at it
+            assert math.degrees(math.acos(min(1.0, float(got @ want)))) < 0.1
+
+
+def test_the_gaze_is_damped_from_straight_ahead():
+    """A critically damped follow: it starts straight ahead, never overshoots, and is within 5%
+    of the direction after about 4.7 time constants."""
+    posture = np.zeros((50, 7))
+    look = gaze_angles(L, posture, [-0.3, 0.4, 0.0], 0.2, rate=100.0, time_constant=0.1)
+    yaw = look[:, 1]
+    final = math.atan2(0.3, 0.4)
+    assert abs(yaw[0]) < final * 0.1
+    assert np.all(np.diff(yaw) >= -1e-12) and yaw.max() <= final + 1e-12
+    assert abs(yaw[int(0.5 * 100) - 1] - final) < 0.05 * final
+    with pytest.raises(ValueError):
+        resting_arm(L, np.zeros((3, 3)), THIGH_POINT)
+
+
+def test_the_mirrored_range_of_motion():
+    rom = default_rom().with_limits_deg(1, -20, 30)
+    m = rom.mirrored()
+    assert m.limits_deg[1] == pytest.approx([-30, 20])
+    assert m.names[1] == (rom.names[1][1], rom.names[1][0])
+    assert "left shoulder forward (torso twist right)" == m.names[2][1]
+    back = m.mirrored()
+    assert back.lower == pytest.approx(rom.lower) and back.names == rom.names
+    assert m.limits_deg[3:] == rom.limits_deg[3:]
