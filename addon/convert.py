@@ -322,12 +322,13 @@ def read_fcurves(action) -> list:
 
 #: The record a bake leaves on its action (see ``workflow.bake_reach``).
 BAKE_KEY = "ergoreach_bake"
+#: The hand an action of ours moves (``'RIGHT'``/``'LEFT'``), on the action.
+HAND_KEY = "ergoreach_hand"
 
 
 def action_hand(action) -> str:
-    """The hand an action moves: the one its bake recorded, else the right (measured trials)."""
-    record = action.get(BAKE_KEY) if action is not None else None
-    hand = record.get("hand", "RIGHT") if record is not None else "RIGHT"
+    """The hand an action moves (its :data:`HAND_KEY`); the right one when it does not say."""
+    hand = action.get(HAND_KEY, "RIGHT") if action is not None else "RIGHT"
     return hand if hand in ids.HANDS else "RIGHT"
 
 

@@ -138,15 +138,24 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         layout.prop(settings, "bake_target")
         layout.prop(settings, "bake_curve")
         row = layout.row(align=True)
+        row.prop(settings, "bake_hand", expand=True)
+        row.prop(settings, "bake_gaze", text="", icon="HIDE_OFF")
+        row = layout.row(align=True)
         target, curve = settings.bake_target, settings.bake_curve
+        ops = []
         if target is not None:
             op = row.operator(ids.BAKE_REACH, text=f"Reach to {target.name}", icon="CON_KINEMATIC")
             op.source, op.target = "TARGET", target.name
+            ops.append(op)
             op = row.operator(ids.BAKE_REACH, text="Follow", icon="ANIM")
             op.source, op.target = "OBJECT_PATH", target.name
+            ops.append(op)
         if curve is not None:
             op = row.operator(ids.BAKE_REACH, text=f"Along {curve.name}", icon="CURVE_DATA")
             op.source, op.target = "CURVE", curve.name
+            ops.append(op)
+        for op in ops:
+            op.hand, op.gaze = settings.bake_hand, settings.bake_gaze
         if target is None and curve is None:
             row.label(text="Pick a target or a curve")
         row = layout.row(align=True)

@@ -243,6 +243,23 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
         description="A curve for the hand to follow",
     )
 
+    bake_hand: EnumProperty(
+        name="Hand",
+        items=(
+            ("AUTO", "Auto", "The hand on the target's side"),
+            ("RIGHT", "Right", "The right hand reaches"),
+            ("LEFT", "Left", "The left hand reaches (the right-arm model mirrored)"),
+        ),
+        default="AUTO",
+        description="The hand the sidebar's reaches use (the other rests on the thigh)",
+    )
+    bake_gaze: BoolProperty(
+        name="Look at Target",
+        default=True,
+        description="Turn the head toward the target during the sidebar's reaches (not part "
+        "of the paper's model)",
+    )
+
     last_mannequin: StringProperty(
         name="Last Mannequin", description="Name of the mannequin added last"
     )

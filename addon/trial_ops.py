@@ -153,6 +153,13 @@ class ERGOREACH_FH_trial(bpy.types.FileHandler):
         return context.area is not None and context.area.type == "VIEW_3D"
 
 
+SEARCH_ITEMS = (
+    ("auto", "Auto", "A population search only when the fit's basins disagree (rugged criterion)"),
+    ("local", "Local", "Only the starts' own basins: fastest; the result says if it may be local"),
+    ("global", "Global", "Always add the population search: slowest, most thorough"),
+)
+
+
 class ERGOREACH_OT_fit_weights(bpy.types.Operator):
     """Fit the weights to a stored trial and write the prediction as a second action"""
 
@@ -183,6 +190,12 @@ class ERGOREACH_OT_fit_weights(bpy.types.Operator):
     starts: IntProperty(
         name="Starts", default=3, min=1, max=50, description="Seeded starts of the fast fitter"
     )
+    search: EnumProperty(
+        name="Search",
+        items=SEARCH_ITEMS,
+        default="auto",
+        description="How hard the fast fitter looks beyond its starts' basins for a better optimum",
+    )
 
     @classmethod
     def poll(cls, context) -> bool:
@@ -199,6 +212,7 @@ class ERGOREACH_OT_fit_weights(bpy.types.Operator):
             "method": self.method,
             "seed": self.seed,
             "starts": self.starts,
+            "search": self.search,
         }
 
     @reports_errors

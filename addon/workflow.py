@@ -137,10 +137,11 @@ def import_trial(
         name = _unique(bpy.data.objects, path.stem)
         W = convert.up_to_z(prepared.landmarks.vertical)
         start = scene.frame_start
-        root = _landmark_empties(context, name, prepared, W, start, created)
+        hand = trial_hand(prepared.landmarks.side)
+        bf = reach.base_frame
+        root = _landmark_empties(context, name, prepared, W, start, created, hand)
         if target is None:
             target = _mannequin_for(context, reach.linkage, f"{name} mannequin", created)
-        bf = reach.base_frame
         unit = convert.metres_per_unit(scene)
         convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W, unit))
         convert.ensure_degree_properties(target)
@@ -148,8 +149,10 @@ def import_trial(
             target,
             f"{name} measured",
             start,
-            convert.angle_channels(reach.theta) + convert.degree_channels(reach.theta, "measured"),
+            arm_channels(target, reach.theta, hand)
+            + convert.degree_channels(reach.theta, "measured"),
         )
+        measured[convert.HAND_KEY] = hand
         created.append(measured)
         item = _store_trial(scene, name, path, raw.rate, rate, start, prepared, segment)
         item.mannequin, item.markers, item.measured_action = target, root, measured
@@ -158,7 +161,9 @@ def import_trial(
             scene.frame_end = start + len(reach.theta) - 1
         # Last, once nothing can fail any more: the mannequin's limits and the assessment.
         assess_action(context, target, measured)
-        released = convert.release_limits_for(target, reach.theta, f"the measured motion of {name}")
+        released = convert.release_limits_for(
+            target, reach.theta, f"the measured motion of {name}", hand
+        )
         warnings = list(prepared.warnings) + ([released] if released else [])
         item.warnings = "\n".join(warnings)
         return item, warnings
@@ -167,10 +172,30 @@ def import_trial(
         raise
 
 
-def _landmark_empties(context, name: str, prepared, W, start: int, created: list):
+def trial_hand(side: str) -> str:
+    """The mannequin's hand that shows a trial of arm ``side`` (``'left'``: the left chain,
+    moving as the mirrored model the trial was read into)."""
+    return "LEFT" if side == "left" else "RIGHT"
+
+
+def arm_channels(obj, theta, hand: str):
+    """Channels animating ``hand``'s seven angles (T, 7) (its model's signs) and the other arm
+    resting with its fingertips on the thigh while the torso moves."""
+    other = convert.other_hand(hand)
+    rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * convert.body_scale(obj),
+                           convert.torso_for(other, theta, hand),
+                           convert.mannequin_rom(obj, other))  # fmt: skip
+    return convert.angle_channels(theta, hand) + convert.angle_channels(rest, other, arm_only=True)
+
+
+def _landmark_empties(context, name: str, prepared, W, start: int, created: list, hand: str):
     """An empty per landmark, animated along its measured path, under one root empty, in the
-    active collection; every new block goes into ``created``. Returns the root."""
+    active collection; every new block goes into ``created``. Returns the root. A left-arm
+    trial's landmarks were mirrored onto the right-arm model: they are shown where they were
+    measured (mirrored back through the pelvis' sagittal plane), on the left."""
     unit = convert.metres_per_unit(context.scene)
+    bf = prepared.reach.base_frame
+    back = bf.rotation.T @ convert.MIRROR @ bf.rotation  # lab reflection x0 -> -x0 at the pelvis
     collection = context.collection or context.scene.collection  # the active collection
     root = bpy.data.objects.new(name, None)
     created.append(root)
@@ -184,7 +209,10 @@ def _landmark_empties(context, name: str, prepared, W, start: int, created: list
         empty.empty_display_size = 0.015
         collection.objects.link(empty)
         empty.parent = root
-        world = prepared.positions[lm] @ W.T / unit  # metres to scene units
+        lab = prepared.positions[lm]
+        if hand == "LEFT":
+            lab = (lab - bf.origin) @ back.T + bf.origin
+        world = lab @ W.T / unit  # metres to scene units
         created.append(
             convert.write_action(empty, f"{name} {lm}", start, convert.location_channels(world))
         )
@@ -243,6 +271,7 @@ def run_fit(
     method: str = "fast",
     seed: int = 0,
     starts: int = 3,
+    search: str = "auto",
     callback=None,
 ):
     """Fit in core (:func:`core.fit.fit_trial`): ``criterion='ALL'`` is the paper's
@@ -250,9 +279,8 @@ def run_fit(
     Returns ``(FitResult, 3x3 table or None)``. Safe off the main thread: no Blender data."""
     from ..core.fit import fit_trial
 
-    return fit_trial(
-        problem, criterion, scenario, method, progress=callback, rng=seed, starts=starts
-    )
+    fast = {"starts": starts, "search": search} if method == "fast" else {}
+    return fit_trial(problem, criterion, scenario, method, progress=callback, rng=seed, **fast)
 
 
 def store_fit(context, item, result, table, *, write_prediction: bool = True):
@@ -284,14 +312,16 @@ def store_fit(context, item, result, table, *, write_prediction: bool = True):
     convert.ensure_degree_properties(obj)
     # Both motions in degrees in both actions: whichever the mannequin shows, the Graph Editor
     # can overlay measured and predicted.
+    hand = trial_hand(item.side)
     action = convert.write_action(
         obj,
         f"{item.name} predicted",
         item.start_frame,
-        convert.angle_channels(theta)
+        arm_channels(obj, theta, hand)
         + convert.degree_channels(theta, "predicted")
         + convert.degree_channels(measured, "measured"),
     )
+    action[convert.HAND_KEY] = hand
     if item.measured_action is not None:
         convert.write_action(
             obj,
@@ -302,7 +332,7 @@ def store_fit(context, item, result, table, *, write_prediction: bool = True):
         )
         convert.assign_action(obj, action)
     item.predicted_action = action
-    released = convert.release_limits_for(obj, theta, f"the prediction of {item.name}")
+    released = convert.release_limits_for(obj, theta, f"the prediction of {item.name}", hand)
     assess_action(context, obj, action)
     if released:
         item.fit_notes = "\n".join(filter(None, [item.fit_notes, released]))
@@ -557,14 +587,9 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     )
     check_frames(start, len(pred.theta))
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
-    channels = convert.angle_channels(pred.theta, hand)
-    other = convert.other_hand(hand)
-    scale = convert.body_scale(obj)
-    rest = rig.rest_angles(body, obj.ergoreach.stature * scale,
-                           convert.torso_for(other, pred.theta, hand),
-                           convert.mannequin_rom(obj, other))  # fmt: skip
-    channels += convert.angle_channels(rest, other, arm_only=True)
+    channels = arm_channels(obj, pred.theta, hand)
     if opts.gaze:
+        scale = convert.body_scale(obj)
         from ..core.rest_arm import gaze_angles
 
         real = convert.torso_for("RIGHT", pred.theta, hand)
@@ -580,6 +605,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         if released:
             described += f"; {released}"
     action = convert.write_action(obj, f"{obj.name} reach", start, channels, replace=old)
+    action[convert.HAND_KEY] = hand
     action[convert.BAKE_KEY] = {
         "hand": hand,
         "frame_start": start,
@@ -617,7 +643,7 @@ def _reach_path(context, obj, opts: BakeOptions, L, rate: float):
     hand = opts.hand
     if opts.source == "TRIAL":
         if hand == "AUTO":
-            hand = "LEFT" if find_trial(context.scene, opts.trial).side == "left" else "RIGHT"
+            hand = trial_hand(find_trial(context.scene, opts.trial).side)
         own = _hand_path(context, obj, opts, start_of(hand), rate)  # the arm's own frame
         return hand, own, own if hand == "RIGHT" else convert.mirror_points(own)
     seen = _hand_path(context, obj, opts, start_of("RIGHT" if hand == "AUTO" else hand), rate)

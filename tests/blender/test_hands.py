@@ -200,3 +200,55 @@ def test_command_line_bakes_with_the_left_hand(scene, capsys):
     assert rc == 0
     out = capsys.readouterr().out
     assert "left hand" in out
+
+
+def write_left_arm_c3d(path):
+    """The paper's synthetic reach done with the left arm: every marker reflected through the
+    pelvis' sagittal plane, the arm's labels L_..., the two ASIS swapped."""
+    from ergoreach.core import Linkage, protocol_paths
+    from ergoreach.core.markers import BaseFrame
+    from ergoreach.core.synthetic import landmarks_from_angles, synthetic_reach
+    from ergoreach.core.writers import write_c3d
+
+    L = Linkage.from_stature(1.75)
+    reach = synthetic_reach(L, protocol_paths(L, 1.2, 25.0)[0].path, [3, 1, 1.5, 1])
+    origin = np.array([0.2, -0.3, 0.55])
+    marks = landmarks_from_angles(L, reach.theta, BaseFrame(origin, np.diag([-1.0, -1.0, 1.0])))
+    mirror = {"R_ASIS": "L_ASIS", "L_ASIS": "R_ASIS", "R_ACROMION": "L_ACROMION",
+              "R_ELBOW": "L_ELBOW", "R_WRIST": "L_WRIST"}  # fmt: skip
+    out = {}
+    for k, v in marks.items():
+        w = v.copy()
+        w[:, 0] = 2.0 * origin[0] - w[:, 0]
+        out[mirror.get(k, k)] = w
+    write_c3d(path, 25.0, out)
+    return out
+
+
+def test_a_left_arm_trial_moves_the_left_arm_on_its_markers(scene, tmp_path):
+    """Imported with side left, the trial is fitted as the mirrored right-arm model (as before)
+    but shown on the left arm, at the markers where they were measured."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    path = tmp_path / "left.c3d"
+    marks = write_left_arm_c3d(path)
+    item, _ = workflow.import_trial(bpy.context, str(path), side="left", markers="paper")
+    obj = item.mannequin
+    root = bpy.data.objects["left"]
+    wrist = next(o for o in root.children if o.name.endswith("R_WRIST"))  # the model's name
+    for k in (0, 15, 30):
+        scene.frame_set(item.start_frame + k)
+        dg = bpy.context.evaluated_depsgraph_get()
+        hand = convert.evaluated_bone_head_world(obj, "hand.L", dg)
+        marker = np.array(wrist.matrix_world.translation)
+        assert np.linalg.norm(marker - marks["L_WRIST"][k]) < 1e-5  # shown where measured
+        assert np.linalg.norm(hand - marker) < 0.005, k
+    assert convert.action_hand(item.measured_action) == "LEFT"
+    workflow.fit_trial(bpy.context, item.name)
+    assert convert.action_hand(item.predicted_action) == "LEFT"
+    # a bake following the trial with AUTO takes the trial's own (left) hand
+    action, _, _ = workflow.bake_reach(bpy.context, obj.name, source="TRIAL", trial=item.name,
+                                       hand="AUTO", grip="WRIST", frame_start=item.start_frame,
+                                       weights="TRIAL")  # fmt: skip
+    assert convert.action_hand(action) == "LEFT"
