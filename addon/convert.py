@@ -332,17 +332,45 @@ def action_hand(action) -> str:
     return hand if hand in ids.HANDS else "RIGHT"
 
 
+#: The custom property keying, per frame, which hand reaches: +1 right, -1 left.
+REACHING_HAND_KEY = "ergoreach_reaching_hand"
+
+
+def hand_channel(hand: str, frames: int):
+    """The channel of :func:`write_action` keying :data:`REACHING_HAND_KEY` over a reach."""
+    v = np.full(frames, 1.0 if angle_table(hand) is ANGLE_CHANNELS else -1.0)
+    return [(f'["{REACHING_HAND_KEY}"]', 0, v, "Reach", "CONSTANT")]
+
+
+def ensure_hand_property(obj) -> None:
+    ensure_property(obj, REACHING_HAND_KEY, 1, min=-1, max=1,
+                    description="The hand that reaches in this frame: +1 right, -1 left")  # fmt: skip
+
+
 def action_angles(action, hand: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Every whole frame (T,) of ``action``'s range and the seven angles (T, 7) rad it keys for
-    ``hand``'s model (default: :func:`action_hand`); an angle it does not key stays 0."""
+    ``hand``'s model; an angle it does not key stays 0. By default, per frame, the reaching
+    hand's (an action holding reaches of both hands keys which, :data:`REACHING_HAND_KEY`),
+    else :func:`action_hand`'s."""
     start, end = (int(round(v)) for v in action.frame_range)
     frames = np.arange(start, end + 1)
     by_channel = {(fc.data_path, fc.array_index): fc for fc in read_fcurves(action)}
-    theta = np.zeros((len(frames), 7))
-    for i, (bone, prop, index, sign) in enumerate(angle_table(hand or action_hand(action))):
-        fc = by_channel.get((f'pose.bones["{bone}"].{prop}', index))
-        if fc is not None:
-            theta[:, i] = [sign * fc.evaluate(float(f)) for f in frames]
+
+    def angles(table):
+        theta = np.zeros((len(frames), 7))
+        for i, (bone, prop, index, sign) in enumerate(table):
+            fc = by_channel.get((f'pose.bones["{bone}"].{prop}', index))
+            if fc is not None:
+                theta[:, i] = [sign * fc.evaluate(float(f)) for f in frames]
+        return theta
+
+    flag = by_channel.get((f'["{REACHING_HAND_KEY}"]', 0))
+    if hand is not None or flag is None:
+        return frames, angles(angle_table(hand or action_hand(action)))
+    left = np.array([flag.evaluate(float(f)) for f in frames]) < 0.0
+    theta = angles(ANGLE_CHANNELS)
+    if left.any():
+        theta[left] = angles(ANGLE_CHANNELS_LEFT)[left]
     return frames, theta
 
 

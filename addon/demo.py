@@ -238,8 +238,11 @@ def run(
             replace=bool(baked),
             grip=grip,
             allow_clamp=True,
+            hand="AUTO",  # the desk item on the left is taken with the left hand
         )
-        limits = workflow.limit_report(pred, convert.mannequin_rom(obj), frame)
+        limits = workflow.limit_report(
+            pred, convert.mannequin_rom(obj, convert.action_hand(action)), frame
+        )
         baked.append(
             (key, frame, frame + len(pred.theta) - 1, pred.max_hand_error, pred.final_error, limits)
         )

@@ -178,13 +178,26 @@ def trial_hand(side: str) -> str:
     return "LEFT" if side == "left" else "RIGHT"
 
 
-def arm_channels(obj, theta, hand: str):
+#: Time (s) the other arm takes to settle from where it was onto the thigh when a bake starts.
+SETTLE_S = 0.5
+
+
+def arm_channels(obj, theta, hand: str, rate: float | None = None):
     """Channels animating ``hand``'s seven angles (T, 7) (its model's signs) and the other arm
-    resting with its fingertips on the thigh while the torso moves."""
+    resting with its fingertips on the thigh while the torso moves. With ``rate`` (a bake), the
+    other arm starts from its current pose and settles onto the thigh in :data:`SETTLE_S`."""
+    from ..core.paths import minimum_jerk_profile
+
     other = convert.other_hand(hand)
     rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * convert.body_scale(obj),
                            convert.torso_for(other, theta, hand),
                            convert.mannequin_rom(obj, other))  # fmt: skip
+    if rate is not None:
+        now = convert.get_angles(obj, other)
+        n = min(len(rest), max(2, int(round(SETTLE_S * rate)) + 1))
+        s = np.ones(len(rest))
+        s[:n] = minimum_jerk_profile(n)
+        rest[:, 2:] = now[2:] + s[:, None] * (rest[:, 2:] - now[2:])
     return convert.angle_channels(theta, hand) + convert.angle_channels(rest, other, arm_only=True)
 
 
@@ -587,7 +600,10 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     )
     check_frames(start, len(pred.theta))
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
-    channels = arm_channels(obj, pred.theta, hand)
+    scene.frame_set(start)  # the other arm settles from its pose here
+    channels = arm_channels(obj, pred.theta, hand, rate)
+    convert.ensure_hand_property(obj)
+    channels += convert.hand_channel(hand, len(pred.theta))
     if opts.gaze:
         scale = convert.body_scale(obj)
         from ..core.rest_arm import gaze_angles

@@ -252,3 +252,43 @@ def test_a_left_arm_trial_moves_the_left_arm_on_its_markers(scene, tmp_path):
                                        hand="AUTO", grip="WRIST", frame_start=item.start_frame,
                                        weights="TRIAL")  # fmt: skip
     assert convert.action_hand(action) == "LEFT"
+
+
+def test_one_action_with_both_hands_reads_each_reach_on_its_own_arm(scene):
+    """Reaches of both hands appended into one action: each frame is read (and assessed) on the
+    arm that reaches there, and the arm that stops reaching settles onto the thigh smoothly."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "R", tuple(convert.model_to_world(obj, [0.35, 0.45, 0.20])))
+    add_target(scene, "L", tuple(convert.model_to_world(obj, [-0.35, 0.45, 0.20])))
+    _, pr, _ = workflow.bake_reach(bpy.context, target="R", hand="RIGHT", frame_start=1)
+    second = len(pr.theta) + 5
+    action, pl, _ = workflow.bake_reach(bpy.context, target="L", hand="LEFT",
+                                        frame_start=second, replace=True)  # fmt: skip
+    frames, theta = convert.action_angles(action)
+    np.testing.assert_allclose(theta[frames == 1][0], pr.theta[0], atol=1e-5)
+    np.testing.assert_allclose(theta[frames == len(pr.theta)][0], pr.theta[-1], atol=1e-5)
+    np.testing.assert_allclose(theta[frames == second + len(pl.theta) - 1][0], pl.theta[-1],
+                               atol=1e-5)  # fmt: skip
+    # the right arm comes down from its target to the thigh in SETTLE_S, without a jump
+    right = []
+    for f in range(second, second + len(pl.theta)):
+        scene.frame_set(f)
+        right.append(convert.get_angles(obj, "RIGHT"))
+    right = np.array(right)
+    np.testing.assert_allclose(right[0, 2:], pr.theta[-1, 2:], atol=1e-5)
+    assert np.abs(np.diff(right[:, 3:], axis=0)).max() < math.radians(12)
+    s = obj.ergoreach.stature
+    scene.frame_set(second + len(pl.theta) - 1)
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    tip = model_point(obj, ev.matrix_world @ ev.pose.bones["hand.R"].tail)
+    assert np.linalg.norm(tip - rig_rest(s)) < 0.02
+
+
+def rig_rest(stature):
+    from ergoreach.addon import rig
+
+    return rig.rest_point(stature)

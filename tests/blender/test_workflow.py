@@ -249,8 +249,9 @@ def test_bake_reach_to_a_target_from_a_script(scene):
         else action.fcurves
     )
     # seven angles, seven range-of-motion flags, the RULA score and action level and four
-    # posture zones per frame, the resting arm's five angles and the gaze's four channels
-    assert len(fcurves) == 29 and all(len(fc.keyframe_points) == 26 for fc in fcurves)
+    # posture zones per frame, the resting arm's five angles, the gaze's four channels and
+    # the reaching hand
+    assert len(fcurves) == 30 and all(len(fc.keyframe_points) == 26 for fc in fcurves)
     assert sum(fc.data_path.startswith('["ergoreach_limit_theta') for fc in fcurves) == 7
     assert {'["ergoreach_rula"]', '["ergoreach_action_level"]'} <= {fc.data_path for fc in fcurves}
 
