@@ -7,7 +7,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..core.errors import ErgoReachError
 from . import convert, ids, rig, workflow
-from .bake_ops import GRIP_ITEMS
+from .bake_ops import GRIP_ITEMS, HAND_ITEMS
 from .panels import _MannequinSidebar
 from .reporting import NeedsMannequin, poll_object_mode, reports_errors
 
@@ -196,6 +196,12 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
         default="PALM",
         description="The point of the hand that arrives at the target",
     )
+    hand: EnumProperty(
+        name="Hand",
+        items=HAND_ITEMS,
+        default="AUTO",
+        description="The hand that reaches (Auto: the one on the target's side)",
+    )
 
     @classmethod
     def poll(cls, context) -> bool:
@@ -206,7 +212,7 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
         picked = context.scene.ergoreach.bake_target
         target = self.target or (picked.name if picked is not None else "")
         rows = workflow.design_check(context, target, self.bodies, layout=self.layout,
-                                     grip=self.grip)  # fmt: skip
+                                     grip=self.grip, hand=self.hand)  # fmt: skip
         for r in rows:
             reach = "reaches" if r["reached"] else f"stops {r['missing_mm']:.0f} mm short"
             self.report(
