@@ -518,7 +518,6 @@ def test_demo_scene(ergoreach, tmp_path):
     scene = bpy.context.scene
     obj = scene.ergoreach.trials[0].mannequin
     assert [b[0] for b in summary["baked"]] == ["button", "shelf", "desk left", "floor right"]
-    rom = convert.mannequin_rom(obj)
     L = workflow_linkage(obj)
     for (key, start, end, err, final, _limits), (_k, grip, name) in zip(
         summary["baked"], demo.REACHES
@@ -526,16 +525,21 @@ def test_demo_scene(ergoreach, tmp_path):
         assert err < 1e-3 and final < 1e-3
         # the grip point is on the object itself, not on a target moved to make up for the hand
         scene.frame_set(end)
+        # the hand on the item's side reaches (the demo bakes with hand AUTO)
+        hand = "RIGHT" if obj[convert.REACHING_HAND_KEY] > 0 else "LEFT"
+        assert hand == ("LEFT" if key == "desk left" else "RIGHT"), key
         dg = bpy.context.evaluated_depsgraph_get()
         ev = obj.evaluated_get(dg)
-        wrist = np.array(ev.matrix_world @ ev.pose.bones["hand.R"].head)
-        tip = np.array(ev.matrix_world @ ev.pose.bones["hand.R"].tail)
+        bone = ev.pose.bones[f"hand.{hand[0]}"]
+        wrist = np.array(ev.matrix_world @ bone.head)
+        tip = np.array(ev.matrix_world @ bone.tail)
         point = wrist + grip_offset(L, grip.lower()) * (tip - wrist) / np.linalg.norm(tip - wrist)
         target = np.array(bpy.data.objects[name].matrix_world.translation)
         assert np.linalg.norm(point - target) < 0.005, key
+        rom = convert.mannequin_rom(obj, hand)
         for f in range(start, end + 1):
             scene.frame_set(f)
-            assert rom.contains(convert.get_angles(obj), tol=1e-5), (key, f)
+            assert rom.contains(convert.get_angles(obj, hand), tol=1e-5), (key, f)
     assert convert.load_array(scene.ergoreach.trials[0], "theta").shape[1] == 7
 
 
