@@ -1,19 +1,18 @@
 """Building the seated mannequin: an armature whose right-arm chain is the model's linkage,
-and a procedural mesh body rigidly skinned to it. No binary assets."""
+and a procedural mesh body (:mod:`.body`) skinned to it. No binary assets."""
 
 from __future__ import annotations
 
 import math
 
-import bmesh
 import bpy
 import numpy as np
-from mathutils import Matrix
 
 from ..core.envelope import TORSO_HALF_DEPTH
 from ..core.kinematics import forward_kinematics
 from ..core.linkage import Linkage, hand_length
 from . import convert, ids
+from .body import body_mesh
 
 #: How far the ASIS (the model's L5/S1) sit above the seat when seated, as a share of stature.
 ASIS_ABOVE_SEAT = 0.11 / 1.75
@@ -111,7 +110,8 @@ def rest_point(stature: float) -> np.ndarray:
     return np.array(REST_ON_THIGH) * stature
 
 
-#: Capsule radius (fraction of stature) of each bone's piece of the body.
+#: Radius (fraction of stature) of each bone's piece of the old capsule body; the body is now
+#: :mod:`.body`'s, and only the spine's (the torso half-depth) is still read (demo backrest).
 RADIUS = {
     "pelvis": 0.085,
     ids.SPINE: TORSO_HALF_DEPTH,
@@ -141,7 +141,18 @@ ZONE_SEGMENTS = (
     ("upper arm", (convert.zone_property("upper arm elevation"),)),
     ("forearm", (convert.zone_property("elbow"),)),
 )
-ZONE_SLOT = {ids.SPINE: 1, ids.UPPER_ARM: 2, ids.FOREARM: 3, ids.HAND: 3}
+#: Both arms carry the arm slots: either may reach. The clavicles' part of the body is trunk.
+ZONE_SLOT = {
+    ids.SPINE: 1,
+    ids.CLAVICLE: 1,
+    ids.CLAVICLE_L: 1,
+    ids.UPPER_ARM: 2,
+    ids.UPPER_ARM_L: 2,
+    ids.FOREARM: 3,
+    ids.FOREARM_L: 3,
+    ids.HAND: 3,
+    ids.HAND_L: 3,
+}
 #: Zone colours: acceptable, conditionally acceptable, not recommended.
 ZONE_RGB = ((0.30, 0.69, 0.29), (1.0, 0.75, 0.0), (0.89, 0.10, 0.11))
 
@@ -180,52 +191,6 @@ def zone_material(name: str, obj, props: tuple[str, ...]) -> bpy.types.Material:
             zone = f"({r} if {z} > 1.5 else ({y} if {z} > 0.5 else {g}))"
             drv.expression = f"{zone} if on else {SKIN[k]}"
     return mat
-
-
-def _body_mesh(name: str, bones: dict, stature: float) -> bpy.types.Mesh:
-    """Capsules along every bone, each vertex weighted 1 to its bone (rigid skinning)."""
-    mesh = bpy.data.meshes.new(name)
-    bm = bmesh.new()
-    deform = bm.verts.layers.deform.verify()
-    names = list(bones)
-    for gi, bone in enumerate(names):
-        head, tail = np.asarray(bones[bone][0]), np.asarray(bones[bone][1])
-        r = RADIUS.get(bone, 0.03) * stature
-        axis = tail - head
-        length = float(np.linalg.norm(axis))
-        y = axis / length
-        ref = np.array([1.0, 0, 0]) if abs(y[0]) < 0.9 else np.array([0, 1.0, 0])
-        x = np.cross(ref, y)
-        x /= np.linalg.norm(x)
-        z = np.cross(x, y)
-        basis = np.eye(4)
-        # bmesh cones run along local Z: map local Z to the bone axis.
-        basis[:3, 0], basis[:3, 1], basis[:3, 2] = x, z, y
-        basis[:3, 3] = (head + tail) / 2.0
-        mat = convert.matrix_from_numpy(basis)
-        made = bmesh.ops.create_cone(
-            bm, cap_ends=True, segments=16, radius1=r, radius2=r * 0.9, depth=length, matrix=mat
-        )["verts"]
-        for end, rr in ((head, r), (tail, r * 0.9)):
-            m = Matrix.Translation(convert.vector(end))
-            made += bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=rr, matrix=m)[
-                "verts"
-            ]
-        if bone == "head":
-            m = Matrix.Translation(convert.vector((head + tail) / 2.0))
-            made += bmesh.ops.create_uvsphere(
-                bm, u_segments=20, v_segments=12, radius=0.07 * stature, matrix=m
-            )["verts"]
-        slot = ZONE_SLOT.get(bone, 0)
-        for v in made:
-            v[deform][gi] = 1.0
-            for f in v.link_faces:
-                f.material_index = slot
-    bm.to_mesh(mesh)
-    bm.free()
-    for poly in mesh.polygons:
-        poly.use_smooth = True
-    return mesh
 
 
 def _lock(pb, free_euler=(), axis_angle=False, mode="ZXY") -> None:
@@ -315,7 +280,7 @@ def build_mannequin(
         for hand in ids.HANDS:  # both arms rest on the thighs
             convert.set_angles(obj, rest_angles(linkage, stature)[0], hand, arm_only=True)
         convert.sync_limit_constraints(obj)
-        mesh = _body_mesh(f"{name} body", bones, stature)
+        mesh = body_mesh(f"{name} body", bones, stature, sex, ZONE_SLOT)
         created.append(mesh)
         body = bpy.data.objects.new(f"{name} body", mesh)
         created.append(body)
