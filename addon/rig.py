@@ -137,29 +137,34 @@ RADIUS = {
 #: Material slot of each bone's piece of the body: 0 skin, then one per assessed segment, so
 #: that the segments can be coloured by their posture zone (see :func:`zone_material`).
 ZONE_SEGMENTS = (
-    ("trunk", tuple(convert.zone_property(j) for j in ("trunk inclination", "trunk asymmetry"))),
-    ("upper arm", (convert.zone_property("upper arm elevation"),)),
-    ("forearm", (convert.zone_property("elbow"),)),
-)
-#: Both arms carry the arm slots: either may reach. The clavicles' part of the body is trunk.
+    ("trunk", tuple(convert.zone_property(j) for j in ("trunk inclination", "trunk asymmetry")), 0),
+    ("upper arm", (convert.zone_property("upper arm elevation"),), 1),
+    ("forearm", (convert.zone_property("elbow"),), 1),
+    ("upper arm.L", (convert.zone_property("upper arm elevation"),), -1),
+    ("forearm.L", (convert.zone_property("elbow"),), -1),
+)  # (segment, zone properties, arm: +1 right, -1 left, 0 the trunk)
+#: Each arm has its slots, coloured only while it reaches (the keyed reaching hand); the
+#: clavicles' part of the body is trunk.
 ZONE_SLOT = {
     ids.SPINE: 1,
     ids.CLAVICLE: 1,
     ids.CLAVICLE_L: 1,
     ids.UPPER_ARM: 2,
-    ids.UPPER_ARM_L: 2,
     ids.FOREARM: 3,
-    ids.FOREARM_L: 3,
     ids.HAND: 3,
-    ids.HAND_L: 3,
+    ids.UPPER_ARM_L: 4,
+    ids.FOREARM_L: 5,
+    ids.HAND_L: 5,
 }
 #: Zone colours: acceptable, conditionally acceptable, not recommended.
 ZONE_RGB = ((0.30, 0.69, 0.29), (1.0, 0.75, 0.0), (0.89, 0.10, 0.11))
 
 
-def zone_material(name: str, obj, props: tuple[str, ...]) -> bpy.types.Material:
+def zone_material(name: str, obj, props: tuple[str, ...], arm: int = 0) -> bpy.types.Material:
     """A material that shows the skin, or with the mannequin's Show Zones on, the worst of the
-    posture zones keyed in ``props`` (custom properties of ``obj``) at the current frame.
+    posture zones keyed in ``props`` (custom properties of ``obj``) at the current frame. An
+    arm's material (``arm`` +1 right, -1 left) shows them only while that arm reaches (the
+    keyed ``convert.REACHING_HAND_KEY``): the resting arm keeps its skin.
 
     Drivers with simple expressions (no Python needed, so they run in background renders) read
     the keyed zones: nothing is computed while drawing."""
@@ -189,7 +194,14 @@ def zone_material(name: str, obj, props: tuple[str, ...]) -> bpy.types.Material:
             z = names[0] if len(names) == 1 else f"max({', '.join(names)})"
             g, y, r = (ZONE_RGB[j][k] for j in range(3))
             zone = f"({r} if {z} > 1.5 else ({y} if {z} > 0.5 else {g}))"
-            drv.expression = f"{zone} if on else {SKIN[k]}"
+            when = "on"
+            if arm:
+                hand = drv.variables.new()
+                hand.name = "hand"
+                hand.targets[0].id = obj
+                hand.targets[0].data_path = f'["{convert.REACHING_HAND_KEY}"]'
+                when = f"on and hand * {arm} > 0"
+            drv.expression = f"{zone} if {when} else {SKIN[k]}"
     return mat
 
 
@@ -299,10 +311,11 @@ def build_mannequin(
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = SKIN
         mesh.materials.append(mat)
-        for key in (convert.SHOW_ZONES_KEY, *(k for _, ps in ZONE_SEGMENTS for k in ps)):
+        for key in (convert.SHOW_ZONES_KEY, *(k for _, ps, _arm in ZONE_SEGMENTS for k in ps)):
             obj[key] = 0
-        for segment, props in ZONE_SEGMENTS:
-            zmat = zone_material(f"{name} {segment}", obj, props)
+        convert.ensure_hand_property(obj)
+        for segment, props, arm in ZONE_SEGMENTS:
+            zmat = zone_material(f"{name} {segment}", obj, props, arm)
             created.append(zmat)
             mesh.materials.append(zmat)
         return obj

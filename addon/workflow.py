@@ -198,7 +198,12 @@ def arm_channels(obj, theta, hand: str, rate: float | None = None):
         s = np.ones(len(rest))
         s[:n] = minimum_jerk_profile(n)
         rest[:, 2:] = now[2:] + s[:, None] * (rest[:, 2:] - now[2:])
-    return convert.angle_channels(theta, hand) + convert.angle_channels(rest, other, arm_only=True)
+    convert.ensure_hand_property(obj)
+    return (
+        convert.angle_channels(theta, hand)
+        + convert.angle_channels(rest, other, arm_only=True)
+        + convert.hand_channel(hand, len(theta))
+    )
 
 
 def _landmark_empties(context, name: str, prepared, W, start: int, created: list, hand: str):
@@ -602,8 +607,6 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     scene.frame_set(start)  # the other arm settles from its pose here
     channels = arm_channels(obj, pred.theta, hand, rate)
-    convert.ensure_hand_property(obj)
-    channels += convert.hand_channel(hand, len(pred.theta))
     if opts.gaze:
         scale = convert.body_scale(obj)
         from ..core.rest_arm import gaze_angles

@@ -157,7 +157,7 @@ def test_the_arms_and_trunk_carry_the_posture_zone_slots(scene):
     w = weight_matrix(body)
     names = [g.name for g in body.vertex_groups]
     dominant = np.array([w[list(p.vertices)].sum(axis=0).argmax() for p in body.data.polygons])
-    for bone, slot in (("spine", 1), ("upper_arm.R", 2), ("upper_arm.L", 2), ("forearm.R", 3),
-                       ("hand.L", 3), ("head", 0), ("thigh.R", 0)):  # fmt: skip
+    for bone, slot in (("spine", 1), ("upper_arm.R", 2), ("upper_arm.L", 4), ("forearm.R", 3),
+                       ("hand.L", 5), ("head", 0), ("thigh.R", 0)):  # fmt: skip
         on = dominant == names.index(bone)
         assert on.any() and np.all(slots[on] == slot), bone

@@ -622,7 +622,8 @@ def test_segments_show_their_posture_zone(scene):
     bpy.ops.ergoreach.bake_reach(source="TARGET", target="Left", duration=1.2)
     mats = obj.children[0].data.materials
     assert [m.name for m in mats] == ["Mannequin skin", "Mannequin trunk", "Mannequin upper arm",
-                                      "Mannequin forearm"]  # fmt: skip
+                                      "Mannequin forearm", "Mannequin upper arm.L",
+                                      "Mannequin forearm.L"]  # fmt: skip
 
     def colours(frame):
         scene.frame_set(frame)
@@ -630,13 +631,18 @@ def test_segments_show_their_posture_zone(scene):
         return [tuple(round(c, 2) for c in m.evaluated_get(dg).diffuse_color[:3]) for m in mats[1:]]
 
     skin = tuple(round(c, 2) for c in mats[0].diffuse_color[:3])
-    assert colours(31) == [skin] * 3  # off by default
+    assert colours(31) == [skin] * 5  # off by default
     obj.ergoreach.show_zones = True
     green, red = (0.3, 0.69, 0.29), (0.89, 0.1, 0.11)
-    assert colours(1) == [green, green, green]  # seated, arm relaxed
+    assert colours(1) == [green, green, green, skin, skin]  # seated; the left arm rests
     end = colours(31)
     assert end[0] == red  # the trunk twisted and bent far to the left: not recommended
     assert obj[convert.zone_property("trunk asymmetry")] == 2
+    # a left-hand reach colours the left arm, and the resting right arm keeps its skin
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="Left", duration=1.2, hand="LEFT",
+                                 frame_start=1)  # fmt: skip
+    c = colours(31)
+    assert c[1:3] == [skin, skin] and skin not in c[3:], c
 
 
 def test_measured_and_predicted_angles_overlay_in_degrees(scene, trial_file):
