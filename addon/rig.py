@@ -219,14 +219,27 @@ def _lock(pb, free_euler=(), axis_angle=False, mode="ZXY") -> None:
     pb.lock_rotation_w = True
 
 
-def rest_angles(linkage: Linkage, stature: float, torso=None, limits=None) -> np.ndarray:
+def rest_angles(
+    linkage: Linkage, stature: float, seat_height: float, torso=None, limits=None
+) -> np.ndarray:
     """Angles (T, 7) of a resting arm (its own model's signs) while the torso takes ``torso``
-    (T, 2) (theta1, theta2 in that arm's frame; default upright): fingertips on the thigh."""
-    from ..core.rest_arm import resting_arm
+    (T, 2) (theta1, theta2 in that arm's frame; default upright): fingertips on the thigh,
+    sliding toward the knee and down the shin as the torso leans forward."""
+    from ..core.rest_arm import resting_arm, resting_points
     from ..core.rom import default_rom
 
-    t = np.zeros((1, 2)) if torso is None else torso
-    return resting_arm(linkage, t, rest_point(stature), limits or default_rom())
+    t = np.zeros((1, 2)) if torso is None else np.asarray(torso, dtype=float)
+    h, bones = _layout(linkage, stature, seat_height)
+    to_model = lambda p: convert.Q.T @ (np.asarray(p, float) - [0.0, 0.0, h])  # noqa: E731
+    knee, ankle = to_model(bones["thigh.R"][1]), to_model(bones["shin.R"][1])
+    lift = REST_ON_THIGH[2] * stature - to_model(bones["thigh.R"][0])[2]  # above the bone
+    shin = (ankle - knee) / np.linalg.norm(ankle - knee)
+    front = np.array([0.0, -shin[2], shin[1]])  # the shin's front, perpendicular to it
+    x = REST_ON_THIGH[0] * stature
+    knee_top = np.array([x, knee[1], knee[2] + lift])
+    down_shin = np.array([x, *(ankle[1:] + lift * front[1:])])
+    points = resting_points(linkage, t, rest_point(stature), knee_top, down_shin)
+    return resting_arm(linkage, t, points, limits or default_rom())
 
 
 def build_mannequin(
@@ -290,7 +303,8 @@ def build_mannequin(
             _lock(obj.pose.bones[bone], free_euler=(0, 1), mode="XYZ")
         convert.set_angles(obj, np.zeros(7))
         for hand in ids.HANDS:  # both arms rest on the thighs
-            convert.set_angles(obj, rest_angles(linkage, stature)[0], hand, arm_only=True)
+            convert.set_angles(obj, rest_angles(linkage, stature, seat_height)[0], hand,
+                               arm_only=True)  # fmt: skip
         convert.sync_limit_constraints(obj)
         mesh = body_mesh(f"{name} body", bones, stature, sex, ZONE_SLOT)
         created.append(mesh)

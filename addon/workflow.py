@@ -189,8 +189,9 @@ def arm_channels(obj, theta, hand: str, rate: float | None = None):
     from ..core.paths import minimum_jerk_profile
 
     other = convert.other_hand(hand)
-    rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * convert.body_scale(obj),
-                           convert.torso_for(other, theta, hand),
+    k = convert.body_scale(obj)
+    rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * k,
+                           obj.ergoreach.seat_height * k, convert.torso_for(other, theta, hand),
                            convert.mannequin_rom(obj, other))  # fmt: skip
     if rate is not None:
         now = convert.get_angles(obj, other)

@@ -26,6 +26,8 @@ from .rom import RangeOfMotion
 REST_PREFERENCE = np.radians([20.0, -12.0, 0.0, 60.0])
 #: How strongly (m per rad) the preference pulls against putting the fingertips on the point.
 REST_PULL_M = 0.02
+#: The share of the shoulder's forward travel by which the resting hand slides forward.
+SLIDE_SHARE = 0.5
 _ITERATIONS = 25
 
 #: Cervical range of motion, deg (AAOS 1965 normative values as tabulated by Norkin & White):
@@ -43,15 +45,15 @@ def resting_arm(
     point: ArrayLike,
     limits: RangeOfMotion | None = None,
 ) -> NDArray[np.float64]:
-    """Angles (T, 7) of an arm whose fingertips rest on ``point`` (3,) (its model frame) while
-    the torso takes ``torso`` (T, 2) (theta1, theta2). theta3 stays 0 (the clavicle does not
-    move); theta4..theta7 are the least-squares compromise between the fingertips on the point
-    and :data:`REST_PREFERENCE`, within ``limits``. Where the point is out of reach the
-    fingertips stop as close as they get."""
+    """Angles (T, 7) of an arm whose fingertips rest on ``point`` ((3,) or one per frame,
+    (T, 3); its model frame) while the torso takes ``torso`` (T, 2) (theta1, theta2). theta3
+    stays 0 (the clavicle does not move); theta4..theta7 are the least-squares compromise
+    between the fingertips on the point and :data:`REST_PREFERENCE`, within ``limits``. Where
+    the point is out of reach the fingertips stop as close as they get."""
     tor = np.atleast_2d(np.asarray(torso, dtype=float))
     if tor.shape[1:] != (2,):
         raise ValueError(f"torso must have shape (T, 2), got {tor.shape}")
-    p = np.asarray(point, dtype=float).reshape(3)
+    p = np.broadcast_to(np.asarray(point, dtype=float), (len(tor), 3))
     tip = grip_linkage(linkage, "fingertips")
     theta = np.zeros((len(tor), 7))
     theta[:, :2] = tor
@@ -67,6 +69,32 @@ def resting_arm(
         if limits is not None:
             theta[:, 3:] = np.clip(theta[:, 3:], limits.lower[3:], limits.upper[3:])
     return theta
+
+
+def resting_points(
+    linkage: Linkage, torso: ArrayLike, point: ArrayLike, knee: ArrayLike, ankle: ArrayLike
+) -> NDArray[np.float64]:
+    """Where the resting fingertips lie (T, 3) as the torso takes ``torso`` (T, 2): on
+    ``point`` upright, slid forward by :data:`SLIDE_SHARE` of the shoulder's forward travel,
+    along the thigh's top
+    to above the ``knee`` and then down the shin toward the ``ankle`` (points on the leg's
+    front surface, this arm's model frame), as a hand on the thigh slides when one leans
+    forward."""
+    tor = np.atleast_2d(np.asarray(torso, dtype=float))
+    posture = np.zeros((len(tor), 7))
+    posture[:, :2] = tor
+    shoulder_y = forward_kinematics(linkage, posture)[:, 2, 1]
+    ahead = SLIDE_SHARE * np.maximum(shoulder_y - forward_kinematics(linkage, np.zeros(7))[2, 1], 0)
+    p, k, a = (np.asarray(v, dtype=float) for v in (point, knee, ankle))
+    thigh = float(np.linalg.norm(k - p))
+    shin = float(np.linalg.norm(a - k))
+    on_thigh = np.minimum(ahead, thigh)
+    down = np.minimum(ahead - on_thigh, shin)
+    return (
+        p
+        + on_thigh[:, None] * (k - p) / max(thigh, 1e-9)
+        + down[:, None] * (a - k) / max(shin, 1e-9)
+    )
 
 
 def gaze_angles(

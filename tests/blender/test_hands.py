@@ -109,11 +109,40 @@ def test_a_left_hand_reach_is_assessed_and_reported_as_the_left_arm(scene):
     np.testing.assert_allclose(th_l, th_r, atol=1e-5)
 
 
+def leg_line(obj, side):
+    """The resting hand's track in the model frame: the rest point, the top of the knee and a
+    point down the shin (core.rest_arm.resting_points' corners), for arm ``side``."""
+    from ergoreach.addon import convert, rig
+
+    p = obj.ergoreach
+    h, bones = rig._layout(workflow_linkage(obj), p.stature, p.seat_height)
+    to_model = lambda q: convert.Q.T @ (np.asarray(q, float) - [0.0, 0.0, h])  # noqa: E731
+    knee, ankle = to_model(bones["thigh.R"][1]), to_model(bones["shin.R"][1])
+    rest = rig.rest_point(p.stature)
+    lift = rest[2] - to_model(bones["thigh.R"][0])[2]
+    corners = [rest, np.array([rest[0], knee[1], knee[2] + lift]), np.array([rest[0], *ankle[1:]])]
+    return [c if side == "R" else convert.mirror_points(c) for c in corners]
+
+
+def workflow_linkage(obj):
+    from ergoreach.addon import workflow
+
+    return workflow.mannequin_linkage(obj)
+
+
+def distance_to_polyline(p, corners):
+    best = np.inf
+    for a, b in zip(corners[:-1], corners[1:]):
+        t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(p - (a + t * (b - a)))))
+    return best
+
+
 def test_the_resting_hand_stays_on_the_thigh_while_the_torso_moves(scene):
     """A right-hand reach far to the left bends and turns the torso; the left fingertips stay
-    on the left thigh (within 2 cm of their rest point, never below its top) and the left
-    elbow stays out of the torso."""
-    from ergoreach.addon import convert, rig, workflow
+    on the left leg (within 2 cm of the thigh's top, sliding toward the knee as the torso
+    leans forward) and the left elbow stays out of the torso."""
+    from ergoreach.addon import convert, workflow
 
     scene.render.fps = 25
     bpy.ops.ergoreach.add_mannequin(stature=1.8)
@@ -122,15 +151,15 @@ def test_the_resting_hand_stays_on_the_thigh_while_the_torso_moves(scene):
     _, pred, _ = workflow.bake_reach(bpy.context, target="Far", hand="RIGHT", duration=1.2)
     assert np.degrees(np.ptp(pred.theta[:, :2], axis=0)).max() > 15  # the torso really moves
     s = obj.ergoreach.stature
-    rest = convert.mirror_points(rig.rest_point(s))
-    worst = 0.0
+    line = leg_line(obj, "L")
+    worst, slid = 0.0, 0.0
     for f in range(1, len(pred.theta) + 1):
         scene.frame_set(f)
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
         tip = model_point(obj, ev.matrix_world @ ev.pose.bones["hand.L"].tail)
         elbow = model_point(obj, ev.matrix_world @ ev.pose.bones["forearm.L"].head)
-        worst = max(worst, float(np.linalg.norm(tip - rest)))
-        assert tip[2] > rest[2] - 0.01, (f, tip)
+        worst = max(worst, distance_to_polyline(tip, line))
+        slid = max(slid, float(tip[1] - line[0][1]))
         # the elbow beside the torso: farther from its axis (through L5/S1, along the posed
         # torso) than the torso's half depth
         th = pred.theta[f - 1]
@@ -140,6 +169,7 @@ def test_the_resting_hand_stays_on_the_thigh_while_the_torso_moves(scene):
         radial = elbow - np.dot(elbow, axis) * axis
         assert np.linalg.norm(radial) > 0.075 * s, (f, elbow)
     assert worst < 0.02, worst
+    assert slid > 0.02  # it slid forward with the torso
 
 
 def test_the_head_looks_at_the_target_and_can_be_switched_off(scene):
@@ -281,14 +311,7 @@ def test_one_action_with_both_hands_reads_each_reach_on_its_own_arm(scene):
     right = np.array(right)
     np.testing.assert_allclose(right[0, 2:], pr.theta[-1, 2:], atol=1e-5)
     assert np.abs(np.diff(right[:, 3:], axis=0)).max() < math.radians(12)
-    s = obj.ergoreach.stature
     scene.frame_set(second + len(pl.theta) - 1)
     ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
     tip = model_point(obj, ev.matrix_world @ ev.pose.bones["hand.R"].tail)
-    assert np.linalg.norm(tip - rig_rest(s)) < 0.02
-
-
-def rig_rest(stature):
-    from ergoreach.addon import rig
-
-    return rig.rest_point(stature)
+    assert distance_to_polyline(tip, leg_line(obj, "R")) < 0.02

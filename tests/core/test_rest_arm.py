@@ -88,3 +88,29 @@ def test_the_mirrored_range_of_motion():
     back = m.mirrored()
     assert back.lower == pytest.approx(rom.lower) and back.names == rom.names
     assert m.limits_deg[3:] == rom.limits_deg[3:]
+
+
+def test_the_resting_point_slides_along_the_leg_as_the_torso_leans_forward():
+    from core.rest_arm import SLIDE_SHARE, resting_points
+
+    knee = np.array([0.166, 0.39, -0.03])
+    ankle = np.array([0.166, 0.45, -0.40])
+    lean = np.radians(np.column_stack([np.linspace(0.0, -80.0, 9), np.zeros(9)]))
+    pts = resting_points(L, lean, THIGH_POINT, knee, ankle)
+    np.testing.assert_allclose(pts[0], THIGH_POINT, atol=1e-12)  # upright: on the point
+    posture = np.zeros((9, 7))
+    posture[:, :2] = lean
+    ahead = forward_kinematics(L, posture)[:, 2, 1] - forward_kinematics(L, np.zeros(7))[2, 1]
+    # the path length travelled is the share of the shoulder's forward travel (until the ankle)
+    travelled = np.minimum(np.linalg.norm(pts - THIGH_POINT, axis=1), SLIDE_SHARE * ahead)
+    on_thigh = np.linalg.norm(knee - THIGH_POINT)
+    length = np.where(
+        SLIDE_SHARE * ahead <= on_thigh,
+        np.linalg.norm(pts - THIGH_POINT, axis=1),
+        on_thigh + np.linalg.norm(pts - knee, axis=1),
+    )
+    np.testing.assert_allclose(length, SLIDE_SHARE * ahead, atol=1e-9)
+    assert np.all(np.diff(pts[:, 1]) >= -1e-12) and travelled[-1] > 0
+    # leaning back does not move it
+    back = resting_points(L, np.radians([[10.0, 0.0]]), THIGH_POINT, knee, ankle)
+    np.testing.assert_allclose(back[0], THIGH_POINT, atol=1e-12)
