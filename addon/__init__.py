@@ -6,9 +6,29 @@ unregister in reverse.
 
 from __future__ import annotations
 
-from . import assess_ops, bake_ops, command, operators, panels, prefs, properties, trial_ops
+from . import (
+    assess_ops,
+    bake_ops,
+    command,
+    operators,
+    panels,
+    prefs,
+    properties,
+    retarget,
+    trial_ops,
+)
 
-_MODULES = (properties, prefs, operators, trial_ops, bake_ops, panels, assess_ops, command)
+_MODULES = (
+    properties,
+    prefs,
+    operators,
+    trial_ops,
+    bake_ops,
+    panels,
+    assess_ops,
+    retarget,
+    command,
+)
 
 
 def register() -> None:

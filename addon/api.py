@@ -20,10 +20,12 @@ from . import convert, rig, workflow
 __all__ = [
     "ErgoReachError",
     "add_mannequin",
+    "apply_to_character",
     "bake",
     "fit",
     "import_trial",
     "get_limits",
+    "save_bone_map",
     "save_strategy",
     "set_limits",
     "trials",
@@ -117,3 +119,26 @@ def set_limits(limits, mannequin: str | None = None) -> None:
         return
     convert.set_mannequin_rom(obj, rom)
     obj.ergoreach.use_limits = True
+
+
+def apply_to_character(
+    character: str, bone_map: str = "AUTO", mannequin: str | None = None
+) -> dict:
+    """Apply the active (or named) mannequin's baked reach to armature ``character`` with a
+    bone map (``'RIGIFY_METARIG'``, ``'RIGIFY'``, ``'MPFB'``, ``'MIXAMO'``, a saved one, or
+    ``'AUTO'``); see ``retarget.apply_to_character`` for what it returns."""
+    from . import retarget
+
+    return retarget.apply_to_character(bpy.context, character, bone_map, mannequin)
+
+
+def save_bone_map(name: str, bones: dict, switches=(), description: str = "") -> None:
+    """Save a bone map for your characters (``bone_maps.json`` in the user folder): ``bones``
+    maps the roles ``spine``, ``shoulder.R``, ``upper_arm.R``, ``forearm.R``, ``hand.R`` (and
+    ``.L``) to your armature's bone names; ``switches`` are ``{"bone", "property", "value",
+    "side"}`` custom properties the rig needs set (e.g. an IK/FK switch)."""
+    from . import retarget
+
+    retarget.save_bone_map(
+        {"name": name, "bones": bones, "switches": list(switches), "description": description}
+    )
