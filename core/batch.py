@@ -216,13 +216,55 @@ def write_summary_csv(
                 )
 
 
+def _fit_option_names() -> set[str]:
+    """The options :func:`core.fit.fit_weights` passes on to either fitter (``rng`` is set per
+    trial from ``seed``)."""
+    import inspect
+
+    from .fit import anneal, fit_fast
+
+    names = {n for f in (fit_fast, anneal) for n in inspect.signature(f).parameters}
+    return names - {"problem", "criterion", "scenario", "rng"}
+
+
 def run_batch(
-    trials: Sequence[ReachProblem | str | Path], *, out: str | Path | None = None, **options
+    trials: Sequence[ReachProblem | str | Path],
+    *,
+    out: str | Path | None = None,
+    criterion: str = "C1",
+    scenario: Scenario | str | int = "4",
+    method: str = "fast",
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    seed: int = 0,
+    names: Sequence[str] | None = None,
+    trial_options=None,
+    **fit_options,
 ) -> tuple[list[BatchItem], dict[str, dict], list[str]]:
-    """:func:`fit_many` (``options`` go to it), the Table 2 summary, and the summary CSV at
-    ``out`` if given. Returns ``(items, summary, warnings)``: one warning per trial that
-    failed; raises :class:`ErgoReachError` if none could be fitted. Prints nothing."""
-    items = fit_many(trials, **options)
+    """:func:`fit_many` with the same options, all by keyword, then the Table 2 summary and
+    the summary CSV at ``out`` if given. ``fit_options`` go to the fitter (``starts``,
+    ``search``, ...); an unknown one is refused before any fit starts.
+
+    Returns ``(items, summary, warnings)``: one warning per trial that failed; raises
+    :class:`ErgoReachError` if none could be fitted. Prints nothing."""
+    unknown = sorted(set(fit_options) - _fit_option_names())
+    if unknown:
+        raise TypeError(
+            f"run_batch() got unknown option(s) {', '.join(unknown)}; the fitters take "
+            + ", ".join(sorted(_fit_option_names()))
+        )
+    items = fit_many(
+        trials,
+        criterion,
+        scenario,
+        method,
+        jobs=jobs,
+        scheduler=scheduler,
+        seed=seed,
+        names=names,
+        trial_options=trial_options,
+        **fit_options,
+    )
     warnings = [f"{it.name}: {it.error}" for it in items if it.error]
     if all(it.result is None for it in items):
         raise ErgoReachError("no trial could be fitted: " + "; ".join(warnings))

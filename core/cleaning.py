@@ -71,7 +71,9 @@ def fill_gaps(
                 gaps.append(g)
                 unfillable.append(g)
         t = np.flatnonzero(ok)
-        if len(t) >= 2:
+        # A spline through every present sample, built only for a landmark with a gap to fill
+        # (on a long trial it is most of the cleaning's time).
+        if len(t) >= 2 and any(g.landmark == name and g.filled for g in gaps):
             spline = CubicSpline(t, x[ok], axis=0) if len(t) >= 4 else None
             for g in gaps:
                 if g.landmark == name and g.filled:

@@ -10,6 +10,7 @@ import csv
 import io
 import math
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,10 +27,25 @@ from .trials import TrialOptions, prepare_trial
 EXAMPLE_TRIAL = Path(__file__).resolve().parent.parent / "assets" / "example_reach.csv"
 
 
+#: What argparse takes as a value although it starts with '-': a number, or numbers separated by
+#: commas (``--weights -1,2,3,4``, ``--target -0.2,0.4,1e-1``). Its own pattern (Python 3.11)
+#: only knows ``-1`` and ``-.5``, so such values needed ``--weights=-1,2,3,4``.
+_NEGATIVE_VALUES = re.compile(
+    r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?:,\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)*,?$"
+)
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with the project's one-line errors: ``error: ...`` on stderr, status 2."""
+    """argparse with the project's one-line errors: ``error: ...`` on stderr, status 2, and
+    values that start with '-' taken as values when they are numbers (see _NEGATIVE_VALUES)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUES
 
     def error(self, message: str):
+        if "expected one argument" in message:
+            message += " (for a value that starts with '-', write --option=VALUE)"
         self.exit(2, f"error: {self.prog.split()[-1]}: {message}\n")
 
 

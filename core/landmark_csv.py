@@ -10,6 +10,7 @@ import csv
 import io
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +25,15 @@ def _fast_table(lines: list[str], width: int) -> NDArray[np.float64] | None:
     """The numbers of well-formed rows in one vectorised pass (empty cells as NaN), or None
     when anything is unusual: :func:`_exact_table` then says exactly what."""
     text = "".join(lines).rstrip("\r\n")
-    if (
-        any(m in text for m in (",,", ",\n", ",\r", "\n,", ", ", " ,"))
-        or text[:1] == ","
-        or text[-1:] == ","
-    ):
-        text = _EMPTY_CELL.sub("nan", text)  # empty cells are missing samples
+    if " " in text or "\t" in text:
+        text = _EMPTY_CELL.sub("nan", text)  # empty (or blank) cells are missing samples
+    elif "," in (text[:1], text[-1:]) or any(m in text for m in (",,", ",\n", ",\r", "\n,")):
+        # The same without blanks, by plain replacements (the regex takes seconds on 100 MB).
+        # Twice for ",,": a run of n commas has n - 1 empty cells, the first pass fills every
+        # other one.
+        text = text.replace(",,", ",nan,").replace(",,", ",nan,")
+        text = text.replace("\n,", "\nnan,").replace(",\n", ",nan\n").replace(",\r", ",nan\r")
+        text = ("nan" if text[:1] == "," else "") + text + ("nan" if text[-1:] == "," else "")
     try:
         data = np.loadtxt(io.StringIO(text), delimiter=",", dtype=float, ndmin=2, comments=None)
     except ValueError:
@@ -61,18 +65,34 @@ def _exact_table(p: Path, lines: list[str], header: list[str]) -> NDArray[np.flo
     return data
 
 
-def read_landmark_csv(
-    path: str | Path,
-) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
-    """``(times (T,), {name: (T, 3)})`` from a landmark CSV."""
-    p = Path(path)
+def _is_blank(line: str) -> bool:
+    """A line that only looks like a row: nothing but separators and white space (any: tabs,
+    no-break spaces, form feeds, line ends), as the cell-by-cell reader sees it too."""
+    rest = line.strip(" \t\r\n,")  # what a row of numbers is tested with: one call
+    return not rest or (rest[0].isspace() and not rest.replace(",", "").strip())
+
+
+def _whole_file_table(p: Path, width: int) -> NDArray[np.float64] | None:
+    """Every line after the first, parsed by numpy straight from the file (no Python string
+    per line: a large file costs its numbers' memory only), or None when that reader refuses
+    anything (an empty cell, a line of blanks, a word): the line-by-line path then decides."""
     try:
-        with p.open(newline="", encoding="utf-8-sig") as fh:
-            # Blank lines are dropped as they are read (our CSV has no quoted line breaks): a
-            # header and millions of empty lines cost little time and no memory.
-            lines = [line for line in fh if line.strip(" \t\r\n,")]
-        first = next(csv.reader(lines[:1]), None)
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            data = np.loadtxt(
+                p, delimiter=",", skiprows=1, ndmin=2, comments=None, encoding="utf-8-sig"
+            )
+    except (ValueError, OSError, UnicodeDecodeError):
+        return None
+    if data.size == 0:  # numpy skips empty lines: a header and nothing else
+        return np.empty((0, width))
+    return data if data.shape[1] == width else None
+
+
+def _header(p: Path, line: str) -> list[str]:
+    try:
+        first = next(csv.reader([line]), None)
+    except csv.Error as exc:
         raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
     if first is None:
         raise TrialFormatError(f"{p}: the file is empty")
@@ -92,17 +112,47 @@ def read_landmark_csv(
         for ax in "xyz":
             if f"{name}_{ax}" not in columns:
                 raise TrialFormatError(f"{p}: landmark {name} has no column {name}_{ax}")
-    if len(lines) < 2:
-        raise TrialFormatError(f"{p}: the file has a header but no frames")
-    data = _fast_table(lines[1:], len(header))
+    return header
+
+
+def read_landmark_csv(
+    path: str | Path,
+) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
+    """``(times (T,), {name: (T, 3)})`` from a landmark CSV. Lines that only look like rows
+    (spaces, tabs, commas) are skipped, before the header too."""
+    p = Path(path)
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            line = fh.readline()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
+    data = None
+    if not _is_blank(line):
+        # The usual file: the header on its first line and well-formed rows under it.
+        header = _header(p, line)
+        data = _whole_file_table(p, len(header))
     if data is None:
-        data = _exact_table(p, lines[1:], header)
-    if len(data) == 0:
+        try:
+            with p.open(newline="", encoding="utf-8-sig") as fh:
+                # Blank lines are dropped as they are read (our CSV has no quoted line breaks):
+                # a header and millions of empty lines cost little time and no memory.
+                lines = [line for line in fh if not _is_blank(line)]
+        except (OSError, UnicodeDecodeError) as exc:
+            raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
+        if not lines:
+            raise TrialFormatError(f"{p}: the file is empty")
+        header = _header(p, lines[0])
+        if len(lines) > 1:
+            data = _fast_table(lines[1:], len(header))
+            if data is None:
+                data = _exact_table(p, lines[1:], header)
+    if data is None or len(data) == 0:
         raise TrialFormatError(f"{p}: the file has a header but no frames")
     times = data[:, 0]
     if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
         raise TrialFormatError(f"{p}: the time column must be present in every row and increase")
     col = {h: j for j, h in enumerate(header)}
+    names = dict.fromkeys(h[:-2] for h in header[1:])
     marks = {n: data[:, [col[f"{n}_x"], col[f"{n}_y"], col[f"{n}_z"]]] for n in names}
     return times, marks
 

@@ -72,25 +72,34 @@ def _wrap(x: float) -> float:
     return (x + math.pi) % _TWO_PI - math.pi
 
 
+def _pelvis_rotations(
+    r_asis: NDArray[np.float64], l_asis: NDArray[np.float64], vertical: ArrayLike
+) -> NDArray[np.float64]:
+    """Base-frame rotations (T, 3, 3), rows X0, Y0, Z0, from ASIS positions (T, 3) each."""
+    z = np.asarray(vertical, dtype=float)
+    z = z / np.linalg.norm(z)
+    x = r_asis - l_asis
+    x = x - (x @ z)[:, None] * z
+    n = np.linalg.norm(x, axis=1)
+    if np.any(n < 1e-3):
+        where = f" at frame {int(np.argmax(n < 1e-3))}" if len(n) > 1 else ""
+        raise MarkerError(
+            f"the ASIS line is (nearly) vertical or the two ASIS coincide{where}, so the pelvis "
+            "frame is undefined: check the R_ASIS/L_ASIS mapping and the vertical axis"
+        )
+    x = x / n[:, None]
+    y = np.cross(z, x)
+    return np.stack([x, y, np.broadcast_to(z, x.shape)], axis=1)
+
+
 def base_frame_from_pelvis(
     r_asis: ArrayLike, l_asis: ArrayLike, vertical: ArrayLike = (0.0, 0.0, 1.0)
 ) -> BaseFrame:
     """Base frame from the mean ASIS positions (T, 3) or (3,) and the lab's up direction."""
     r = np.atleast_2d(np.asarray(r_asis, dtype=float)).mean(axis=0)
     left = np.atleast_2d(np.asarray(l_asis, dtype=float)).mean(axis=0)
-    z = np.asarray(vertical, dtype=float)
-    z = z / np.linalg.norm(z)
-    x = r - left
-    x = x - np.dot(x, z) * z
-    n = np.linalg.norm(x)
-    if n < 1e-3:
-        raise MarkerError(
-            "the ASIS line is (nearly) vertical or the two ASIS coincide, so the pelvis frame is "
-            "undefined: check the R_ASIS/L_ASIS mapping and the vertical axis"
-        )
-    x = x / n
-    y = np.cross(z, x)
-    return BaseFrame(origin=(r + left) / 2.0, rotation=np.stack([x, y, z]))
+    rotation = _pelvis_rotations(r[None], left[None], vertical)[0]
+    return BaseFrame(origin=(r + left) / 2.0, rotation=rotation)
 
 
 _CHUNK = 1 << 16
@@ -110,155 +119,335 @@ def _all_branch_candidates(u2: NDArray[np.float64], f3: NDArray[np.float64]) -> 
     for b, (a4, a5, sign) in enumerate(((t4, t5, 1.0), (t4 + math.pi, math.pi - t5, -1.0))):
         t6 = np.arcsin(np.clip(-sign * f3[:, 2], -1.0, 1.0))
         t7 = np.arctan2(sign * f3[:, 1], f3[:, 0])
-        out[:, 2 * b] = np.stack([a4, a5, t6, t7], axis=1)
-        out[:, 2 * b + 1] = np.stack([a4, a5, math.pi - t6, t7 + math.pi], axis=1)
+        for i, angles in enumerate(((a4, a5, t6, t7), (a4, a5, math.pi - t6, t7 + math.pi))):
+            for j, angle in enumerate(angles):
+                out[:, 2 * b + i, j] = angle
     return out
+
+
+# Rotations of every frame are (3, 3, T) arrays, entries first: built, multiplied and applied
+# entry by entry on contiguous (T,) rows (numpy's batched 3x3 products and stacks along a last
+# axis of 3 take seconds for a million frames).
+
+
+def _matrices(rows: list[list]) -> NDArray[np.float64]:
+    """(3, 3, T) from three rows of three entries, each (T,) or a number."""
+    n = next(len(e) for row in rows for e in row if np.ndim(e))
+    out = np.empty((3, 3, n))
+    for i, row in enumerate(rows):
+        for j, entry in enumerate(row):
+            out[i, j] = entry
+    return out
+
+
+def _matmul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Frame by frame ``a @ b`` of (3, 3, T) rotations."""
+    return _matrices(
+        [
+            [a[i, 0] * b[0, k] + a[i, 1] * b[1, k] + a[i, 2] * b[2, k] for k in range(3)]
+            for i in range(3)
+        ]
+    )
+
+
+def _apply_transposed(r: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Frame by frame ``r.T @ v``: lab vectors (T, 3) in the frame of rotations (3, 3, T)."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.stack([r[0, i] * x + r[1, i] * y + r[2, i] * z for i in range(3)], axis=1)
 
 
 def _rot01(t1: NDArray[np.float64], t2: NDArray[np.float64]) -> NDArray[np.float64]:
     s1, c1, s2, c2 = np.sin(t1), np.cos(t1), np.sin(t2), np.cos(t2)
-    z = np.zeros_like(t1)
-    # Rows of R01 = Rx(t1) Ry(t2), shape (T, 3, 3).
-    return np.stack(
-        [
-            np.stack([c2, z, s2], -1),
-            np.stack([s1 * s2, c1, -s1 * c2], -1),
-            np.stack([-c1 * s2, s1, c1 * c2], -1),
-        ],
-        axis=1,
-    )
+    # R01 = Rx(t1) Ry(t2).
+    return _matrices([[c2, 0.0, s2], [s1 * s2, c1, -s1 * c2], [-c1 * s2, s1, c1 * c2]])
 
 
 def _rz(t: NDArray[np.float64]) -> NDArray[np.float64]:
-    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], 1)
+    s, c = np.sin(t), np.cos(t)
+    return _matrices([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _r23(t4: NDArray[np.float64], t5: NDArray[np.float64]) -> NDArray[np.float64]:
     s4, c4, s5, c5 = np.sin(t4), np.cos(t4), np.sin(t5), np.cos(t5)
-    z = np.zeros_like(t4)
-    return np.stack(
-        [
-            np.stack([-s5, z, c5], -1),
-            np.stack([s4 * c5, c4, s4 * s5], -1),
-            np.stack([-c4 * c5, s4, -c4 * s5], -1),
-        ],
-        axis=1,
-    )
+    return _matrices([[-s5, 0.0, c5], [s4 * c5, c4, s4 * s5], [-c4 * c5, s4, -c4 * s5]])
 
 
-def _unit(v: NDArray[np.float64], name: str) -> NDArray[np.float64]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    if np.any(n < 1e-6):
-        frame = int(np.argmax(n[:, 0] < 1e-6))
-        raise MarkerError(f"the {name} has zero length at frame {frame}: two landmarks coincide")
-    return v / n
+#: Margins that keep the vectorised pass exact: it takes a frame's choice only when the best
+#: candidate beats the others by more than this (in the squared-angle distance, rad^2) ...
+_CHOICE_MARGIN = 1e-9
+#: ... and every cosine it thresholds (gimbal hold, anchors) is farther than this from its
+#: threshold, so rounding (~1e-15 rad between the two passes) cannot change a decision.
+_THRESHOLD_MARGIN = 1e-9
+#: Frames of the per-frame rule after a frame the vectorised pass could not take.
+_SEQUENTIAL_RUN = 32
+#: Block sizes of the vectorised pass: from the first after a fallback, doubling to the last.
+_BLOCK_MIN, _BLOCK_MAX = 64, 1 << 16
+
+
+def _wrap_array(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return (x + math.pi) % _TWO_PI - math.pi
+
+
+class _BranchChooser:
+    """Chooses each frame's branch among its four candidates and unwraps the angles in time.
+
+    The rule (MODEL.md section 6) is sequential: a frame's choice depends on the chosen
+    angles of the two frames before it and on the last well-determined t4 and t7. It is
+    written once, frame by frame, in :meth:`sequential`. :meth:`run` gives the same angles
+    faster: far from the singular postures the choice cannot change from frame to frame, so
+    a block of frames is computed on the hypothesis that every frame keeps the previous
+    frame's candidate, then each frame's choice is recomputed from those angles, all at once.
+    The block is taken up to the first frame where the recomputed choice differs, is nearly
+    a tie, or is near a threshold (gimbal hold, anchors); from there the per-frame rule runs
+    for :data:`_SEQUENTIAL_RUN` frames. By induction over the frames taken, the result is the
+    per-frame rule's, up to rounding (about 1e-15 rad).
+    """
+
+    def __init__(
+        self,
+        cands: NDArray[np.float64],
+        fixed: NDArray[np.float64],
+        uf: NDArray[np.float64],
+        ref: list[float],
+    ) -> None:
+        self.cands, self.fixed, self.uf = cands, fixed, uf
+        self.out = np.empty((len(cands), 7))
+        self.prev: list[float] = ref
+        self.before: list[float] = ref
+        # Last values of t4 and t7 taken while the markers determined them well.
+        self.anchor4, self.anchor7 = ref[3], ref[6]
+        self.choice = 0  # the candidate the last frame took
+
+    def sequential(self, start: int, stop: int) -> None:
+        """The per-frame rule for frames ``start`` to ``stop - 1``, a chunk at a time (lists
+        are fast to index but large)."""
+        for t0 in range(start, stop, _CHUNK):
+            t1 = min(stop, t0 + _CHUNK)
+            self.out[t0:t1] = self._frames(
+                t0, self.cands[t0:t1].tolist(), self.fixed[t0:t1].tolist()
+            )
+
+    def _frames(self, t0: int, cands: list, fixed: list) -> list[list[float]]:
+        pi, two_pi, cos = math.pi, _TWO_PI, math.cos
+        prev, before, anchor4, anchor7 = self.prev, self.before, self.anchor4, self.anchor7
+        choice = self.choice
+        rows: list[list[float]] = []
+        for k in range(len(cands)):
+            t = t0 + k
+            # The guess the branches are compared with. t5 and t6 by constant velocity: where
+            # the arm passes a singularity it tells "passes through" from "bounces back", which
+            # the previous frame alone cannot. t4 and t7 from their anchors: inside a singular
+            # zone their values are marker noise and must not steer the choice on the way out.
+            if t >= 2:
+                g5, g6 = 2.0 * prev[4] - before[4], 2.0 * prev[5] - before[5]
+            else:
+                g5, g6 = prev[4], prev[5]
+            # Each angle counts as much as the markers determine it: t4 not at all when the
+            # upper arm lies on its axis (cos t5 = 0), t7 not when the forearm lies on its
+            # (cos t6 = 0).
+            c5, c6 = cos(g5), cos(g6)
+            w4, w7 = c5 * c5, c6 * c6
+            best = cands[k][0]
+            best_d = math.inf
+            for i, cand in enumerate(cands[k]):
+                d0 = (cand[0] - anchor4 + pi) % two_pi - pi
+                d1 = (cand[1] - g5 + pi) % two_pi - pi
+                d2 = (cand[2] - g6 + pi) % two_pi - pi
+                d3 = (cand[3] - anchor7 + pi) % two_pi - pi
+                d = w4 * d0 * d0 + d1 * d1 + d2 * d2 + w7 * d3 * d3
+                if d < best_d - 1e-12:
+                    best, best_d, choice = cand, d, i
+            f1, f2, f3_ = fixed[k]
+            b4, b5, b6, b7 = best
+            p1, p2, p3, p4, p5, p6, p7 = prev
+            cur = [
+                p1 + (f1 - p1 + pi) % two_pi - pi,
+                p2 + (f2 - p2 + pi) % two_pi - pi,
+                p3 + (f3_ - p3 + pi) % two_pi - pi,
+                p4 + (b4 - p4 + pi) % two_pi - pi,
+                p5 + (b5 - p5 + pi) % two_pi - pi,
+                p6 + (b6 - p6 + pi) % two_pi - pi,
+                p7 + (b7 - p7 + pi) % two_pi - pi,
+            ]
+            if abs(cos(cur[4])) < _GIMBAL_HOLD:
+                # Gimbal lock: the upper arm lies on the t4 axis, t4 is marker noise. Hold it and
+                # solve the forearm in the frame that gives (the elbow moves by ~l3 * 0.05 * dt4).
+                cur[3] = anchor4
+                f1_, f2_, f3__ = (np.array([v]) for v in fixed[k])
+                r03 = _matmul(_r02(f1_, f2_, f3__), _r23(np.array([cur[3]]), np.array([cur[4]])))
+                r03 = r03[:, :, 0]
+                fx, fy, fz = (r03.T @ self.uf[t]).tolist()
+                t6 = math.asin(max(-1.0, min(1.0, -fz)))
+                t7 = math.atan2(fy, fx)
+                pair = min(
+                    ((t6, t7), (math.pi - t6, t7 + math.pi)),
+                    key=lambda c: _wrap(c[0] - prev[5]) ** 2 + _wrap(c[1] - prev[6]) ** 2,
+                )
+                cur[5] = prev[5] + _wrap(pair[0] - prev[5])
+                cur[6] = prev[6] + _wrap(pair[1] - prev[6])
+            rows.append(cur)
+            if abs(cos(cur[4])) > _WELL_DETERMINED:
+                anchor4 = cur[3]
+            if abs(cos(cur[5])) > _WELL_DETERMINED:
+                anchor7 = cur[6]
+            before, prev = prev, cur
+        self.prev, self.before, self.anchor4, self.anchor7 = prev, before, anchor4, anchor7
+        self.choice = choice
+        return rows
+
+    def run(self) -> NDArray[np.float64]:
+        """All frames: vectorised blocks where they are exact, the per-frame rule elsewhere."""
+        n = len(self.cands)
+        t = min(n, 2)  # the first two frames have no velocity guess
+        self.sequential(0, t)
+        size = _BLOCK_MIN
+        while t < n:
+            stop = min(n, t + size)
+            taken = self._block(t, stop)
+            t += taken
+            if t < stop:
+                run_to = min(n, t + _SEQUENTIAL_RUN)
+                self.sequential(t, run_to)
+                t, size = run_to, _BLOCK_MIN
+            else:
+                size = min(2 * size, _BLOCK_MAX)
+        return self.out
+
+    def _block(self, start: int, stop: int) -> int:
+        """Frames ``start`` to ``stop - 1`` on the hypothesis that each keeps the previous
+        frame's candidate; returns how many of them (from ``start``) the per-frame rule would
+        also give, and takes those into ``out`` and the state."""
+        two_pi = _TWO_PI
+        cands = self.cands[start:stop]  # (B, 4, 4)
+        raw = np.concatenate([self.fixed[start:stop], cands[:, self.choice]], axis=1)  # (B, 7)
+        prev, before = np.array(self.prev), np.array(self.before)
+        # Unwrapped in time: cur = raw + 2 pi K with integer K, the way the per-frame rule
+        # steps by the wrapped difference from the frame before.
+        first = prev + _wrap_array(raw[0] - prev)
+        steps = (np.diff(raw, axis=0) + math.pi) / two_pi
+        jumps = np.floor(steps)
+        k0 = np.round((first - raw[0]) / two_pi)
+        turns = np.concatenate([k0[None], k0 - np.cumsum(jumps, axis=0)])
+        cur = raw + two_pi * turns
+        cur[0] = first
+        ambiguous = np.concatenate(
+            [[False], np.any(np.abs(steps - np.round(steps)) < _THRESHOLD_MARGIN, axis=1)]
+        )
+        # The state each frame's choice is made from: the two frames before and the anchors.
+        p = np.concatenate([prev[None], cur[:-1]])
+        b = np.concatenate([before[None], prev[None], cur[:-2]])[: len(cur)]
+        g5, g6 = 2.0 * p[:, 4] - b[:, 4], 2.0 * p[:, 5] - b[:, 5]
+        cos5, cos6 = np.abs(np.cos(cur[:, 4])), np.abs(np.cos(cur[:, 5]))
+        anchor4 = self._anchor(cur[:, 3], cos5 > _WELL_DETERMINED, self.anchor4)
+        anchor7 = self._anchor(cur[:, 6], cos6 > _WELL_DETERMINED, self.anchor7)
+        w4, w7 = np.cos(g5) ** 2, np.cos(g6) ** 2
+        d0 = _wrap_array(cands[:, :, 0] - anchor4[:-1, None])
+        d1 = _wrap_array(cands[:, :, 1] - g5[:, None])
+        d2 = _wrap_array(cands[:, :, 2] - g6[:, None])
+        d3 = _wrap_array(cands[:, :, 3] - anchor7[:-1, None])
+        d = w4[:, None] * d0 * d0 + d1 * d1 + d2 * d2 + w7[:, None] * d3 * d3  # (B, 4)
+        ranked = np.sort(d, axis=1)
+        bad = (
+            (np.argmin(d, axis=1) != self.choice)
+            | (ranked[:, 1] - ranked[:, 0] <= _CHOICE_MARGIN)
+            | (cos5 < _GIMBAL_HOLD + _THRESHOLD_MARGIN)
+            | (np.abs(cos5 - _WELL_DETERMINED) < _THRESHOLD_MARGIN)
+            | (np.abs(cos6 - _WELL_DETERMINED) < _THRESHOLD_MARGIN)
+            | ambiguous
+        )
+        taken = int(np.argmax(bad)) if bad.any() else len(cur)
+        if taken:
+            self.out[start : start + taken] = cur[:taken]
+            self.before = (cur[taken - 2] if taken >= 2 else prev).tolist()
+            self.prev = cur[taken - 1].tolist()
+            self.anchor4 = float(anchor4[taken])
+            self.anchor7 = float(anchor7[taken])
+        return taken
+
+    @staticmethod
+    def _anchor(
+        values: NDArray[np.float64], determined: NDArray[np.bool_], incoming: float
+    ) -> NDArray[np.float64]:
+        """(B + 1,) the anchor each frame of a block is compared with, and the one after it:
+        the last ``values`` where ``determined``, before the frame; ``incoming`` before any."""
+        idx = np.where(determined, np.arange(len(values)), -1)
+        last = np.concatenate([[-1], np.maximum.accumulate(idx)])
+        return np.where(last >= 0, values[np.maximum(last, 0)], incoming)
+
+
+_SEGMENT_NAMES = (
+    "torso (L5/S1 to suprasternale)",
+    "clavicle (suprasternale to acromion)",
+    "upper arm (acromion to elbow)",
+    "forearm (elbow to wrist)",
+)
+
+
+def _r02(t1: NDArray[np.float64], t2: NDArray[np.float64], t3: NDArray[np.float64]) -> NDArray:
+    """(3, 3, T): frame [2] (after t1, t2, t3) in the base frame."""
+    return _matmul(_rot01(t1, t2), _rz(t3))
+
+
+def _geometry(units: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+    """From unit segment vectors (T, 4, 3) (torso, clavicle, upper arm, forearm): the branch
+    candidates (T, 4, 4) of :func:`_all_branch_candidates`, t1..t3 (T, 3) and the angle
+    between torso and clavicle (T,), rad."""
+    ut, uc, uu, uf = units[:, 0], units[:, 1], units[:, 2], units[:, 3]
+    t2 = np.arcsin(np.clip(ut[:, 0], -1.0, 1.0))
+    t1 = np.arctan2(-ut[:, 1], ut[:, 2])
+    c1 = _apply_transposed(_rot01(t1, t2), uc)  # clavicle in frame [1]
+    t3 = np.arctan2(c1[:, 1], c1[:, 0])
+    torso_clavicle = np.arccos(np.clip(np.sum(ut * uc, axis=1), -1.0, 1.0))
+    r02 = _r02(t1, t2, t3)
+    u2 = _apply_transposed(r02, uu)
+    t5p = np.arcsin(np.clip(-u2[:, 0], -1.0, 1.0))
+    t4p = np.arctan2(u2[:, 1], -u2[:, 2])
+    f3 = _apply_transposed(_matmul(r02, _r23(t4p, t5p)), uf)
+    return _all_branch_candidates(u2, f3), np.stack([t1, t2, t3], axis=1), torso_clavicle
 
 
 def angles_from_joints(
-    joints: ArrayLike, start: ArrayLike | None = None
+    joints: ArrayLike, start: ArrayLike | None = None, *, sequential: bool = False
 ) -> tuple[NDArray[np.float64], Linkage]:
     """Angles (T, 7) rad and the mean linkage from joint centres (T, 5, 3) in the base frame.
 
     ``start`` (7,) is the posture the first frame's branch is chosen against (default zeros).
+    ``sequential=True`` chooses every frame's branch with the per-frame rule alone (the
+    reference the default, mostly vectorised, pass is tested against; same angles to 1e-12
+    rad, slower: about 10 us a frame).
     """
     p = np.asarray(joints, dtype=float)
     if p.ndim != 3 or p.shape[1:] != (5, 3):
         raise MarkerError(f"joint centres must have shape (T, 5, 3), got {p.shape}")
-    torso = p[:, 1] - p[:, 0]
-    clav = p[:, 2] - p[:, 1]
-    upper = p[:, 3] - p[:, 2]
-    fore = p[:, 4] - p[:, 3]
-    ut = _unit(torso, "torso (L5/S1 to suprasternale)")
-    uc = _unit(clav, "clavicle (suprasternale to acromion)")
-    uu = _unit(upper, "upper arm (acromion to elbow)")
-    uf = _unit(fore, "forearm (elbow to wrist)")
-    t2 = np.arcsin(np.clip(ut[:, 0], -1.0, 1.0))
-    t1 = np.arctan2(-ut[:, 1], ut[:, 2])
-    r01 = _rot01(t1, t2)
-    c1 = np.einsum("tji,tj->ti", r01, uc)  # clavicle in frame [1]
-    t3 = np.arctan2(c1[:, 1], c1[:, 0])
-    alpha = float(np.mean(np.arccos(np.clip(np.sum(ut * uc, axis=1), -1.0, 1.0))))
-    r02 = r01 @ _rz(t3)
-    u2 = np.einsum("tji,tj->ti", r02, uu)
-    t5p = np.arcsin(np.clip(-u2[:, 0], -1.0, 1.0))
-    t4p = np.arctan2(u2[:, 1], -u2[:, 2])
-    r03 = r02 @ _r23(t4p, t5p)
-    f3 = np.einsum("tji,tj->ti", r03, uf)
-
-    ref = [0.0] * 7 if start is None else [float(v) for v in np.asarray(start, dtype=float)]
-    prev = before = ref
-    # Last values of t4 and t7 taken while the markers determined them well.
-    anchor4, anchor7 = ref[3], ref[6]
-    # The four branch candidates of every frame at once (_all_branch_candidates), as lists:
-    # the loop below only chooses among them, frame by frame.
-    all_cands = _all_branch_candidates(u2, f3)
-    all_fixed = np.stack([t1, t2, t3], axis=1)
-    pi, two_pi, cos = math.pi, _TWO_PI, math.cos
-    rows: list[list[float]] = []
-    cands: list[list[list[float]]] = []
-    fixed: list[list[float]] = []
-    for t in range(len(p)):
-        if t % _CHUNK == 0:  # Python lists are fast to index but large: a chunk at a time
-            cands = all_cands[t : t + _CHUNK].tolist()
-            fixed = all_fixed[t : t + _CHUNK].tolist()
-        k = t % _CHUNK
-        # The guess the branches are compared with. t5 and t6 by constant velocity: where the
-        # arm passes a singularity it tells "passes through" from "bounces back", which the
-        # previous frame alone cannot. t4 and t7 from their anchors: inside a singular zone
-        # their values are marker noise and must not steer the choice on the way out.
-        if t >= 2:
-            g5, g6 = 2.0 * prev[4] - before[4], 2.0 * prev[5] - before[5]
-        else:
-            g5, g6 = prev[4], prev[5]
-        # Each angle counts as much as the markers determine it: t4 not at all when the upper
-        # arm lies on its axis (cos t5 = 0), t7 not when the forearm lies on its (cos t6 = 0).
-        c5, c6 = cos(g5), cos(g6)
-        w4, w7 = c5 * c5, c6 * c6
-        best = cands[k][0]
-        best_d = math.inf
-        for cand in cands[k]:
-            d0 = (cand[0] - anchor4 + pi) % two_pi - pi
-            d1 = (cand[1] - g5 + pi) % two_pi - pi
-            d2 = (cand[2] - g6 + pi) % two_pi - pi
-            d3 = (cand[3] - anchor7 + pi) % two_pi - pi
-            d = w4 * d0 * d0 + d1 * d1 + d2 * d2 + w7 * d3 * d3
-            if d < best_d - 1e-12:
-                best, best_d = cand, d
-        f1, f2, f3_ = fixed[k]
-        b4, b5, b6, b7 = best
-        p1, p2, p3, p4, p5, p6, p7 = prev
-        cur = [
-            p1 + (f1 - p1 + pi) % two_pi - pi,
-            p2 + (f2 - p2 + pi) % two_pi - pi,
-            p3 + (f3_ - p3 + pi) % two_pi - pi,
-            p4 + (b4 - p4 + pi) % two_pi - pi,
-            p5 + (b5 - p5 + pi) % two_pi - pi,
-            p6 + (b6 - p6 + pi) % two_pi - pi,
-            p7 + (b7 - p7 + pi) % two_pi - pi,
-        ]
-        if abs(cos(cur[4])) < _GIMBAL_HOLD:
-            # Gimbal lock: the upper arm lies on the t4 axis, t4 is marker noise. Hold it and
-            # solve the forearm in the frame that gives (the elbow moves by ~l3 * 0.05 * dt4).
-            cur[3] = anchor4
-            r03 = r02[t] @ _r23(np.array([cur[3]]), np.array([cur[4]]))[0]
-            fx, fy, fz = (r03.T @ uf[t]).tolist()
-            t6 = math.asin(max(-1.0, min(1.0, -fz)))
-            t7 = math.atan2(fy, fx)
-            pair = min(
-                ((t6, t7), (math.pi - t6, t7 + math.pi)),
-                key=lambda c: _wrap(c[0] - prev[5]) ** 2 + _wrap(c[1] - prev[6]) ** 2,
+    n = len(p)
+    # Segment lengths (4, T): torso, clavicle, upper arm, forearm.
+    lengths = np.empty((4, n))
+    for a in range(0, n, _CHUNK):
+        lengths[:, a : a + _CHUNK] = np.linalg.norm(np.diff(p[a : a + _CHUNK], axis=1), axis=2).T
+    for name, row in zip(_SEGMENT_NAMES, lengths):
+        if np.any(row < 1e-6):
+            frame = int(np.argmax(row < 1e-6))
+            raise MarkerError(
+                f"the {name} has zero length at frame {frame}: two landmarks coincide"
             )
-            cur[5] = prev[5] + _wrap(pair[0] - prev[5])
-            cur[6] = prev[6] + _wrap(pair[1] - prev[6])
-        rows.append(cur)
-        if abs(cos(cur[4])) > _WELL_DETERMINED:
-            anchor4 = cur[3]
-        if abs(cos(cur[5])) > _WELL_DETERMINED:
-            anchor7 = cur[6]
-        before, prev = prev, cur
-    out = np.array(rows, dtype=float).reshape(len(p), 7)
-    l1, l2, l3, l4 = (float(np.mean(np.linalg.norm(v, axis=1))) for v in (torso, clav, upper, fore))
+    # The geometry a chunk of frames at a time: its temporaries stay small (and in cache).
+    cands = np.empty((n, 4, 4))
+    fixed = np.empty((n, 3))
+    uf = np.empty((n, 3))
+    torso_clavicle = np.empty(n)
+    for a in range(0, n, _CHUNK):
+        units = np.diff(p[a : a + _CHUNK], axis=1) / lengths[:, a : a + _CHUNK].T[:, :, None]
+        cands[a : a + _CHUNK], fixed[a : a + _CHUNK], torso_clavicle[a : a + _CHUNK] = _geometry(
+            units
+        )
+        uf[a : a + _CHUNK] = units[:, 3]
+    alpha = float(np.mean(torso_clavicle))
+    ref = [0.0] * 7 if start is None else [float(v) for v in np.asarray(start, dtype=float)]
+    chooser = _BranchChooser(cands, fixed, uf, ref)
+    if sequential:
+        chooser.sequential(0, n)
+    out = chooser.out if sequential else chooser.run()
+    l1, l2, l3, l4 = (float(np.mean(row)) for row in lengths)
     return out, Linkage(l1, l2, l3, l4, alpha=alpha)
 
 
@@ -315,11 +504,11 @@ def angles_from_landmarks(
     if mode == "trial":
         joints = np.stack([frame.to_base(mid)] + [frame.to_base(arrays[k]) for k in order], axis=1)
     else:
-        rows = []
-        for t in range(n):
-            ft = base_frame_from_pelvis(arrays["R_ASIS"][t], arrays["L_ASIS"][t], vertical)
-            rows.append(np.stack([ft.to_base(mid[t])] + [ft.to_base(arrays[k][t]) for k in order]))
-        joints = np.stack(rows)
+        # One base frame per frame, origin the frame's ASIS midpoint: all frames at once.
+        rot = _pelvis_rotations(arrays["R_ASIS"], arrays["L_ASIS"], vertical)
+        joints = np.zeros((n, 5, 3))
+        for j, k in enumerate(order, start=1):
+            joints[:, j] = np.einsum("tij,tj->ti", rot, arrays[k] - mid)
     # L5/S1 is the base origin by definition; measure from it.
     joints[:, 0] = 0.0
     theta, linkage = angles_from_joints(joints, start)

@@ -297,8 +297,10 @@ def read_trc(path: str | Path) -> Trial:
     """An OpenSim TRC file (tab- or comma-separated). Units from the header; a header that
     announces more frames than the file holds gives a warning."""
     p = Path(path)
-    rows = _sniff_rows(p)
-    if len(rows) < 5 or not rows[0] or not rows[0][0].startswith("PathFileType"):
+    # No line of a TRC header is blank: lines that look blank (white space, separators) go,
+    # wherever they are.
+    rows = [r for r in _sniff_rows(p) if any(r)]
+    if len(rows) < 5 or not rows[0][0].startswith("PathFileType"):
         raise _fail(p, "not a TRC file (the first line must start with PathFileType)")
     keys, vals = rows[1], rows[2]
     head = {k: v for k, v in zip(keys, vals) if k}
@@ -313,8 +315,7 @@ def read_trc(path: str | Path) -> Trial:
     labels = [c for c in names_row[2:] if c]
     if n_markers and len(labels) != n_markers:
         raise _fail(p, f"the header says {n_markers} markers, the name line has {len(labels)}")
-    # Data start after the X1/Y1/Z1 line and any blank line.
-    body = [r for r in rows[5:] if any(c for c in r)]
+    body = rows[5:]  # after the X1/Y1/Z1 line
     if not body:
         raise _fail(p, "the file has a header but no frames")
     data = _floats(p, body, 5, 3 * len(labels), 2)
@@ -362,9 +363,10 @@ def read_csv(path: str | Path) -> Trial:
     """A CSV: our landmark CSV (``time, NAME_x, NAME_y, NAME_z`` in metres) or a Vicon export."""
     p = Path(path)
     rows = _sniff_rows(p, head=True)  # what kind of CSV: its first lines are enough
-    if not rows or not any(rows[0]):
-        raise _fail(p, "the file is empty")
-    if rows[0][0] == "Trajectories" or any(r and r[0] == "Trajectories" for r in rows[:50]):
+    rows = [r for r in rows if any(r)]  # lines that look blank (white space, separators)
+    if not rows:
+        raise _fail(p, "the file is empty (or holds only blank lines)")
+    if any(r[0] == "Trajectories" for r in rows[:50]):
         return read_vicon_csv(p, _sniff_rows(p))
     from .landmark_csv import read_landmark_csv
 

@@ -70,8 +70,11 @@ def find_reaches(
     out: list[Segment] = []
     taken = np.zeros(len(v), bool)
     order = np.argsort(v)[::-1]
+    lowest_peak = peak_fraction * v.max()
     for peak in order:
-        if taken[peak] or v[peak] < peak_fraction * v.max():
+        if v[peak] < lowest_peak:
+            break  # the order is by falling speed: no later frame can be a peak
+        if taken[peak]:
             continue
         level = fraction * v[peak]
         s = peak

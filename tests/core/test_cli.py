@@ -250,3 +250,33 @@ def test_cli_batch_writes_a_summary(tmp_path, capsys):
     )
     assert "median" in capsys.readouterr().out and out.exists()
     assert cli(["fit", str(EXAMPLE_TRIAL), "--scenario", "0,1"]) == 2
+
+
+def test_values_that_start_with_a_minus_need_no_equals_sign(tmp_path, capsys):
+    """``--weights -1,2,3,4`` and ``--target -0.2,0.4,1e-1`` are values, as with ``=``."""
+    pred = tmp_path / "pred.csv"
+    for argv in (["--weights", "-1,2,3,4"], ["--weights=-1,2,3,4"]):
+        assert main(["predict", str(EXAMPLE_TRIAL), *argv, "--out", str(pred)]) == 2
+        err = capsys.readouterr().err
+        assert "weights must be positive" in err and "expected one argument" not in err
+    out = tmp_path / "reach.csv"
+    assert main(["reach", "--target", "-0.2,0.4,1e-1", "--out", str(out)]) == 0
+    assert out.exists()
+    capsys.readouterr()
+    # A value that is not numbers still says how to give it.
+    with pytest.raises(SystemExit) as exc:
+        main(["predict", str(EXAMPLE_TRIAL), "--weights", "-x", "--out", str(pred)])
+    assert exc.value.code == 2 and "write --option=VALUE" in capsys.readouterr().err
+
+
+def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_path):
+    from core.batch import run_batch
+
+    with pytest.raises(TypeError):
+        run_batch([EXAMPLE_TRIAL], "C1")  # the options are keyword-only
+    with pytest.raises(TypeError, match="startz"):
+        run_batch([EXAMPLE_TRIAL], startz=2, jobs=1)
+    items, summary, warnings = run_batch(
+        [EXAMPLE_TRIAL], criterion="C3", method="fast", jobs=1, starts=1, names=["one"]
+    )
+    assert [it.name for it in items] == ["one"] and not warnings and "all" in summary

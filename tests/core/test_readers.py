@@ -331,3 +331,94 @@ def test_zero_frame_and_all_nan_files(tmp_path):
     write_trc(trc, 50, {"A": np.zeros((0, 3))})
     with pytest.raises(TrialFormatError, match="no frames"):
         read_trial(trc)
+
+
+# --- lines that look blank, and the landmark CSV's three paths ------------------------------
+
+BLANK_LOOKING = ["\n", "   \n", "\t\n", ",,,,\n", " , ,\t\n", "\r\n", " \r\n", "\u00a0\n", "\x0c\n"]
+
+
+def test_lines_that_look_blank_are_skipped_in_a_landmark_csv(tmp_path):
+    """White space (any kind) and separators only: skipped before the header, between rows
+    and at the end, and the frames read are those of the clean file."""
+    theta, marks = synthetic_landmarks()
+    clean = tmp_path / "clean.csv"
+    write_landmark_csv(clean, np.arange(len(theta)) / 25.0, marks)
+    want = read_trial(clean).positions
+    lines = clean.read_text().splitlines(keepends=True)
+    for i, blank in enumerate(BLANK_LOOKING):
+        for where in (0, 1, 7, len(lines)):
+            p = tmp_path / f"blank{i}_{where}.csv"
+            p.write_text("".join(lines[:where] + [blank, blank] + lines[where:]), encoding="utf-8")
+            got = read_trial(p)
+            np.testing.assert_array_equal(got.positions, want, err_msg=f"{blank!r} at {where}")
+
+
+def test_a_csv_of_only_blank_looking_lines(tmp_path):
+    empty = tmp_path / "empty.csv"
+    empty.write_text("".join(BLANK_LOOKING) * 3, encoding="utf-8")
+    with pytest.raises(TrialFormatError, match="empty"):
+        read_trial(empty)
+    header_only = tmp_path / "header.csv"
+    header_only.write_text("time,A_x,A_y,A_z\n" + "".join(BLANK_LOOKING) * 3, encoding="utf-8")
+    with pytest.raises(TrialFormatError, match="header but no frames"):
+        read_trial(header_only)
+
+
+def test_lines_that_look_blank_are_skipped_in_a_trc(tmp_path):
+    _, marks = synthetic_landmarks(10)
+    clean = tmp_path / "clean.trc"
+    write_trc(clean, 50, marks)
+    want = read_trial(clean).positions
+    lines = clean.read_text().splitlines(keepends=True)
+    for where in (0, 2, 5, 8):  # before the header, inside it, before and among the frames
+        p = tmp_path / f"blank{where}.trc"
+        p.write_text("".join(lines[:where] + ["  \t \n", "\t\t\t\n"] + lines[where:]))
+        np.testing.assert_array_equal(read_trial(p).positions, want, err_msg=str(where))
+
+
+def test_landmark_csv_reads_the_same_by_every_path(tmp_path):
+    """The whole-file reader (a clean file), the vectorised line reader (a blank line) and the
+    cell-by-cell one (a quoted cell) give the same numbers; empty cells are missing."""
+    theta, marks = synthetic_landmarks(12)
+    clean = tmp_path / "clean.csv"
+    write_landmark_csv(clean, np.arange(len(theta)) / 25.0, marks)
+    lines = clean.read_text().splitlines(keepends=True)
+    want = read_trial(clean).positions
+    blank = tmp_path / "blank.csv"
+    blank.write_text("".join(lines[:3] + [" \n"] + lines[3:]))
+    quoted = tmp_path / "quoted.csv"
+    cells = lines[4].rstrip("\n").split(",")
+    quoted.write_text("".join(lines[:4] + [",".join(f'"{c}"' for c in cells) + "\n"] + lines[5:]))
+    for p in (blank, quoted):
+        np.testing.assert_array_equal(read_trial(p).positions, want, err_msg=p.name)
+    gap = tmp_path / "gap.csv"
+    cells[1:4] = ["", " ", "nan"]
+    gap.write_text("".join(lines[:4] + [",".join(cells) + "\n"] + lines[5:]))
+    got = read_trial(gap).positions
+    assert np.all(np.isnan(got[3, 0])) and np.isfinite(np.delete(got, 3, axis=0)).all()
+    np.testing.assert_array_equal(np.delete(got, 3, axis=0), np.delete(want, 3, axis=0))
+    bad = tmp_path / "bad.csv"
+    cells[5] = "abc"
+    bad.write_text("".join(lines[:4] + [",".join(cells) + "\n"] + lines[5:]))
+    with pytest.raises(TrialFormatError, match="row 5.*'abc' is not a number"):
+        read_trial(bad)
+
+
+def test_empty_cells_without_blanks_are_missing_samples(tmp_path):
+    """Runs of empty cells at the start, inside and at the end of rows (the replacement path
+    that has no spaces to handle) read like the cell-by-cell reader."""
+    from core.landmark_csv import _exact_table, _fast_table
+
+    header = "time,A_x,A_y,A_z,B_x,B_y,B_z\n"
+    rows = ["0,,,,4,5,6\n", "1,1,,,,,\n", "2,1,2,3,,5,\n", "3,,2,,4,,6\r\n", "4,1,2,3,4,5,6"]
+    fast = _fast_table(rows, 7)
+    exact = _exact_table(tmp_path / "x.csv", rows, header.strip().split(","))
+    np.testing.assert_array_equal(fast, exact)
+    assert np.isnan(fast).sum() == 13
+    path = tmp_path / "gaps.csv"
+    path.write_text(header + "".join(rows))
+    t = read_trial(path)
+    # A sample with any coordinate missing is missing (all three NaN).
+    missing = np.isnan(fast[:, 1:].reshape(5, 2, 3)).any(axis=2)
+    assert t.frames == 5 and np.array_equal(np.isnan(t.positions).all(axis=2), missing)
