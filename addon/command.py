@@ -14,13 +14,13 @@ from pathlib import Path
 
 import bpy
 
-from ..core.cli import number
+from ..core.cli import Parser, number
 from ..core.errors import ErgoReachError
 from . import convert, render, workflow
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="blender -b [FILE] --command ergoreach", description=__doc__.splitlines()[0]
     )
     sub = ap.add_subparsers(dest="sub", required=True)

@@ -230,6 +230,9 @@ def test_command_line_bakes_with_the_left_hand(scene, capsys):
     assert rc == 0
     out = capsys.readouterr().out
     assert "left hand" in out
+    # a value that starts with '-' needs no '=' (world -x is the subject's right here)
+    assert command.main(["bake", "--target", "-0.35,-0.45,0.75", "--hand", "auto"]) == 0
+    assert "left hand" not in capsys.readouterr().out
 
 
 def write_left_arm_c3d(path):
