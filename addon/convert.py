@@ -146,6 +146,24 @@ def angle_table(hand: str = "RIGHT"):
     return ANGLE_CHANNELS if hand == "RIGHT" else ANGLE_CHANNELS_LEFT
 
 
+#: The rig version of :func:`rig.build_mannequin` from which the left arm is the mirrored chain.
+MIRRORED_LEFT_RIG = 2
+
+
+def has_mirrored_left(obj) -> bool:
+    """Whether mannequin ``obj``'s left arm is the right one mirrored (rigs built before it
+    had a left arm resting on the thigh, with other bone frames)."""
+    return int(obj.ergoreach.rig_version) >= MIRRORED_LEFT_RIG
+
+
+def require_mirrored_left(obj) -> None:
+    if not has_mirrored_left(obj):
+        raise ErgoReachError(
+            f"{obj.name} was made before mannequins had a left arm that can reach: add a new "
+            "mannequin (Add > Armature > Seated Mannequin) to use the left hand"
+        )
+
+
 def other_hand(hand: str) -> str:
     return "LEFT" if hand == "RIGHT" else "RIGHT"
 
@@ -210,7 +228,8 @@ def sync_limit_constraints(obj) -> None:
     if obj.pose is None:
         return
     on = bool(p.use_limits)
-    for table in (ANGLE_CHANNELS, ANGLE_CHANNELS_LEFT):
+    tables = (ANGLE_CHANNELS, ANGLE_CHANNELS_LEFT) if has_mirrored_left(obj) else (ANGLE_CHANNELS,)
+    for table in tables:
         # the shared torso carries the limits once, in the body's (right-arm model's) signs
         chosen = CONSTRAINED_ANGLES if table is ANGLE_CHANNELS else ARM_CONSTRAINED
         for i in chosen:
@@ -540,17 +559,21 @@ def angle_channels(theta: np.ndarray, hand: str = "RIGHT", arm_only: bool = Fals
     return out
 
 
-def gaze_channels(pitch_yaw: np.ndarray, share: float = 0.5):
-    """Channels turning the neck and the head by (pitch, yaw) (T, 2) rad of
-    ``core.rest_arm.gaze_angles``, ``share`` of it on the neck and the rest on the head. Their
-    bones' X points to the subject's left (a look up is a turn about -X) and Y up the neck."""
+def gaze_channels(pitch_yaw: np.ndarray):
+    """Channels turning the neck by the yaw and tilting the head by the pitch of (pitch, yaw)
+    (T, 2) rad of ``core.rest_arm.gaze_angles`` (yaw about the neck, then pitch about the head's
+    base: the two compose exactly). Their bones' X points to the subject's left (a look up is a
+    turn about -X) and Y up the neck."""
     py = np.asarray(pitch_yaw, dtype=float)
-    out = []
-    for bone, part in ((ids.NECK, share), (ids.HEAD, 1.0 - share)):
-        path = f'pose.bones["{bone}"].rotation_euler'
-        out.append((path, 0, -part * py[:, 0], bone))
-        out.append((path, 1, part * py[:, 1], bone))
-    return out
+    neck = f'pose.bones["{ids.NECK}"].rotation_euler'
+    head = f'pose.bones["{ids.HEAD}"].rotation_euler'
+    zero = np.zeros(len(py))
+    return [
+        (neck, 0, zero, ids.NECK),
+        (neck, 1, py[:, 1], ids.NECK),
+        (head, 0, -py[:, 0], ids.HEAD),
+        (head, 1, zero, ids.HEAD),
+    ]
 
 
 def location_channels(points: np.ndarray):

@@ -84,6 +84,12 @@ class ERGOREACH_PG_object(bpy.types.PropertyGroup):
     is_mannequin: BoolProperty(
         name="Is Mannequin", default=False, description="This armature is an ErgoReach mannequin"
     )
+    rig_version: IntProperty(
+        name="Rig Version",
+        default=0,
+        description="How the mannequin's rig was built (2 and later: a mirrored left-arm chain "
+        "that can reach)",
+    )
     stature: FloatProperty(name="Stature (m)", default=1.75, description="Standing height, metres")
     sex: EnumProperty(
         name="Sex", items=SEX_ITEMS, default="MALE", description="Segment proportions by sex"

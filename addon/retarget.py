@@ -235,7 +235,7 @@ def _solve_and_key(context, man, man_action, record, obj, bmap, chain, hand):
         result = core_retarget.retarget_reach(
             joints, theta0, path_char, weights, grip=str(record.get("grip", "PALM")),
             hand_length=hand_len, closed_loop=bool(record.get("closed_loop", True)),
-            limits=convert.mannequin_rom(man),
+            limits=convert.mannequin_rom(man, hand),  # the mirrored table for a left hand
         )  # fmt: skip
     except ErgoReachError as exc:
         raise ErgoReachError(f"{obj.name} ({bmap.name} bones): {exc}") from None
@@ -244,6 +244,9 @@ def _solve_and_key(context, man, man_action, record, obj, bmap, chain, hand):
     channels = _rotation_channels(obj, [chain[r] for r in roles], local_rot, basis)
     channels += _switch_channels(obj, bmap, hand, count)
     created: list = []
+    ad = obj.animation_data
+    before = ad.action if ad is not None else None
+    kept = before.use_fake_user if before is not None else False
     try:
         action = convert.write_action(obj, f"{obj.name} reach", start, channels)
         created.append(action)
@@ -260,6 +263,9 @@ def _solve_and_key(context, man, man_action, record, obj, bmap, chain, hand):
         evaluated = _evaluated_grip_error(context, obj, chain, end, path_world[-1], result, unit)
     except Exception:
         rig.remove_blocks(created)
+        if before is not None:  # the character shows its own action again, as it was
+            convert.assign_action(obj, before)
+            before.use_fake_user = kept
         raise
     return action, result, hand_from, evaluated
 

@@ -100,8 +100,8 @@ def _layout(linkage: Linkage, stature: float, seat_height: float) -> tuple[float
 #: Where the resting arm's fingertips lie: on top of the thigh, 0.8 of the way to the knee
 #: (shares of stature, in the arm's own model frame; the thigh of :func:`_layout`).
 REST_ON_THIGH = (0.095, -0.02 + 0.8 * THIGH, -0.07 + 0.042 + 0.012)
-#: The eye above the suprasternale, share of stature (the gaze's origin).
-EYE_ABOVE_SUPRASTERNALE = NECK + 0.55 * HEAD
+#: The eye above the head's base (the neck's top), share of stature (the gaze's origin).
+EYE_ABOVE_HEAD_BASE = 0.55 * HEAD
 
 
 def rest_point(stature: float) -> np.ndarray:
@@ -270,6 +270,7 @@ def build_mannequin(
         obj.scale = (1.0 / convert.metres_per_unit(context.scene),) * 3
         props = obj.ergoreach
         props.is_mannequin = True
+        props.rig_version = convert.MIRRORED_LEFT_RIG
         props.stature, props.sex, props.seat_height, props.pelvis_height = (
             stature,
             sex,

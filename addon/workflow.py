@@ -138,6 +138,8 @@ def import_trial(
         W = convert.up_to_z(prepared.landmarks.vertical)
         start = scene.frame_start
         hand = trial_hand(prepared.landmarks.side)
+        if hand == "LEFT" and target is not None:
+            convert.require_mirrored_left(target)
         bf = reach.base_frame
         root = _landmark_empties(context, name, prepared, W, start, created, hand)
         if target is None:
@@ -188,7 +190,11 @@ def arm_channels(obj, theta, hand: str, rate: float | None = None):
     other arm starts from its current pose and settles onto the thigh in :data:`SETTLE_S`."""
     from ..core.paths import minimum_jerk_profile
 
+    if hand == "LEFT":
+        convert.require_mirrored_left(obj)
     other = convert.other_hand(hand)
+    if other == "LEFT" and not convert.has_mirrored_left(obj):  # an older rig: its left arm
+        return convert.angle_channels(theta, hand)  # stays as it was built
     k = convert.body_scale(obj)
     rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * k,
                            obj.ergoreach.seat_height * k, convert.torso_for(other, theta, hand),
@@ -606,6 +612,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     )
     check_frames(start, len(pred.theta))
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
+    if old is not None and convert.has_mirrored_left(obj):
+        _key_hand_of_older_frames(obj, old)
     scene.frame_set(start)  # the other arm settles from its pose here
     channels = arm_channels(obj, pred.theta, hand, rate)
     if opts.gaze:
@@ -614,8 +622,9 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
 
         real = convert.torso_for("RIGHT", pred.theta, hand)
         posture = np.column_stack([real, np.zeros((len(real), 5))])
+        size = obj.ergoreach.stature * scale
         look = gaze_angles(body, posture, _gaze_points(seen, len(pred.theta), opts, rate),
-                           rig.EYE_ABOVE_SUPRASTERNALE * obj.ergoreach.stature * scale, rate)  # fmt: skip
+                           rig.NECK * size, rig.EYE_ABOVE_HEAD_BASE * size, rate)  # fmt: skip
         channels += convert.gaze_channels(look)
     if pred.limit_state is not None:
         convert.ensure_limit_properties(obj)
@@ -641,6 +650,23 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     return action, pred, described
 
 
+def _key_hand_of_older_frames(obj, action) -> None:
+    """An action written without the per-frame reaching hand (older versions, hand-keyed or
+    imported ones) gets it over its frames first, from the hand it says it moves: a reach of
+    the other hand appended to it must not make its earlier frames read as that hand's."""
+    if any(
+        fc.data_path == f'["{convert.REACHING_HAND_KEY}"]' for fc in convert.read_fcurves(action)
+    ):
+        return
+    if not convert.read_fcurves(action):
+        return
+    start, end = (int(round(v)) for v in action.frame_range)
+    convert.ensure_hand_property(obj)
+    convert.write_action(obj, action.name, start,
+                         convert.hand_channel(convert.action_hand(action), end - start + 1),
+                         replace=action)  # fmt: skip
+
+
 #: What the last bake into an action did, stored on it (``action[convert.BAKE_KEY]``,
 #: ``"ergoreach_bake"``): the hand (``'RIGHT'``/``'LEFT'``), its first frame and
 #: frame count, the grip, the weights (a held angle's as ``convert.HELD_WEIGHT``), closed loop,
@@ -661,6 +687,10 @@ def _reach_path(context, obj, opts: BakeOptions, L, rate: float):
         return at if hand == "RIGHT" else convert.mirror_points(at)
 
     hand = opts.hand
+    if hand == "AUTO" and not convert.has_mirrored_left(obj):
+        hand = "RIGHT"  # an older rig's left arm cannot reach
+    if hand == "LEFT":
+        convert.require_mirrored_left(obj)
     if opts.source == "TRIAL":
         if hand == "AUTO":
             hand = trial_hand(find_trial(context.scene, opts.trial).side)

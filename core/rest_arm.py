@@ -101,17 +101,27 @@ def gaze_angles(
     linkage: Linkage,
     theta: ArrayLike,
     target: ArrayLike,
-    eye_above_suprasternale: float,
+    neck: float,
+    eye_above_head_base: float,
     rate: float,
     time_constant: float = GAZE_TIME_CONSTANT_S,
 ) -> NDArray[np.float64]:
     """Head (pitch, yaw) (T, 2) rad relative to the torso for postures ``theta`` (T, 7) looking
-    at ``target`` (3,) or (T, 3) (model frame), from an eye ``eye_above_suprasternale`` m up the
-    torso axis. The head follows the direction with a critically damped lag of
-    ``time_constant`` s from looking straight ahead, within :data:`GAZE_PITCH_DEG` and
-    :data:`GAZE_YAW_DEG`. Not part of the paper's model: it moves no other joint."""
+    at ``target`` (3,) or (T, 3) (model frame). The neck (``neck`` m up the torso axis from the
+    suprasternale) turns by the yaw about the torso axis, the head then tilts by the pitch about
+    its base, and the eye sits ``eye_above_head_base`` m up the head: the angles put the eye's
+    line of sight through the target (:func:`looking_direction`). The line of sight follows in
+    the world with a critically damped lag of ``time_constant`` s from straight ahead (the head
+    steadies it against the torso's motion), led by twice that (the eyes go first, so the lag
+    of a steady turn is made up), and the angles stay within
+    :data:`GAZE_PITCH_DEG` and :data:`GAZE_YAW_DEG` (a target behind does not flip the yaw from
+    one limit to the other). Not part of the paper's model: it moves no other joint."""
     th = np.atleast_2d(np.asarray(theta, dtype=float))
     tgt = np.broadcast_to(np.asarray(target, dtype=float), (len(th), 3))
+    if not (math.isfinite(float(rate)) and float(rate) > 0.0):
+        raise ValueError(f"rate must be a positive number of frames per second, got {rate!r}")
+    if not np.all(np.isfinite(tgt)):
+        raise ValueError("the gaze target must be finite in every frame")
     s1, c1 = np.sin(th[:, 0]), np.cos(th[:, 0])
     s2, c2 = np.sin(th[:, 1]), np.cos(th[:, 1])
     zero = np.zeros_like(s1)
@@ -124,29 +134,61 @@ def gaze_angles(
         ],
         axis=-1,
     )
-    eye = (linkage.l1 + eye_above_suprasternale) * r01[:, :, 2]
-    d = np.einsum("tji,tj->ti", r01, tgt - eye)  # the direction in torso axes
-    wanted = np.stack(
+    base = (linkage.l1 + neck) * r01[:, :, 2]
+    d_base = np.einsum("tji,tj->ti", r01, tgt - base)  # from the head's base, torso axes
+    pitch, yaw = np.zeros(len(th)), np.zeros(len(th))
+    for _ in range(6):  # the eye moves with the head's tilt: a few fixed-point rounds
+        sp, cp = np.sin(pitch), np.cos(pitch)
+        up = np.stack([sp * np.sin(yaw), -sp * np.cos(yaw), cp], axis=-1)
+        d = d_base - eye_above_head_base * up
+        pitch = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
+        yaw = np.unwrap(np.arctan2(-d[:, 0], d[:, 1]))
+    # The head steadies its line of sight in the world (it follows the direction of the target,
+    # not the torso's motion): the lag acts on the world pitch and yaw of the line of sight,
+    # from straight ahead of the first frame's torso, and the angles are relative to the torso
+    # again at the end.
+    world = np.einsum("tij,tj->ti", r01, looking_direction(np.column_stack([pitch, yaw])))
+    angles = np.column_stack(
         [
-            np.clip(np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])), *np.radians(GAZE_PITCH_DEG)),
-            np.clip(np.arctan2(-d[:, 0], d[:, 1]), *np.radians(GAZE_YAW_DEG)),
-        ],
-        axis=-1,
+            np.arcsin(np.clip(world[:, 2], -1.0, 1.0)),
+            np.unwrap(np.arctan2(-world[:, 0], world[:, 1])),
+        ]
     )
+    ahead = r01[0][:, 1]
+    x = np.array([math.asin(max(-1.0, min(1.0, ahead[2]))), math.atan2(-ahead[0], ahead[1])])
+    x[1] += 2 * math.pi * round((angles[0, 1] - x[1]) / (2 * math.pi))
     dt = 1.0 / float(rate)
     omega = 1.0 / max(float(time_constant), dt)
     # Exact discretisation of x'' = w^2 (u - x) - 2 w x' for a held u over one step.
     e = math.exp(-omega * dt)
-    out = np.zeros_like(wanted)
-    x = np.zeros(2)
+    followed = np.zeros_like(angles)
     v = np.zeros(2)
+    # The eyes lead: the follow takes the direction 2 time constants ahead, the lag of a
+    # critically damped follow behind a steady turn, so that it arrives with the hand.
+    lead = int(round(2.0 * float(time_constant) * float(rate)))
     for t in range(len(th)):
-        u = wanted[t]
+        u = angles[min(t + lead, len(th) - 1)]
         a, b = x - u, v + omega * (x - u)
         x = u + (a + b * dt) * e
         v = (v - omega * b * dt) * e
-        out[t] = x
-    return out
+        followed[t] = x
+    cp = np.cos(followed[:, 0])
+    line = np.stack(
+        [-cp * np.sin(followed[:, 1]), cp * np.cos(followed[:, 1]), np.sin(followed[:, 0])], axis=-1
+    )
+    rel = np.einsum("tji,tj->ti", r01, line)
+    out = np.stack(
+        [
+            np.arcsin(np.clip(rel[:, 2], -1.0, 1.0)),
+            np.unwrap(np.arctan2(-rel[:, 0], rel[:, 1])),
+        ],
+        axis=-1,
+    )
+    lo, hi = (
+        np.radians([GAZE_PITCH_DEG[0], GAZE_YAW_DEG[0]]),
+        np.radians([GAZE_PITCH_DEG[1], GAZE_YAW_DEG[1]]),
+    )
+    return np.clip(out, lo, hi)
 
 
 def looking_direction(pitch_yaw: ArrayLike) -> NDArray[np.float64]:

@@ -144,11 +144,13 @@ class RangeOfMotion:
 
     def mirrored(self) -> RangeOfMotion:
         """The table in the left arm's model, the right-arm model mirrored (x -> -x): there the
-        torso's side bend θ2 counts the other way, so its limits swap and negate; θ3 turns the
-        left shoulder (forward is still positive) and the arm's angles mean the same on either
-        side. Mirroring twice gives the table back."""
+        torso's side bend θ2 and its twist θ3 count the other way (θ3 > 0 brings the left
+        shoulder forward: a twist to the right), so their limits swap and negate, and keep
+        meaning the same body motion; the arm's angles mean the same on either side. Mirroring
+        twice gives the table back."""
         lo, hi = list(self.lower), list(self.upper)
-        lo[1], hi[1] = -self.upper[1], -self.lower[1]
+        for i in (1, 2):
+            lo[i], hi[i] = -self.upper[i], -self.lower[i]
         names = list(self.names)
         names[1] = (self.names[1][1], self.names[1][0])
         names[2] = (_swap_sides(self.names[2][0]), _swap_sides(self.names[2][1]))

@@ -191,10 +191,10 @@ def test_the_head_looks_at_the_target_and_can_be_switched_off(scene):
     )
     to_goal = np.array(goal.location) - eye
     angle = math.degrees(math.acos(np.dot(forward, to_goal) / np.linalg.norm(to_goal)))
-    assert angle < 6.0, angle
-    # it turned left and looked down (a look down is a turn about the bone's +X, its left)
-    neck = obj.pose.bones["neck"].rotation_euler
-    assert neck[1] > math.radians(5) and neck[0] > math.radians(5)
+    assert angle < 2.0, angle  # the eyes lead; 1.1 deg seen
+    # the neck turned left, the head looked down (a turn about the bone's +X, its left)
+    neck, head_rot = obj.pose.bones["neck"].rotation_euler, obj.pose.bones["head"].rotation_euler
+    assert neck[1] > math.radians(5) and head_rot[0] > math.radians(5)
     # off: the head keeps its pose
     obj.pose.bones["neck"].rotation_euler = (0.0, 0.0, 0.0)
     obj.pose.bones["head"].rotation_euler = (0.0, 0.0, 0.0)
@@ -318,3 +318,42 @@ def test_one_action_with_both_hands_reads_each_reach_on_its_own_arm(scene):
     ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
     tip = model_point(obj, ev.matrix_world @ ev.pose.bones["hand.R"].tail)
     assert distance_to_polyline(tip, leg_line(obj, "R")) < 0.02
+
+
+def test_a_mannequin_from_before_the_left_chain_keeps_its_left_arm(scene):
+    """Rigs built before the mirrored left arm (rig version 0 in their files) cannot reach with
+    the left hand: LEFT is refused with what to do, AUTO takes the right hand, and a bake
+    leaves their left arm alone."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    assert obj.ergoreach.rig_version == convert.MIRRORED_LEFT_RIG
+    obj.ergoreach.rig_version = 0  # as read from an older file
+    add_target(scene, "L", tuple(convert.model_to_world(obj, [-0.35, 0.45, 0.20])))
+    before = len(bpy.data.actions)
+    with pytest.raises(Exception, match="add a new mannequin"):
+        workflow.bake_reach(bpy.context, target="L", hand="LEFT")
+    assert len(bpy.data.actions) == before
+    action, _, _ = workflow.bake_reach(bpy.context, target="L", hand="AUTO")
+    assert convert.action_hand(action) == "RIGHT"
+    paths = {fc.data_path for fc in convert.read_fcurves(action)}
+    assert not any("upper_arm.L" in p or "forearm.L" in p for p in paths)
+
+
+def test_appending_to_an_action_without_the_hand_channel_keeps_its_frames_on_their_arm(scene):
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "R", tuple(convert.model_to_world(obj, [0.35, 0.45, 0.20])))
+    add_target(scene, "L", tuple(convert.model_to_world(obj, [-0.35, 0.45, 0.20])))
+    action, pr, _ = workflow.bake_reach(bpy.context, target="R", hand="RIGHT", frame_start=1)
+    bag = convert._channel_fcurves(obj, action)  # as an action from an older version
+    bag.remove(next(fc for fc in bag if convert.REACHING_HAND_KEY in fc.data_path))
+    second = len(pr.theta) + 5
+    workflow.bake_reach(bpy.context, target="L", hand="LEFT", frame_start=second, replace=True)
+    frames, theta = convert.action_angles(action)
+    np.testing.assert_allclose(theta[frames == len(pr.theta)][0], pr.theta[-1], atol=1e-5)

@@ -46,30 +46,47 @@ def test_the_resting_fingertips_stay_on_their_point_within_the_limits():
 
 def test_the_head_looks_where_it_can_and_stops_at_the_necks_limits():
     rng = np.random.default_rng(7)
-    eye = 0.2
+    neck, eye = 0.09, 0.12
     for _ in range(100):
         t1, t2 = np.radians(rng.uniform(-40, 10)), np.radians(rng.uniform(-25, 25))
         posture = np.zeros((40, 7))
         posture[:, 0], posture[:, 1] = t1, t2
         target = rng.uniform([-0.8, -0.3, -0.4], [0.8, 0.9, 1.2])
-        look = gaze_angles(L, posture, target, eye, rate=25.0)
+        look = gaze_angles(L, posture, target, neck, eye, rate=25.0)
         assert np.all(np.degrees(look[:, 0]) >= GAZE_PITCH_DEG[0] - 1e-9)
         assert np.all(np.degrees(look[:, 0]) <= GAZE_PITCH_DEG[1] + 1e-9)
         assert np.all(np.degrees(np.abs(look[:, 1])) <= GAZE_YAW_DEG[1] + 1e-9)
-        R = torso_axes(t1, t2)
-        want = target - (L.l1 + eye) * R[:, 2]
-        want /= np.linalg.norm(want)
-        got = R @ looking_direction(look[-1:])[0]
-        inside = np.all(np.abs(look[-1]) < np.radians([44.0, 59.0]))
-        if inside:  # settled after 1.6 s: looking at it
+        pitch, yaw = look[-1]
+        inside = abs(pitch) < np.radians(44.0) and abs(yaw) < np.radians(59.0)
+        if inside:  # settled after 1.6 s: the eye's line of sight passes through the target
+            R = torso_axes(t1, t2)
+            up = np.array([math.sin(pitch) * math.sin(yaw), -math.sin(pitch) * math.cos(yaw),
+                           math.cos(pitch)])  # fmt: skip
+            eye_at = (L.l1 + neck) * R[:, 2] + eye * (R @ up)
+            want = (target - eye_at) / np.linalg.norm(target - eye_at)
+            got = R @ looking_direction(look[-1:])[0]
             assert math.degrees(math.acos(min(1.0, float(got @ want)))) < 0.1
+
+
+def test_the_gaze_checks_its_input_and_does_not_flip_behind():
+    posture = np.zeros((30, 7))
+    with pytest.raises(ValueError, match="rate"):
+        gaze_angles(L, posture, [0, 1, 0], 0.09, 0.12, rate=0.0)
+    with pytest.raises(ValueError, match="finite"):
+        gaze_angles(L, posture, [0, np.nan, 0], 0.09, 0.12, rate=25.0)
+    # a target passing behind the head from the left to the right: the yaw stays at one limit
+    xs = np.linspace(-0.05, 0.05, 30)
+    target = np.column_stack([xs, np.full(30, -0.6), np.full(30, 0.7)])
+    yaw = np.degrees(gaze_angles(L, posture, target, 0.09, 0.12, rate=25.0)[:, 1])
+    assert np.all(yaw >= -1e-6) or np.all(yaw <= 1e-6), yaw
+    assert abs(yaw[-1]) == pytest.approx(60.0)
 
 
 def test_the_gaze_is_damped_from_straight_ahead():
     """A critically damped follow: it starts straight ahead, never overshoots, and is within 5%
     of the direction after about 4.7 time constants."""
     posture = np.zeros((50, 7))
-    look = gaze_angles(L, posture, [-0.3, 0.4, 0.0], 0.2, rate=100.0, time_constant=0.1)
+    look = gaze_angles(L, posture, [-0.3, 0.4, 0.0], 0.09, 0.0, rate=100.0, time_constant=0.1)
     yaw = look[:, 1]
     final = math.atan2(0.3, 0.4)
     assert abs(yaw[0]) < final * 0.1
@@ -80,11 +97,15 @@ def test_the_gaze_is_damped_from_straight_ahead():
 
 
 def test_the_mirrored_range_of_motion():
-    rom = default_rom().with_limits_deg(1, -20, 30)
+    rom = default_rom().with_limits_deg(1, -20, 30).with_limits_deg(2, -45, 10)
     m = rom.mirrored()
     assert m.limits_deg[1] == pytest.approx([-30, 20])
     assert m.names[1] == (rom.names[1][1], rom.names[1][0])
-    assert "left shoulder forward (torso twist right)" == m.names[2][1]
+    # a twist to the left limited to 10 deg stays 10 deg for the left arm, where it is θ3 < 0
+    assert rom.names[2][1].endswith("(torso twist left)")
+    assert m.limits_deg[2] == pytest.approx([-10, 45])
+    assert m.names[2] == ("left shoulder back (torso twist left)",
+                          "left shoulder forward (torso twist right)")  # fmt: skip
     back = m.mirrored()
     assert back.lower == pytest.approx(rom.lower) and back.names == rom.names
     assert m.limits_deg[3:] == rom.limits_deg[3:]
