@@ -20,9 +20,7 @@ from . import convert, render, workflow
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = Parser(
-        prog="blender -b [FILE] --command ergoreach", description=__doc__.splitlines()[0]
-    )
+    ap = Parser(prog="blender -b [FILE] --command ergoreach", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="sub", required=True)
     b = sub.add_parser("bake", help="bake reaches to targets, save the .blend, optionally render")
     b.add_argument("--mannequin", help="mannequin object (default: the only or active one)")
