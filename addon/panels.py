@@ -63,7 +63,7 @@ class ERGOREACH_PT_mannequin(_Sidebar, bpy.types.Panel):
                     icon="INFO",
                 )
         box = layout.box()
-        box.label(text="Angles (right-hand rule, not clinical signs)")
+        box.label(text="Right arm's angles (right-hand rule, not clinical signs)")
         for i in range(1, 8):
             box.prop(p, f"theta{i}")
         box = layout.box()
