@@ -151,7 +151,7 @@ def apply_to_character(context, character: str, bone_map: str = AUTO,
     starts from the mannequin's first-frame angles and follows the same world-space hand path
     (its start blended from the character's hand), with the bake's weights, grip and range of
     motion (the mannequin's). Returns ``{"action", "character", "bone_map", "hand", "frames",
-    "reached", "missing_mm", "evaluated_mm", "hand_length_from", "grip_offset_m", "linkage",
+    "theta" (the character's angles, T x 7, in the reaching hand's model), "reached", "missing_mm", "evaluated_mm", "hand_length_from", "grip_offset_m", "linkage",
     "warnings"}``: ``missing_mm``
     how far (mm) the grip point stops from the path's end in the model, ``evaluated_mm`` the
     same measured on the posed rig. On a refusal nothing is made or changed."""
@@ -185,6 +185,7 @@ def apply_to_character(context, character: str, bone_map: str = AUTO,
         "bone_map": bmap.name,
         "hand": hand,
         "frames": len(result.prediction.theta),
+        "theta": result.prediction.theta,
         "reached": bool(missing <= REACH_TOLERANCE_M),
         "missing_mm": missing * 1000.0,
         "evaluated_mm": evaluated * 1000.0,

@@ -338,23 +338,35 @@ def test_a_saved_bone_map_from_the_user_folder(scene, monkeypatch, tmp_path):
 
 
 def test_a_left_hand_reach_uses_the_left_chain_mirrored(scene, rigify_file):
-    """A bake record of the left hand (the right-hand bake's record with its path mirrored
-    x -> -x in the mannequin's model frame) is followed by the character's left hand."""
+    """A real left-hand bake, on a mannequin whose side bend to the left is limited to 5 deg,
+    is followed by the character's left hand, within the same (mirrored) limits."""
+    import math
+
     from ergoreach.addon import convert
 
     meta = load(scene, rigify_file, {"metarig"})["metarig"]
-    man, _ = baked_mannequin(scene)
+    goal_model = np.array([-0.45, 0.40, 0.15])  # far to the left: the torso wants to bend left
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin()
+    man = bpy.context.object
+    man.ergoreach.limit_lower[1] = math.radians(-5.0)
+    t = bpy.data.objects.new("Target", None)
+    scene.collection.objects.link(t)
+    t.location = tuple(convert.model_to_world(man, goal_model))
+    assert bpy.ops.ergoreach.bake_reach(source="TARGET", target="Target", hand="LEFT",
+                                        allow_clamp=True) == {"FINISHED"}  # fmt: skip
+    goal = np.array(t.location)
     seat(meta, "spine", man)
-    action = man.animation_data.action
-    record = action[convert.BAKE_KEY].to_dict()
-    path = np.array(record["path"]).reshape(-1, 3) * [-1.0, 1.0, 1.0]
-    record["hand"], record["path"] = "LEFT", path.ravel().tolist()
-    action[convert.BAKE_KEY] = record
-    goal = convert.model_to_world(man, path[-1])
     res = apply(meta, "RIGIFY_METARIG")
-    assert res["reached"] and res["hand"] == "LEFT"
-    err = grip_error(meta, "forearm.L", "hand.L", res["grip_offset_m"], goal, 26)
-    assert err < TOLERANCE_M and err < 1e-3
+    assert res["hand"] == "LEFT"
+    # the body's left bend stays within 5 deg: in the left hand's mirrored model that is
+    # theta2 <= +5 deg
+    rom = convert.mannequin_rom(man, "LEFT")
+    assert math.degrees(rom.upper[1]) == pytest.approx(5.0)
+    assert np.degrees(res["theta"][:, 1]).max() <= 5.0 + 1e-6
+    if res["reached"]:
+        err = grip_error(meta, "forearm.L", "hand.L", res["grip_offset_m"], goal, 26)
+        assert err < TOLERANCE_M and err < 1e-3
     # the right arm stays as it was
     keys = {fc.data_path for fc in convert.read_fcurves(meta.animation_data.action)}
     assert not any(".R" in k for k in keys) and any("hand.L" in k for k in keys)

@@ -123,18 +123,15 @@ def test_retarget_says_how_far_short_a_small_body_stops():
     assert any("out of reach" in w for w in res.warnings)
 
 
-def test_mirrored_left_arm_is_the_right_arm_model():
-    """A left chain mirrored (x -> -x) is a right-arm linkage; the left hand's path mirrored
-    gives the same angles as the right hand's."""
+def test_a_body_like_the_model_re_solves_to_the_models_own_prediction():
+    """The character's joints of the model's own linkage: the retargeted reach is the closed-loop
+    prediction itself. (The left hand is the same solve in the mirrored frame; the Blender test
+    bakes a real left-hand reach.)"""
     L = Linkage.from_stature(1.75)
     theta0 = np.array(SEATED_POSTURE)
     right = forward_kinematics(L, theta0)
-    left = right * np.array([-1.0, 1.0, 1.0])
     path = minimum_jerk_path(right[4], [0.3, 0.4, 0.3], 1.0, 25)
     a = rt.retarget_reach(right, theta0, path, np.ones(7), grip="wrist")
-    b = rt.retarget_reach(left @ rt.MIRROR, theta0, (path * [-1.0, 1.0, 1.0]) @ rt.MIRROR,
-                          np.ones(7), grip="wrist")  # fmt: skip
-    assert np.allclose(a.prediction.theta, b.prediction.theta, atol=1e-12)
     direct = predict(L, theta0, path, np.ones(7), closed_loop=True)
     assert np.allclose(a.prediction.theta, direct.theta, atol=1e-12)
 
