@@ -962,6 +962,8 @@ ABANDON, ABANDON_AFTER = 1.5, 3
 #: A start that ended apart from the best and within this fraction of it makes the criterion
 #: rugged (see fit_fast).
 RUGGED = 0.25
+#: More of the cheap starts' ends solved on a rugged criterion, before the population search.
+RUGGED_STARTS = 5
 #: The population search on a rugged criterion: members, generations.
 DE_POPULATION, DE_GENERATIONS = 64, 20
 #: Distinct members of the last generation the local solve continues from.
@@ -1100,6 +1102,26 @@ class _MultiStart:
         rival = any(_apart(x, best_x) and v <= best_v * (1 + RUGGED) for v, x in self.results)
         return rival or (len(self.results) > 1 and self.agreeing() < 2)
 
+    def flat(self, tolerance: float = 0.02) -> bool:
+        """The best basin is flat where a neighbour may hide: another start within
+        ``tolerance`` of the best shares the work out differently (segment shares more than 5
+        points apart), or doubling or halving a weight barely moves the criterion (the same
+        tests as the result's identifiability notes, here before the last search)."""
+        fo = self.fo
+        best_v, best_x = self.best()
+        sc = fo.sc
+        shares = []
+        for v, x in self.results:
+            if v <= best_v * (1 + tolerance) + 1e-9:
+                w7 = sc.weights7(fo.weights(x))
+                shares.append(segment_percent(w7 / np.min(w7[np.isfinite(w7)])))
+        if len(shares) > 1 and np.nanmax(np.ptp(np.array(shares), axis=0)) > 5.0:
+            return True
+        steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * math.log(2.0)
+        moved = np.clip(best_x + steps, fo.lo, fo.hi)
+        change = (fo.screen(moved) - best_v).reshape(2, fo.k).max(axis=0)
+        return bool(np.any(change < max(SENSITIVITY_DEG, 0.01 * best_v)))
+
     def settle(self) -> None:
         """Solve fully the loose starts that ended close in value but apart from the best: one
         of them may lie in a better basin."""
@@ -1125,7 +1147,15 @@ class _MultiStart:
         if self.stopped:
             return
         self.settle()
-        if search == "global" or (search == "auto" and self.rugged()):
+        if search == "global" or (search == "auto" and (self.rugged() or self.flat())):
+            # A rugged criterion: more of the cheap starts' ends are solved first (the basins
+            # are many and narrow), then the population search.
+            taken = [x for _, x in self.results]
+            more = _distinct_seeds(Xb[order], Vb[order], RUGGED_STARTS, taken)
+            self.stopped = self.local(more)
+            if self.stopped:
+                return
+            self.settle()
             self.local_best = self.best()[0]
             # Rounds of the population search, each seeded with the best found so far, while
             # a round still improves on the last by more than AGREEMENT (real recordings).

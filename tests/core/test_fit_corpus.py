@@ -4,7 +4,7 @@ The problems come from ``bench/fit_corpus.py`` (seeded: synthetic reaches with m
 and the shared real recordings); the reference values are the best of a 30-start fit and two
 2000-iteration annealings, computed once by that script (``out/fit_corpus_refs.json``). These
 are the problems where the fit before the exact-derivative rewrite ended far above the best
-(problem 137: 7 times) and those the rewrite first missed. The whole corpus (504 problems) is
+(problem 137: 7 times) and those the rewrite first missed. The whole corpus (494 problems) is
 ``python bench/fit_corpus.py``.
 """
 
@@ -31,6 +31,9 @@ HARD = {
     435: 0.8956728179920528,
     273: 2.8487517002938456,
     200: 3.8752561874751263,
+    # the two the default still missed (flat basins the check did not call rugged)
+    281: 0.24744621631425168,
+    440: 0.6126003099393776,
 }
 REAL = {"real/tennis/right-default/seg4/25Hz": 21.1475470208485}
 
