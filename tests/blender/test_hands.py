@@ -237,7 +237,8 @@ def test_command_line_bakes_with_the_left_hand(scene, capsys):
 
 def write_left_arm_c3d(path):
     """The paper's synthetic reach done with the left arm: every marker reflected through the
-    pelvis' sagittal plane, the arm's labels L_..., the two ASIS swapped."""
+    pelvis' sagittal plane (the pelvis turned in the lab), the arm's labels L_..., the two ASIS
+    swapped."""
     from ergoreach.core import Linkage, protocol_paths
     from ergoreach.core.markers import BaseFrame
     from ergoreach.core.synthetic import landmarks_from_angles, synthetic_reach
@@ -246,13 +247,15 @@ def write_left_arm_c3d(path):
     L = Linkage.from_stature(1.75)
     reach = synthetic_reach(L, protocol_paths(L, 1.2, 25.0)[0].path, [3, 1, 1.5, 1])
     origin = np.array([0.2, -0.3, 0.55])
-    marks = landmarks_from_angles(L, reach.theta, BaseFrame(origin, np.diag([-1.0, -1.0, 1.0])))
+    c, s = math.cos(0.6), math.sin(0.6)  # the pelvis turned 0.6 rad in the lab
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag([-1.0, -1.0, 1.0])
+    marks = landmarks_from_angles(L, reach.theta, BaseFrame(origin, turn))
     mirror = {"R_ASIS": "L_ASIS", "L_ASIS": "R_ASIS", "R_ACROMION": "L_ACROMION",
               "R_ELBOW": "L_ELBOW", "R_WRIST": "L_WRIST"}  # fmt: skip
+    normal = turn[0]  # the body's left-right axis in the lab (base = turn (lab - origin))
     out = {}
     for k, v in marks.items():
-        w = v.copy()
-        w[:, 0] = 2.0 * origin[0] - w[:, 0]
+        w = v - 2.0 * ((v - origin) @ normal)[:, None] * normal
         out[mirror.get(k, k)] = w
     write_c3d(path, 25.0, out)
     return out
