@@ -393,6 +393,17 @@ def action_angles(action, hand: str | None = None) -> tuple[np.ndarray, np.ndarr
     return frames, theta
 
 
+def action_gaze(action, frames) -> np.ndarray | None:
+    """The head's (pitch, yaw) (T, 2) rad relative to the torso at ``frames``, from the neck's
+    and head's keys of :func:`gaze_channels`; None when ``action`` keys no gaze."""
+    by = {(fc.data_path, fc.array_index): fc for fc in read_fcurves(action)}
+    yaw = by.get((f'pose.bones["{ids.NECK}"].rotation_euler', 1))
+    pitch = by.get((f'pose.bones["{ids.HEAD}"].rotation_euler', 0))
+    if yaw is None or pitch is None:
+        return None
+    return np.array([[-pitch.evaluate(float(f)), yaw.evaluate(float(f))] for f in frames])
+
+
 def zone_property(joint: str) -> str:
     """The mannequin's custom property keying one joint's posture zone (0, 1, 2) per frame."""
     return "ergoreach_zone_" + joint.replace(" ", "_")

@@ -840,7 +840,8 @@ def assess_action(context, obj, action=None):
     if action is None:
         raise ErgoReachError(f"{obj.name} has no action to assess: bake a reach or import a trial")
     frames, theta = convert.action_angles(action)
-    result = assess(mannequin_linkage(obj), theta, scene_rate(context.scene))
+    head = convert.action_gaze(action, frames)  # the gaze's keys score the neck
+    result = assess(mannequin_linkage(obj), theta, scene_rate(context.scene), head=head)
     convert.ensure_assessment_properties(obj)
     active = obj.animation_data.action if obj.animation_data else None
     convert.write_action(

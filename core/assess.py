@@ -23,7 +23,9 @@ frames (MODEL.md sections 1-2), in degrees:
 RULA (McAtamney & Corlett 1993) needs more than the model has: wrist, wrist twist, neck, legs,
 muscle use and force are :class:`RulaDefaults`, with the defaults of a seated reach (wrist
 neutral, no twist, neck 1, seated with feet supported, no static or repeated muscle use, no
-load). The model's clavicle does not elevate, so "shoulder raised" is an input too.
+load). The model's clavicle does not elevate, so "shoulder raised" is an input too. Where the
+head's pose is known (a bake's gaze, ``core.rest_arm.gaze_angles``: pitch and yaw relative to
+the torso), the neck is scored from it instead (:func:`neck_score`).
 """
 
 from __future__ import annotations
@@ -203,8 +205,29 @@ _C = np.array([[rula.table_c(c, d) for d in range(1, 8)] for c in range(1, 9)])
 _LEVEL = np.array([0] + [rula.action_level(g) for g in range(1, 8)])
 
 
-def rula_scores(angles: BodyAngles, defaults: RulaDefaults | None = None) -> Rula:
-    """RULA for every frame of ``angles`` (vectorised)."""
+#: Neck pitch (deg, up positive) above which the neck counts as "in extension" (RULA gives no
+#: number; ours, like UPRIGHT_DEG for the trunk).
+NECK_EXTENSION_DEG = 5.0
+
+
+def neck_score(pitch_yaw: ArrayLike) -> NDArray[np.int64]:
+    """RULA's neck score per frame from the head's (pitch, yaw) (T, 2) rad relative to the
+    torso (pitch > 0 looks up, as theta1 > 0 leans back): flexion 0-10 deg 1, 10-20 deg 2,
+    over 20 deg 3, in extension (over :data:`NECK_EXTENSION_DEG`) 4; +1 when twisted (yaw over
+    :data:`TWIST_DEG`). The model has no neck side bend."""
+    py = np.degrees(np.atleast_2d(np.asarray(pitch_yaw, dtype=float)))
+    flexion = -py[:, 0]
+    base = np.select(
+        [py[:, 0] > NECK_EXTENSION_DEG, flexion <= 10.0, flexion <= 20.0], [4, 1, 2], 3
+    )
+    return np.clip(base + (np.abs(py[:, 1]) > TWIST_DEG), 1, 6).astype(np.int64)
+
+
+def rula_scores(
+    angles: BodyAngles, defaults: RulaDefaults | None = None, neck: ArrayLike | None = None
+) -> Rula:
+    """RULA for every frame of ``angles`` (vectorised). ``neck``: per-frame neck scores
+    (:func:`neck_score`) instead of the defaults' one."""
     d = defaults or RulaDefaults()
     ua = upper_arm_base(angles.upper_arm_flexion)
     ua = ua + (angles.upper_arm_abduction > ABDUCTED_DEG) + int(d.shoulder_raised)
@@ -219,7 +242,8 @@ def rula_scores(angles: BodyAngles, defaults: RulaDefaults | None = None) -> Rul
     )
     tr = np.clip(tr, 1, 6)
     a = _A[ua - 1, la - 1, d.wrist - 1, d.wrist_twist - 1]
-    b = _B[d.neck - 1, tr - 1, d.legs - 1]
+    n = np.full(len(tr), d.neck) if neck is None else np.asarray(neck, dtype=np.int64)
+    b = _B[n - 1, tr - 1, d.legs - 1]
     c = a + d.muscle_a + d.force_a
     dd = b + d.muscle_b + d.force_b
     grand = _C[np.minimum(c, 8) - 1, np.minimum(dd, 7) - 1]
@@ -365,12 +389,25 @@ def assess(
     defaults: RulaDefaults | None = None,
     trunk_supported: bool = False,
     arm_supported: bool = False,
+    head: ArrayLike | None = None,
 ) -> Assessment:
-    """Assess postures ``theta`` (T, 7) rad of a body with ``linkage`` sampled at ``rate`` Hz."""
+    """Assess postures ``theta`` (T, 7) rad of a body with ``linkage`` sampled at ``rate`` Hz.
+    ``head``: the head's (pitch, yaw) (T, 2) rad relative to the torso, when known (a bake's
+    gaze): RULA's neck is then scored from it."""
     if not (rate > 0 and math.isfinite(rate)):
         raise ErgoReachError(f"rate must be a positive number of Hz, got {rate!r}")
     d = defaults or RulaDefaults()
     ang = body_angles(linkage, theta)
+    neck = None
+    if head is not None:
+        h = np.atleast_2d(np.asarray(head, dtype=float))
+        if h.shape != (len(np.atleast_2d(theta)), 2) or not np.all(np.isfinite(h)):
+            raise ErgoReachError(f"head must be finite (pitch, yaw) per frame, got {h.shape}")
+        neck = neck_score(h)
     return Assessment(
-        ang, rula_scores(ang, d), posture_zones(ang, trunk_supported, arm_supported), float(rate), d
+        ang,
+        rula_scores(ang, d, neck),
+        posture_zones(ang, trunk_supported, arm_supported),
+        float(rate),
+        d,
     )

@@ -548,7 +548,7 @@ def test_demo_scene(ergoreach, tmp_path):
 
 def test_bakes_are_assessed_per_frame_like_the_core(scene, tmp_path, capsys):
     from ergoreach.addon import command, convert, workflow
-    from ergoreach.core.assess import assess
+    from ergoreach.core.assess import assess, neck_score
 
     bpy.ops.ergoreach.add_mannequin()
     obj = bpy.context.object
@@ -559,7 +559,9 @@ def test_bakes_are_assessed_per_frame_like_the_core(scene, tmp_path, capsys):
     summary = action["ergoreach_assessment"]
     assert action["ergoreach_mannequin"] == obj and summary["frames"] == 31
     frames, theta = convert.action_angles(action)
-    core = assess(workflow.mannequin_linkage(obj), theta, 25.0)
+    head = convert.action_gaze(action, frames)  # the gaze's keys score RULA's neck
+    core = assess(workflow.mannequin_linkage(obj), theta, 25.0, head=head)
+    assert neck_score(head).max() >= 2  # it looks down and to the left at the desk
     keyed = []
     for f in frames:
         scene.frame_set(int(f))

@@ -331,3 +331,28 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     # two targets of one name: two files, not one overwritten
     assert main(["reach", "--targets", str(targets), "--out-dir", str(tmp_path / "dup")]) == 0
     assert sorted(p.name for p in (tmp_path / "dup").iterdir()) == ["a.csv", "a_2.csv"]
+
+
+def test_the_neck_is_scored_from_the_heads_pose_in_the_models_signs():
+    """RULA's neck from a gaze's (pitch, yaw): the bands by flexion, extension 4, +1 twisted;
+    a negative pitch is a look down (flexion), as core.rest_arm.looking_direction shows."""
+    import math
+
+    from core.assess import neck_score
+    from core.rest_arm import looking_direction
+
+    deg = np.radians
+    assert looking_direction([[deg(-15.0), 0.0]])[0][2] < 0  # pitch < 0: looking down
+    assert looking_direction([[0.0, deg(20.0)]])[0][0] < 0  # yaw > 0: to the subject's left
+    cases = [((-5.0, 0.0), 1), ((-15.0, 0.0), 2), ((-30.0, 0.0), 3), ((10.0, 0.0), 4),
+             ((3.0, 0.0), 1), ((-15.0, 25.0), 3), ((-30.0, -25.0), 4), ((10.0, 30.0), 5)]  # fmt: skip
+    got = neck_score(deg([c for c, _ in cases]))
+    assert got.tolist() == [s for _, s in cases]
+    # with the head known, Table B takes the neck from it; without, the default 1
+    L = Linkage.from_stature(1.75)
+    theta = np.zeros((3, 7))
+    head = deg([[0.0, 0.0], [-30.0, 0.0], [-30.0, 25.0]])
+    a = assess(L, theta, 25.0, head=head)
+    b = assess(L, theta, 25.0)
+    assert a.rula.score_b[0] == b.rula.score_b[0] and a.rula.score_b[2] > b.rula.score_b[2]
+    assert math.isclose(float(b.rula.score_b[1]), float(b.rula.score_b[0]))
