@@ -36,13 +36,17 @@ class ERGOREACH_OT_assess_action(NeedsMannequin, bpy.types.Operator):
         return {"FINISHED"}
 
 
-def add_reach_envelopes(context, obj, samples: int = 20000, seed: int = 0, grip: str = "palm"):
-    """Two closed meshes around mannequin ``obj``: where its grip point reaches with the torso
-    still and with it free, within its range of motion. In a collection of their own,
-    parented to the mannequin so they follow it; made again if they exist."""
+def add_reach_envelopes(context, obj, samples: int = 20000, seed: int = 0, grip: str = "palm",
+                        hand: str = "RIGHT"):  # fmt: skip
+    """Two closed meshes around mannequin ``obj``: where ``hand``'s grip point reaches with the
+    torso still and with it free, within its range of motion (the left hand's: the right-arm
+    model's envelope in the mirrored frame, with the mirrored limits). In a collection of their
+    own, parented to the mannequin so they follow it; made again if they exist."""
     from ..core.envelope import reach_envelope
 
-    rom = convert.mannequin_rom(obj)
+    if hand == "LEFT":
+        convert.require_mirrored_left(obj)
+    rom = convert.mannequin_rom(obj, hand)
     if rom is None:
         raise ErgoReachError(f"{obj.name}'s range of motion is off: an envelope needs it on")
     L = workflow.mannequin_linkage(obj)
@@ -54,16 +58,18 @@ def add_reach_envelopes(context, obj, samples: int = 20000, seed: int = 0, grip:
         context.scene.collection.children.link(coll)
     made = []
     for torso, env in envs.items():
-        label = f"{obj.name} reach, torso {torso}"
+        label = f"{obj.name} reach, torso {torso}" + (", left hand" if hand == "LEFT" else "")
         old = bpy.data.objects.get(label)
         if old is not None:
             rig.remove_blocks([old, old.data])
         mesh = bpy.data.meshes.new(label)
         # armature space is the rig's own metres: undo the body scale (the parent applies it)
+        model = env.vertices if hand == "RIGHT" else convert.mirror_points(env.vertices)
+        faces = env.faces if hand == "RIGHT" else env.faces[:, ::-1]  # mirrored: outward still
         local = convert.model_to_armature(
-            env.vertices / convert.body_scale(obj), obj.ergoreach.pelvis_height
+            model / convert.body_scale(obj), obj.ergoreach.pelvis_height
         )
-        mesh.from_pydata(local.tolist(), [], env.faces.tolist())
+        mesh.from_pydata(local.tolist(), [], faces.tolist())
         mesh.update()
         mat = bpy.data.materials.get(label) or bpy.data.materials.new(label)
         mat.diffuse_color = ENVELOPE_COLOURS[torso]
@@ -106,13 +112,18 @@ class ERGOREACH_OT_add_reach_envelope(NeedsMannequin, bpy.types.Operator):
         default=False,
         description="Envelope of the fingertips instead of the palm",
     )
+    hand: EnumProperty(
+        name="Hand",
+        items=HAND_ITEMS[:2],
+        default="RIGHT",
+        description="The hand whose envelope is drawn",
+    )
 
     @reports_errors
     def execute(self, context):
         obj = workflow.require_mannequin(context)
-        made = add_reach_envelopes(
-            context, obj, self.samples, self.seed, "fingertips" if self.fingertips else "palm"
-        )
+        made = add_reach_envelopes(context, obj, self.samples, self.seed,
+                                   "fingertips" if self.fingertips else "palm", self.hand)  # fmt: skip
         text = "; ".join(
             f"torso {e.torso}: {e.volume_m3:.2f} m3, forward {e.max_forward_m:.2f} m"
             for _, e in made

@@ -612,6 +612,13 @@ def test_reach_envelopes_follow_the_mannequin(scene):
     # again: replaced, not duplicated
     assert bpy.ops.ergoreach.add_reach_envelope(samples=3000) == {"FINISHED"}
     assert len([o for o in bpy.data.objects if "reach, torso" in o.name]) == 2
+    # the left hand's: the right one's mirrored (x -> -x in the model frame), beside it
+    assert bpy.ops.ergoreach.add_reach_envelope(samples=3000, hand="LEFT") == {"FINISHED"}
+    left = bpy.data.objects["Mannequin reach, torso free, left hand"]
+    bpy.context.view_layer.update()
+    got = convert.world_to_model(obj, np.array(left.matrix_world @ left.data.vertices[0].co))
+    np.testing.assert_allclose(got, convert.mirror_points(env.vertices[0]), atol=1e-5)
+    assert len([o for o in bpy.data.objects if "reach, torso" in o.name]) == 4
 
 
 def test_segments_show_their_posture_zone(scene):
