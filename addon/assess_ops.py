@@ -36,8 +36,9 @@ class ERGOREACH_OT_assess_action(NeedsMannequin, bpy.types.Operator):
         return {"FINISHED"}
 
 
-def add_reach_envelopes(context, obj, samples: int = 20000, seed: int = 0, grip: str = "palm",
-                        hand: str = "RIGHT"):  # fmt: skip
+def add_reach_envelopes(
+    context, obj, samples: int = 20000, seed: int = 0, grip: str = "palm", hand: str = "RIGHT"
+):
     """Two closed meshes around mannequin ``obj``: where ``hand``'s grip point reaches with the
     torso still and with it free, within its range of motion (the left hand's: the right-arm
     model's envelope in the mirrored frame, with the mirrored limits). In a collection of their
@@ -122,8 +123,14 @@ class ERGOREACH_OT_add_reach_envelope(NeedsMannequin, bpy.types.Operator):
     @reports_errors
     def execute(self, context):
         obj = workflow.require_mannequin(context)
-        made = add_reach_envelopes(context, obj, self.samples, self.seed,
-                                   "fingertips" if self.fingertips else "palm", self.hand)  # fmt: skip
+        made = add_reach_envelopes(
+            context,
+            obj,
+            self.samples,
+            self.seed,
+            "fingertips" if self.fingertips else "palm",
+            self.hand,
+        )
         text = "; ".join(
             f"torso {e.torso}: {e.volume_m3:.2f} m3, forward {e.max_forward_m:.2f} m"
             for _, e in made
@@ -222,8 +229,9 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
     def execute(self, context):
         picked = context.scene.ergoreach.bake_target
         target = self.target or (picked.name if picked is not None else "")
-        rows = workflow.design_check(context, target, self.bodies, layout=self.layout,
-                                     grip=self.grip, hand=self.hand)  # fmt: skip
+        rows = workflow.design_check(
+            context, target, self.bodies, layout=self.layout, grip=self.grip, hand=self.hand
+        )
         for r in rows:
             reach = "reaches" if r["reached"] else f"stops {r['missing_mm']:.0f} mm short"
             self.report(

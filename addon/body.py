@@ -62,18 +62,42 @@ class BodyShape:
 
 SHAPES = {
     "MALE": BodyShape(
-        hips=0.118, waist=0.086, chest=0.098, shoulders=0.112, neck=0.036, chest_depth=0.052,
+        hips=0.118,
+        waist=0.086,
+        chest=0.098,
+        shoulders=0.112,
+        neck=0.036,
+        chest_depth=0.052,
         belly=0.036,
-        bust=0.008, bust_sigma=0.030, arm=1.0, deltoid=0.034, hand=1.0, thigh=0.050, calf=1.0,
-        foot=1.0, head=(0.047, 0.058, 0.062),
+        bust=0.008,
+        bust_sigma=0.030,
+        arm=1.0,
+        deltoid=0.034,
+        hand=1.0,
+        thigh=0.050,
+        calf=1.0,
+        foot=1.0,
+        head=(0.047, 0.058, 0.062),
     ),
     "FEMALE": BodyShape(
-        hips=0.128, waist=0.076, chest=0.090, shoulders=0.104, neck=0.031, chest_depth=0.046,
+        hips=0.128,
+        waist=0.076,
+        chest=0.090,
+        shoulders=0.104,
+        neck=0.031,
+        chest_depth=0.046,
         belly=0.028,
-        bust=0.030, bust_sigma=0.024, arm=0.9, deltoid=0.031, hand=0.92, thigh=0.054,
-        calf=0.95, foot=0.92, head=(0.045, 0.056, 0.060),
+        bust=0.030,
+        bust_sigma=0.024,
+        arm=0.9,
+        deltoid=0.031,
+        hand=0.92,
+        thigh=0.054,
+        calf=0.95,
+        foot=0.92,
+        head=(0.045, 0.056, 0.060),
     ),
-}  # fmt: skip
+}
 
 
 def _smoothstep(x, a: float, b: float) -> np.ndarray:
@@ -217,8 +241,9 @@ def _torso(skin: _Skin, j: dict, s: float, shape: BodyShape) -> None:
     z_bust, sig = 0.66 * z_ss, sh.bust_sigma * s
     bump = sh.bust * s * np.exp(-((np.abs(x) - 0.048 * s) ** 2) / (2 * sig**2))
     bump *= np.exp(-((zz - z_bust) ** 2) / (2 * (1.2 * sig) ** 2))
-    rings[..., 1] = y + bump * np.clip((y - mid[:, None]) / np.maximum(front - mid, 1e-9)[:, None],
-                                       0.0, 1.0)  # fmt: skip
+    rings[..., 1] = y + bump * np.clip(
+        (y - mid[:, None]) / np.maximum(front - mid, 1e-9)[:, None], 0.0, 1.0
+    )
     start = [0.0, mid[0], z[0] - 0.004 * s]
     end = [0.0, mid[-1], z[-1] + 0.003 * s]
 
@@ -305,8 +330,15 @@ def _arm(skin: _Skin, j: dict, s: float, shape: BodyShape) -> None:
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(e1, axis)
     centre = p0 + np.outer(q, p1 - p0)
-    rings = _rings(centre, _broadcast(e1, len(q)), _broadcast(e2, len(q)), radius, radius,
-                   radius, _AROUND["thumb"])  # fmt: skip
+    rings = _rings(
+        centre,
+        _broadcast(e1, len(q)),
+        _broadcast(e2, len(q)),
+        radius,
+        radius,
+        radius,
+        _AROUND["thumb"],
+    )
     skin.tube(rings[1:-1], p0, p1, lambda p: {"hand.R": np.ones(len(p))})
 
 
@@ -365,8 +397,9 @@ def _leg(skin: _Skin, j: dict, s: float, shape: BodyShape, floor: float) -> None
     k = _knots(table, q) * s
     count = len(q)
     centre = knee + np.outer(q, ankle - knee)
-    rings = _rings(centre, ex[:count], _broadcast(fwd, count), k[:, 0], k[:, 1], k[:, 2],
-                   _AROUND["shin"], 2.1)  # fmt: skip
+    rings = _rings(
+        centre, ex[:count], _broadcast(fwd, count), k[:, 0], k[:, 1], k[:, 2], _AROUND["shin"], 2.1
+    )
     tips = knee + np.outer([-0.155, 1.115], ankle - knee)
 
     def weigh_shin(p):
@@ -429,8 +462,9 @@ def _head(skin: _Skin, j: dict, s: float, shape: BodyShape) -> None:
         y = np.where(y > 0.0, y * (1.0 - 0.06 * (1.0 - np.abs(u))), y)
         return x, y
 
-    rings, bottom, top_pole = _ellipsoid(centre, (bx, by, bz, 1.12 * bz), _ALONG["head"],
-                                         _AROUND["head"], egg)  # fmt: skip
+    rings, bottom, top_pole = _ellipsoid(
+        centre, (bx, by, bz, 1.12 * bz), _ALONG["head"], _AROUND["head"], egg
+    )
     rigid = lambda p: {"head": np.ones(len(p))}  # noqa: E731
     skin.tube(rings, bottom, top_pole, rigid)
     nose = centre + np.array([0.0, 0.93 * by, -0.22 * bz])

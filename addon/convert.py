@@ -132,9 +132,14 @@ ANGLE_CHANNELS = (
 #: local rotation (``D R D``) keeps a turn about bone X and reverses turns about bone Y and Z
 #: (and the clavicle's, whose axis mirrors too); the torso is shared, so its t2 channel flips.
 ANGLE_CHANNELS_LEFT = tuple(
-    (_LEFT_OF.get(bone, bone), prop, index, sign * (1.0 if index == 0 and prop == "rotation_euler" else -1.0))
+    (
+        _LEFT_OF.get(bone, bone),
+        prop,
+        index,
+        sign * (1.0 if index == 0 and prop == "rotation_euler" else -1.0),
+    )
     for bone, prop, index, sign in ANGLE_CHANNELS
-)  # fmt: skip
+)
 #: The angles that belong to an arm (not the shared torso): t3..t7.
 ARM_ANGLES = (2, 3, 4, 5, 6)
 
@@ -362,8 +367,14 @@ def hand_channel(hand: str, frames: int):
 
 
 def ensure_hand_property(obj) -> None:
-    ensure_property(obj, REACHING_HAND_KEY, 1, min=-1, max=1,
-                    description="The hand that reaches in this frame: +1 right, -1 left")  # fmt: skip
+    ensure_property(
+        obj,
+        REACHING_HAND_KEY,
+        1,
+        min=-1,
+        max=1,
+        description="The hand that reaches in this frame: +1 right, -1 left",
+    )
 
 
 def action_angles(action, hand: str | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -42,8 +42,11 @@ def save_bone_map(bone_map) -> core_retarget.BoneMap:
     """Save a bone map (a core ``BoneMap`` or its dict: ``{"name", "bones": {role: bone},
     "switches": [...]}``) in the user's ``bone_maps.json``, replacing one of the same name.
     A preset's name cannot be taken. Returns the map saved."""
-    m = (bone_map if isinstance(bone_map, core_retarget.BoneMap)
-         else core_retarget.BoneMap.from_dict(bone_map))  # fmt: skip
+    m = (
+        bone_map
+        if isinstance(bone_map, core_retarget.BoneMap)
+        else core_retarget.BoneMap.from_dict(bone_map)
+    )
     if m.name.upper() in core_retarget.PRESETS or m.name.upper() == AUTO:
         raise ErgoReachError(f"bone map name {m.name!r} is a preset's: give yours another name")
     kept = [s for s in saved_bone_maps() if s.name != m.name]
@@ -68,7 +71,9 @@ def find_bone_map(name: str, character=None):
         if character is None:
             raise ErgoReachError("bone map AUTO needs the character to look at")
         names = [b.name for b in character.data.bones]
-        for m in [core_retarget.PRESETS[k] for k in ("RIGIFY", "RIGIFY_METARIG", "MPFB", "MIXAMO")] + saved_bone_maps():  # fmt: skip
+        for m in [
+            core_retarget.PRESETS[k] for k in ("RIGIFY", "RIGIFY_METARIG", "MPFB", "MIXAMO")
+        ] + saved_bone_maps():
             try:
                 core_retarget.resolve_bones(m, "RIGHT", names)
             except ErgoReachError:
@@ -101,8 +106,11 @@ def _rotation(m: np.ndarray, what: str) -> np.ndarray:
 def _character(name: str, mannequin):
     obj = bpy.data.objects.get(name) if name else None
     if obj is None or obj.type != "ARMATURE" or obj == mannequin:
-        armatures = [o.name for o in bpy.data.objects
-                     if o.type == "ARMATURE" and not o.ergoreach.is_mannequin]  # fmt: skip
+        armatures = [
+            o.name
+            for o in bpy.data.objects
+            if o.type == "ARMATURE" and not o.ergoreach.is_mannequin
+        ]
         raise ErgoReachError(
             f"character {name!r} is not an armature in this file; armatures: "
             f"{', '.join(armatures) or 'none (add or import your character first)'}"
@@ -135,13 +143,16 @@ def _start_posture(action, record) -> np.ndarray:
 def _hand_tips(obj, bone: str, ev) -> np.ndarray:
     """World tails (N, 3) of every descendant of ``bone`` (the fingers), evaluated."""
     m = np.array(ev.matrix_world)
-    tips = [np.array(m @ np.append(np.array(ev.pose.bones[c.name].tail), 1.0))[:3]
-            for c in obj.data.bones[bone].children_recursive]  # fmt: skip
+    tips = [
+        np.array(m @ np.append(np.array(ev.pose.bones[c.name].tail), 1.0))[:3]
+        for c in obj.data.bones[bone].children_recursive
+    ]
     return np.array(tips).reshape(-1, 3)
 
 
-def apply_to_character(context, character: str, bone_map: str = AUTO,
-                       mannequin: str | None = None) -> dict:  # fmt: skip
+def apply_to_character(
+    context, character: str, bone_map: str = AUTO, mannequin: str | None = None
+) -> dict:
     """Re-solve the active (or named) mannequin's baked reach on armature ``character`` and
     key it as a new action ``<character> reach`` on it (the one it had keeps a fake user).
 
@@ -220,9 +231,10 @@ def _solve_and_key(context, man, man_action, record, obj, bmap, chain, hand):
     M = C @ core_retarget.MIRROR if hand == "LEFT" else C  # model (mirrored) -> world rotation
     joints = (heads - origin) @ M * unit  # M is orthonormal: M^T (p - o), row by row
     hand_len, hand_from = core_retarget.character_hand_length(
-        joints[4], (_hand_tips(obj, chain["hand"], ev) - origin) @ M * unit,
+        joints[4],
+        (_hand_tips(obj, chain["hand"], ev) - origin) @ M * unit,
         float(np.linalg.norm(joints[4] - joints[3])),
-    )  # fmt: skip
+    )
     path_world = convert.model_to_world(man, path_model)
     path_char = (path_world - origin) @ M * unit
     E, basis = [], []
@@ -234,10 +246,15 @@ def _solve_and_key(context, man, man_action, record, obj, bmap, chain, hand):
         basis.append(local)
     try:
         result = core_retarget.retarget_reach(
-            joints, theta0, path_char, weights, grip=str(record.get("grip", "PALM")),
-            hand_length=hand_len, closed_loop=bool(record.get("closed_loop", True)),
+            joints,
+            theta0,
+            path_char,
+            weights,
+            grip=str(record.get("grip", "PALM")),
+            hand_length=hand_len,
+            closed_loop=bool(record.get("closed_loop", True)),
             limits=convert.mannequin_rom(man, hand),  # the mirrored table for a left hand
-        )  # fmt: skip
+        )
     except ErgoReachError as exc:
         raise ErgoReachError(f"{obj.name} ({bmap.name} bones): {exc}") from None
     local_rot = core_retarget.bone_basis_rotations(result.rotations, A.T @ M, np.array(E))
@@ -340,8 +357,10 @@ def _evaluated_grip_error(context, obj, chain, frame: int, goal, result, unit: f
 
 def describe(result: dict) -> str:
     """The one-line report of :func:`apply_to_character`."""
-    head = (f"Applied the reach to {result['character']} ({result['bone_map']} bones, "
-            f"{result['frames']} frames) as {result['action'].name}: ")  # fmt: skip
+    head = (
+        f"Applied the reach to {result['character']} ({result['bone_map']} bones, "
+        f"{result['frames']} frames) as {result['action'].name}: "
+    )
     if result["reached"]:
         return head + f"its grip point ends {result['evaluated_mm']:.1f} mm from the target"
     return head + (
@@ -353,8 +372,11 @@ def describe(result: dict) -> str:
 
 
 def _armature_names(context):
-    return [o.name for o in context.scene.objects
-            if o.type == "ARMATURE" and not o.ergoreach.is_mannequin]  # fmt: skip
+    return [
+        o.name
+        for o in context.scene.objects
+        if o.type == "ARMATURE" and not o.ergoreach.is_mannequin
+    ]
 
 
 class ERGOREACH_OT_apply_to_character(bpy.types.Operator):
@@ -422,8 +444,11 @@ class ERGOREACH_PT_character(bpy.types.Panel):
         if obj is None or not obj.ergoreach.is_mannequin:
             layout.label(text="Select a mannequin with a baked reach")
             return
-        chosen = [o for o in context.selected_objects
-                  if o.type == "ARMATURE" and not o.ergoreach.is_mannequin]  # fmt: skip
+        chosen = [
+            o
+            for o in context.selected_objects
+            if o.type == "ARMATURE" and not o.ergoreach.is_mannequin
+        ]
         if not chosen:
             layout.label(text="Select your character's armature too")
             return

@@ -304,8 +304,9 @@ def build_mannequin(
             _lock(obj.pose.bones[bone], free_euler=(0, 1), mode="XYZ")
         convert.set_angles(obj, np.zeros(7))
         for hand in ids.HANDS:  # both arms rest on the thighs
-            convert.set_angles(obj, rest_angles(linkage, stature, seat_height)[0], hand,
-                               arm_only=True)  # fmt: skip
+            convert.set_angles(
+                obj, rest_angles(linkage, stature, seat_height)[0], hand, arm_only=True
+            )
         convert.sync_limit_constraints(obj)
         mesh = body_mesh(f"{name} body", bones, stature, sex, ZONE_SLOT)
         created.append(mesh)

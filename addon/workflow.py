@@ -196,9 +196,13 @@ def arm_channels(obj, theta, hand: str, rate: float | None = None):
     if other == "LEFT" and not convert.has_mirrored_left(obj):  # an older rig: its left arm
         return convert.angle_channels(theta, hand)  # stays as it was built
     k = convert.body_scale(obj)
-    rest = rig.rest_angles(mannequin_linkage(obj), obj.ergoreach.stature * k,
-                           obj.ergoreach.seat_height * k, convert.torso_for(other, theta, hand),
-                           convert.mannequin_rom(obj, other))  # fmt: skip
+    rest = rig.rest_angles(
+        mannequin_linkage(obj),
+        obj.ergoreach.stature * k,
+        obj.ergoreach.seat_height * k,
+        convert.torso_for(other, theta, hand),
+        convert.mannequin_rom(obj, other),
+    )
     if rate is not None:
         now = convert.get_angles(obj, other)
         n = min(len(rest), max(2, int(round(SETTLE_S * rate)) + 1))
@@ -623,8 +627,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         real = convert.torso_for("RIGHT", pred.theta, hand)
         posture = np.column_stack([real, np.zeros((len(real), 5))])
         size = obj.ergoreach.stature * scale
-        look = gaze_angles(body, posture, _gaze_points(seen, len(pred.theta), opts, rate),
-                           rig.NECK * size, rig.EYE_ABOVE_HEAD_BASE * size, rate)  # fmt: skip
+        look = gaze_angles(
+            body,
+            posture,
+            _gaze_points(seen, len(pred.theta), opts, rate),
+            rig.NECK * size,
+            rig.EYE_ABOVE_HEAD_BASE * size,
+            rate,
+        )
         channels += convert.gaze_channels(look)
     if pred.limit_state is not None:
         convert.ensure_limit_properties(obj)
@@ -662,9 +672,13 @@ def _key_hand_of_older_frames(obj, action) -> None:
         return
     start, end = (int(round(v)) for v in action.frame_range)
     convert.ensure_hand_property(obj)
-    convert.write_action(obj, action.name, start,
-                         convert.hand_channel(convert.action_hand(action), end - start + 1),
-                         replace=action)  # fmt: skip
+    convert.write_action(
+        obj,
+        action.name,
+        start,
+        convert.hand_channel(convert.action_hand(action), end - start + 1),
+        replace=action,
+    )
 
 
 #: What the last bake into an action did, stored on it (``action[convert.BAKE_KEY]``,

@@ -146,7 +146,7 @@ class BoneMap:
                         str(s["property"]),
                         float(s["value"]),
                         str(s.get("side", "")),
-                    )  # fmt: skip
+                    )
                 )
             except (KeyError, TypeError, ValueError):
                 raise ErgoReachError(
@@ -303,8 +303,12 @@ def resolve_bones(bone_map: BoneMap, hand: str, names: list[str]) -> dict[str, s
 # --- frames and link rotations ---------------------------------------------------------------
 
 
-def model_frame(origin: ArrayLike, right_acromion: ArrayLike, left_acromion: ArrayLike,
-                up: ArrayLike = (0.0, 0.0, 1.0)) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+def model_frame(
+    origin: ArrayLike,
+    right_acromion: ArrayLike,
+    left_acromion: ArrayLike,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A character's model frame in world space: ``(origin (3,), C (3, 3))`` with columns
     X0 (its right: left acromion to right acromion, made perpendicular to ``up``), Y0 = Z0 x X0
     (forward) and Z0 = ``up``."""
@@ -469,7 +473,8 @@ def retarget_reach(
     LG = replace(L, l4=L.l4 + offset)
     th0 = np.asarray(theta0, dtype=float)
     blended = blend_start(path, wrist_position(LG, th0))
-    pred = predict(LG, th0, blended, weights, closed_loop=closed_loop,
-                   on_unreachable="clamp", limits=limits)  # fmt: skip
+    pred = predict(
+        LG, th0, blended, weights, closed_loop=closed_loop, on_unreachable="clamp", limits=limits
+    )
     rot = link_rotations(pred.theta, theta_ref[0])
     return Retarget(L, LG, offset, theta_ref[0], blended, pred, rot, pred.warnings)
