@@ -63,7 +63,9 @@ class ERGOREACH_PT_mannequin(_Sidebar, bpy.types.Panel):
                     icon="INFO",
                 )
         box = layout.box()
-        box.label(text="Right arm's angles (right-hand rule, not clinical signs)")
+        box.label(text="Angles (right-hand rule, not clinical signs)")
+        if convert.has_mirrored_left(obj):
+            box.row(align=True).prop(p, "pose_hand", expand=True)
         for i in range(1, 8):
             box.prop(p, f"theta{i}")
         box = layout.box()

@@ -26,12 +26,19 @@ SEX_ITEMS = (
 )
 
 
+def _field_hand(props) -> str:
+    """The arm the angle fields show: the chosen one (the right on rigs without a mirrored left
+    arm)."""
+    obj = props.id_data
+    return props.pose_hand if convert.has_mirrored_left(obj) else "RIGHT"
+
+
 def _angle_getter(i: int):
     def get(self) -> float:
         obj = self.id_data
         if not self.is_mannequin or obj.pose is None:
             return 0.0
-        return float(convert.get_angles(obj)[i])
+        return float(convert.get_angles(obj, _field_hand(self))[i])
 
     return get
 
@@ -41,11 +48,13 @@ def _angle_setter(i: int):
         obj = self.id_data
         if not self.is_mannequin or obj.pose is None:
             return
-        theta = convert.get_angles(obj)
-        if self.use_limits:  # the sidebar fields stop at the range of motion
-            value = min(max(value, self.limit_lower[i]), self.limit_upper[i])
+        hand = _field_hand(self)
+        theta = convert.get_angles(obj, hand)
+        rom = convert.mannequin_rom(obj, hand)
+        if rom is not None:  # the sidebar fields stop at the range of motion (its signs)
+            value = min(max(value, rom.lower[i]), rom.upper[i])
         theta[i] = value
-        convert.set_angles(obj, theta)
+        convert.set_angles(obj, theta, hand)
 
     return set_
 
@@ -83,6 +92,19 @@ class ERGOREACH_PG_object(bpy.types.PropertyGroup):
 
     is_mannequin: BoolProperty(
         name="Is Mannequin", default=False, description="This armature is an ErgoReach mannequin"
+    )
+    pose_hand: EnumProperty(
+        name="Arm",
+        items=(
+            ("RIGHT", "Right Arm", "The angle fields show and pose the right arm"),
+            (
+                "LEFT",
+                "Left Arm",
+                "The angle fields show and pose the left arm, in the mirrored model's signs",
+            ),
+        ),
+        default="RIGHT",
+        description="Which arm the seven angle fields show (the torso is shared)",
     )
     rig_version: IntProperty(
         name="Rig Version",

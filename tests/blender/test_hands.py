@@ -360,3 +360,25 @@ def test_appending_to_an_action_without_the_hand_channel_keeps_its_frames_on_the
     workflow.bake_reach(bpy.context, target="L", hand="LEFT", frame_start=second, replace=True)
     frames, theta = convert.action_angles(action)
     np.testing.assert_allclose(theta[frames == len(pr.theta)][0], pr.theta[-1], atol=1e-5)
+
+
+def test_the_sidebar_angle_fields_pose_either_arm(scene):
+    """With Arm set to Left, the seven fields show and pose the left arm in the mirrored model's
+    signs, and stop at its (mirrored) limits."""
+    from ergoreach.addon import convert
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    p = obj.ergoreach
+    right_before = convert.get_angles(obj, "RIGHT")[2:]
+    p.pose_hand = "LEFT"
+    p.theta4 = math.radians(70.0)  # left shoulder flexion: the left hand goes forward and up
+    np.testing.assert_allclose(convert.get_angles(obj, "LEFT")[3], math.radians(70.0), atol=1e-6)
+    np.testing.assert_allclose(convert.get_angles(obj, "RIGHT")[2:], right_before, atol=1e-6)
+    assert p.theta4 == pytest.approx(math.radians(70.0), abs=1e-6)
+    p.limit_lower[1] = math.radians(-10.0)  # the body bends left at most 10 deg
+    p.theta2 = math.radians(30.0)  # in the left arm's model +θ2 bends the body left: stops
+    assert p.theta2 == pytest.approx(math.radians(10.0), abs=1e-6)
+    assert convert.get_angles(obj, "RIGHT")[1] == pytest.approx(math.radians(-10.0), abs=1e-6)
+    p.theta2 = math.radians(-30.0)  # bending the body right 30 deg: within its 35
+    assert convert.get_angles(obj, "RIGHT")[1] == pytest.approx(math.radians(30.0), abs=1e-6)
