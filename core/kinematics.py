@@ -89,6 +89,38 @@ def _frames(linkage: Linkage, th: NDArray[np.float64]) -> dict[str, NDArray[np.f
     }  # fmt: skip
 
 
+def _rx(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], 1)
+
+
+def _ry(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], 1)
+
+
+def _rz(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], 1)
+
+
+def link_frames(theta: ArrayLike) -> NDArray[np.float64]:
+    """The link frames R01, R02, R03, R04 in the base frame: (T, 4, 3, 3) for ``theta`` (T, 7).
+
+    The factorisation :func:`_frames` uses: R01 = Rx(t1) Ry(t2), R12 = Rz(t3),
+    R23 = Rx(t4) Ry(t5 + pi/2), R34 = Rz(t7) Ry(t6). Each frame's x (upper arm, forearm) or z
+    (torso) runs along its link."""
+    th = np.atleast_2d(np.asarray(theta, dtype=float))
+    if th.shape[1:] != (7,):
+        raise ValueError(f"theta must have shape (T, 7), got {th.shape}")
+    t1, t2, t3, t4, t5, t6, t7 = th.T
+    r01 = _rx(t1) @ _ry(t2)
+    r02 = r01 @ _rz(t3)
+    r03 = r02 @ _rx(t4) @ _ry(t5 + math.pi / 2.0)
+    r04 = r03 @ _rz(t7) @ _ry(t6)
+    return np.stack([r01, r02, r03, r04], axis=1)
+
+
 def forward_kinematics(linkage: Linkage, theta: ArrayLike) -> NDArray[np.float64]:
     """Joint positions in the base frame, metres.
 

@@ -36,7 +36,6 @@ Lengths in metres, angles in radians.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -44,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ErgoReachError
+from .kinematics import link_frames
 from .linkage import GRIP_FRACTION, HAND_PER_FOREARM, Linkage
 from .markers import angles_from_joints
 from .paths import minimum_jerk_profile
@@ -323,38 +323,6 @@ def model_frame(
         )
     x = x / n
     return np.asarray(origin, dtype=float), np.column_stack([x, np.cross(z, x), z])
-
-
-def _rx(t: NDArray[np.float64]) -> NDArray[np.float64]:
-    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], 1)
-
-
-def _ry(t: NDArray[np.float64]) -> NDArray[np.float64]:
-    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], 1)
-
-
-def _rz(t: NDArray[np.float64]) -> NDArray[np.float64]:
-    s, c, z, o = np.sin(t), np.cos(t), np.zeros_like(t), np.ones_like(t)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], 1)
-
-
-def link_frames(theta: ArrayLike) -> NDArray[np.float64]:
-    """The link frames R01, R02, R03, R04 in the base frame: (T, 4, 3, 3) for ``theta`` (T, 7).
-
-    The factorisation of :mod:`core.kinematics`: R01 = Rx(t1) Ry(t2), R12 = Rz(t3),
-    R23 = Rx(t4) Ry(t5 + pi/2), R34 = Rz(t7) Ry(t6). Each frame's x (upper arm, forearm) or z
-    (torso) runs along its link."""
-    th = np.atleast_2d(np.asarray(theta, dtype=float))
-    if th.shape[1:] != (7,):
-        raise ValueError(f"theta must have shape (T, 7), got {th.shape}")
-    t1, t2, t3, t4, t5, t6, t7 = th.T
-    r01 = _rx(t1) @ _ry(t2)
-    r02 = r01 @ _rz(t3)
-    r03 = r02 @ _rx(t4) @ _ry(t5 + math.pi / 2.0)
-    r04 = r03 @ _rz(t7) @ _ry(t6)
-    return np.stack([r01, r02, r03, r04], axis=1)
 
 
 def link_rotations(theta: ArrayLike, theta_ref: ArrayLike) -> NDArray[np.float64]:
