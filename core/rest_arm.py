@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import forward_kinematics, wrist_jacobian
+from .kinematics import forward_kinematics, link_frames, wrist_jacobian
 from .linkage import Linkage, grip_linkage
 from .rom import RangeOfMotion
 
@@ -122,18 +122,7 @@ def gaze_angles(
         raise ValueError(f"rate must be a positive number of frames per second, got {rate!r}")
     if not np.all(np.isfinite(tgt)):
         raise ValueError("the gaze target must be finite in every frame")
-    s1, c1 = np.sin(th[:, 0]), np.cos(th[:, 0])
-    s2, c2 = np.sin(th[:, 1]), np.cos(th[:, 1])
-    zero = np.zeros_like(s1)
-    # Columns of R01 = Rx(t1) Ry(t2), the torso's axes (as in core.kinematics).
-    r01 = np.stack(
-        [
-            np.stack([c2, s1 * s2, -c1 * s2], axis=-1),
-            np.stack([zero, c1, s1], axis=-1),
-            np.stack([s2, -s1 * c2, c1 * c2], axis=-1),
-        ],
-        axis=-1,
-    )
+    r01 = link_frames(th)[:, 0]  # the torso's axes
     base = (linkage.l1 + neck) * r01[:, :, 2]
     d_base = np.einsum("tji,tj->ti", r01, tgt - base)  # from the head's base, torso axes
     pitch, yaw = np.zeros(len(th)), np.zeros(len(th))
@@ -148,14 +137,8 @@ def gaze_angles(
     # from straight ahead of the first frame's torso, and the angles are relative to the torso
     # again at the end.
     world = np.einsum("tij,tj->ti", r01, looking_direction(np.column_stack([pitch, yaw])))
-    angles = np.column_stack(
-        [
-            np.arcsin(np.clip(world[:, 2], -1.0, 1.0)),
-            np.unwrap(np.arctan2(-world[:, 0], world[:, 1])),
-        ]
-    )
-    ahead = r01[0][:, 1]
-    x = np.array([math.asin(max(-1.0, min(1.0, ahead[2]))), math.atan2(-ahead[0], ahead[1])])
+    angles = _pitch_yaw(world)
+    x = _pitch_yaw(r01[0][:, 1])[0]  # straight ahead of the first frame's torso
     x[1] += 2 * math.pi * round((angles[0, 1] - x[1]) / (2 * math.pi))
     dt = 1.0 / float(rate)
     omega = 1.0 / max(float(time_constant), dt)
@@ -172,23 +155,21 @@ def gaze_angles(
         x = u + (a + b * dt) * e
         v = (v - omega * b * dt) * e
         followed[t] = x
-    cp = np.cos(followed[:, 0])
-    line = np.stack(
-        [-cp * np.sin(followed[:, 1]), cp * np.cos(followed[:, 1]), np.sin(followed[:, 0])], axis=-1
-    )
-    rel = np.einsum("tji,tj->ti", r01, line)
-    out = np.stack(
-        [
-            np.arcsin(np.clip(rel[:, 2], -1.0, 1.0)),
-            np.unwrap(np.arctan2(-rel[:, 0], rel[:, 1])),
-        ],
-        axis=-1,
-    )
+    out = _pitch_yaw(np.einsum("tji,tj->ti", r01, looking_direction(followed)))
     lo, hi = (
         np.radians([GAZE_PITCH_DEG[0], GAZE_YAW_DEG[0]]),
         np.radians([GAZE_PITCH_DEG[1], GAZE_YAW_DEG[1]]),
     )
     return np.clip(out, lo, hi)
+
+
+def _pitch_yaw(direction: ArrayLike) -> NDArray[np.float64]:
+    """The (pitch, yaw) (T, 2) of unit directions (T, 3): :func:`looking_direction` inverted,
+    the yaw unwrapped along the frames."""
+    d = np.atleast_2d(np.asarray(direction, dtype=float))
+    return np.column_stack(
+        [np.arcsin(np.clip(d[:, 2], -1.0, 1.0)), np.unwrap(np.arctan2(-d[:, 0], d[:, 1]))]
+    )
 
 
 def looking_direction(pitch_yaw: ArrayLike) -> NDArray[np.float64]:
