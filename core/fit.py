@@ -883,6 +883,30 @@ class _Diagnosis:
     notes: tuple[str, ...]
 
 
+def _segment_shares(fo: _FastObjective, x: NDArray) -> NDArray:
+    """Segment shares (%) of the solution ``x``."""
+    w7 = fo.sc.weights7(fo.weights(x))
+    return segment_percent(w7 / np.min(w7[np.isfinite(w7)]))
+
+
+def _share_spread(shares: Sequence[NDArray]) -> NDArray:
+    """Per segment, the range (percentage points) of ``shares`` (NaN for a held segment)."""
+    return np.array(
+        [
+            np.nanmax(c) - np.nanmin(c) if np.any(np.isfinite(c)) else np.nan
+            for c in np.array(shares).T
+        ]
+    )
+
+
+def _doubling_changes(fo: _FastObjective, x: NDArray, value: float, evaluate) -> NDArray:
+    """Per free weight, how much doubling or halving it (within the box) raises the criterion
+    from ``value``, whichever raises it more; ``evaluate`` maps candidates (M, k) to values."""
+    steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * math.log(2.0)
+    moved = np.clip(x + steps, fo.lo, fo.hi)
+    return (np.asarray(evaluate(moved)) - value).reshape(2, fo.k).max(axis=0)
+
+
 def _diagnose(
     fo: _FastObjective,
     results: list[tuple[float, NDArray]],
@@ -901,29 +925,18 @@ def _diagnose(
     best_v = results[0][0]
     start_rows, near = [], []
     for v, x in results:
-        w7 = sc.weights7(fo.weights(x))
-        share = segment_percent(w7 / np.min(w7[np.isfinite(w7)]))
+        share = _segment_shares(fo, x)
         start_rows.append({"value": float(v), "segment_percent": share.tolist()})
         if v <= best_v * (1 + equal_tolerance) + 1e-9:
             near.append(share)
-    spread = np.array(
-        [
-            np.nanmax(c) - np.nanmin(c) if np.any(np.isfinite(c)) else np.nan
-            for c in np.array(near).T
-        ]
-    )
+    spread = _share_spread(near)
     identifiable = bool(np.nanmax(spread) <= 5.0)
     notes = []
-    unidentified = []
     threshold = max(SENSITIVITY_DEG, 0.01 * value)
-    for j, g in enumerate(free):
-        change = 0.0
-        for sign in (1.0, -1.0):
-            xs = best_x.copy()
-            xs[j] = np.clip(xs[j] + sign * math.log(2.0), fo.lo[j], fo.hi[j])
-            change = max(change, fo.obj.value(fo.weights(xs)) - value)
-        if change < threshold:
-            unidentified.append(sc.names[g])
+    change = _doubling_changes(
+        fo, best_x, value, lambda X: np.array([fo.obj.value(fo.weights(x)) for x in X])
+    )
+    unidentified = [sc.names[g] for g, c in zip(free, change) if c < threshold]
     if unidentified:
         identifiable = False
         notes.append(
@@ -1109,17 +1122,11 @@ class _MultiStart:
         tests as the result's identifiability notes, here before the last search)."""
         fo = self.fo
         best_v, best_x = self.best()
-        sc = fo.sc
-        shares = []
-        for v, x in self.results:
-            if v <= best_v * (1 + tolerance) + 1e-9:
-                w7 = sc.weights7(fo.weights(x))
-                shares.append(segment_percent(w7 / np.min(w7[np.isfinite(w7)])))
-        if len(shares) > 1 and np.nanmax(np.ptp(np.array(shares), axis=0)) > 5.0:
+        near = [_segment_shares(fo, x) for v, x in self.results
+                if v <= best_v * (1 + tolerance) + 1e-9]  # fmt: skip
+        if len(near) > 1 and np.nanmax(_share_spread(near)) > 5.0:
             return True
-        steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * math.log(2.0)
-        moved = np.clip(best_x + steps, fo.lo, fo.hi)
-        change = (fo.screen(moved) - best_v).reshape(2, fo.k).max(axis=0)
+        change = _doubling_changes(fo, best_x, best_v, fo.screen)
         return bool(np.any(change < max(SENSITIVITY_DEG, 0.01 * best_v)))
 
     def settle(self) -> None:
