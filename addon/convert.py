@@ -32,6 +32,12 @@ def model_to_armature(points: np.ndarray, pelvis_height: float) -> np.ndarray:
     return np.asarray(points, dtype=float) @ Q.T + np.array([0.0, 0.0, pelvis_height])
 
 
+def armature_to_model(points: np.ndarray, pelvis_height: float) -> np.ndarray:
+    """Armature-space points (..., 3) to the model frame (..., 3), metres: the inverse of
+    :func:`model_to_armature`."""
+    return (np.asarray(points, dtype=float) - np.array([0.0, 0.0, pelvis_height])) @ Q
+
+
 def _model_to_armature_matrix(pelvis_height: float) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = Q
@@ -344,7 +350,11 @@ def read_fcurves(action) -> list:
     return [] if bag is None else list(bag.fcurves)
 
 
-#: The record a bake leaves on its action (see ``workflow.bake_reach``).
+#: The record the last bake into an action leaves on it (``workflow.bake_reach``): the hand
+#: (``'RIGHT'``/``'LEFT'``), its first frame and frame count, the grip, the weights (a held
+#: angle's as :data:`HELD_WEIGHT`), closed loop, and the hand path in the mannequin's model
+#: frame (metres, flattened T x 3, not mirrored for a left hand), so that a reach can be
+#: re-solved on another body (``retarget``).
 BAKE_KEY = "ergoreach_bake"
 #: The hand an action of ours moves (``'RIGHT'``/``'LEFT'``), on the action.
 HAND_KEY = "ergoreach_hand"

@@ -230,9 +230,10 @@ def rest_angles(
 
     t = np.zeros((1, 2)) if torso is None else np.asarray(torso, dtype=float)
     h, bones = _layout(linkage, stature, seat_height)
-    to_model = lambda p: convert.Q.T @ (np.asarray(p, float) - [0.0, 0.0, h])  # noqa: E731
-    knee, ankle = to_model(bones["thigh.R"][1]), to_model(bones["shin.R"][1])
-    lift = REST_ON_THIGH[2] * stature - to_model(bones["thigh.R"][0])[2]  # above the bone
+    hip, knee, ankle = convert.armature_to_model(
+        np.array([bones["thigh.R"][0], bones["thigh.R"][1], bones["shin.R"][1]]), h
+    )
+    lift = REST_ON_THIGH[2] * stature - hip[2]  # above the bone
     shin = (ankle - knee) / np.linalg.norm(ankle - knee)
     front = np.array([0.0, -shin[2], shin[1]])  # the shin's front, perpendicular to it
     x = REST_ON_THIGH[0] * stature

@@ -618,15 +618,13 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     if old is not None and convert.has_mirrored_left(obj):
         _key_hand_of_older_frames(obj, old)
-    scene.frame_set(start)  # the other arm settles from its pose here
-    channels = arm_channels(obj, pred.theta, hand, rate)
+    channels = arm_channels(obj, pred.theta, hand, rate)  # the other arm settles from here
     if opts.gaze:
-        scale = convert.body_scale(obj)
         from ..core.rest_arm import gaze_angles
 
         real = convert.torso_for("RIGHT", pred.theta, hand)
         posture = np.column_stack([real, np.zeros((len(real), 5))])
-        size = obj.ergoreach.stature * scale
+        size = obj.ergoreach.stature * convert.body_scale(obj)
         look = gaze_angles(
             body,
             posture,
@@ -664,11 +662,8 @@ def _key_hand_of_older_frames(obj, action) -> None:
     """An action written without the per-frame reaching hand (older versions, hand-keyed or
     imported ones) gets it over its frames first, from the hand it says it moves: a reach of
     the other hand appended to it must not make its earlier frames read as that hand's."""
-    if any(
-        fc.data_path == f'["{convert.REACHING_HAND_KEY}"]' for fc in convert.read_fcurves(action)
-    ):
-        return
-    if not convert.read_fcurves(action):
+    curves = convert.read_fcurves(action)
+    if not curves or any(fc.data_path == f'["{convert.REACHING_HAND_KEY}"]' for fc in curves):
         return
     start, end = (int(round(v)) for v in action.frame_range)
     convert.ensure_hand_property(obj)
@@ -681,12 +676,6 @@ def _key_hand_of_older_frames(obj, action) -> None:
     )
 
 
-#: What the last bake into an action did, stored on it (``action[convert.BAKE_KEY]``,
-#: ``"ergoreach_bake"``): the hand (``'RIGHT'``/``'LEFT'``), its first frame and
-#: frame count, the grip, the weights (a held angle's as ``convert.HELD_WEIGHT``), closed loop,
-#: and the hand path in the mannequin's model frame (metres, flattened T x 3, not mirrored for
-#: a left hand), so that a reach can be re-solved on another body (see ``retarget``).
-BAKE_KEY = convert.BAKE_KEY
 #: How far ahead (s) the eyes look along a path the hand follows (they lead the hand).
 GAZE_LEAD_S = 0.3
 

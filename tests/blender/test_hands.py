@@ -116,10 +116,11 @@ def leg_line(obj, side):
 
     p = obj.ergoreach
     h, bones = rig._layout(workflow_linkage(obj), p.stature, p.seat_height)
-    to_model = lambda q: convert.Q.T @ (np.asarray(q, float) - [0.0, 0.0, h])  # noqa: E731
-    knee, ankle = to_model(bones["thigh.R"][1]), to_model(bones["shin.R"][1])
+    hip, knee, ankle = convert.armature_to_model(
+        np.array([bones["thigh.R"][0], bones["thigh.R"][1], bones["shin.R"][1]]), h
+    )
     rest = rig.rest_point(p.stature)
-    lift = rest[2] - to_model(bones["thigh.R"][0])[2]
+    lift = rest[2] - hip[2]
     corners = [rest, np.array([rest[0], knee[1], knee[2] + lift]), np.array([rest[0], *ankle[1:]])]
     return [c if side == "R" else convert.mirror_points(c) for c in corners]
 
