@@ -522,6 +522,8 @@ def _prior_log(sc: Scenario, prior: ArrayLike | None, prior_strength: float) -> 
 
 #: The reweighting floor, as a fraction of the mean |error|: first and last (see descend).
 EPS_START, EPS_END, EPS_SHRINK = 0.5, 1e-4, 0.25
+#: Candidates fewer than this are screened one by one (see :meth:`_FastObjective.screen`).
+SCALAR_BELOW = 12
 
 
 class _FastObjective:
@@ -589,7 +591,11 @@ class _FastObjective:
 
     def screen(self, X: NDArray[np.float64], with_prior: bool = True) -> NDArray[np.float64]:
         """The penalised criterion of each candidate X (M, k), all at once (the mean |error|
-        of :meth:`forward_batch`: its scaling makes that the mean of the problems' criteria)."""
+        of :meth:`forward_batch`: its scaling makes that the mean of the problems' criteria).
+        A few candidates are evaluated one by one: below :data:`SCALAR_BELOW` of them the
+        scalar recursion costs less than numpy's per-call cost of a batch."""
+        if len(X) < SCALAR_BELOW:
+            return np.array([self.penalised(x, with_prior) for x in X], dtype=float)
         r, _ = self.forward_batch(X)
         v = np.mean(np.abs(r), axis=1)
         v = np.where(np.isfinite(v), v, np.inf)
@@ -709,14 +715,16 @@ class _FastObjective:
             w = 1.0 / (m * np.maximum(a, floor[:, None]))
             H = np.einsum("nmk,nm,nml->nkl", R, w, R)
             g = np.einsum("nmk,nm,nm->nk", R, w, np.where(np.isfinite(r), r, 0.0))
-            steps = np.zeros_like(X)
-            for j in np.flatnonzero(live):
-                Hj, gj = H[j], g[j]
-                if use_prior:
-                    Hj = Hj + 2.0 * P.T @ P
-                    gj = gj + 2.0 * P.T @ (self.prior_strength * self._prior_gap(X[j]))
-                scale = np.diag(Hj) + 1e-12 * (np.trace(Hj) / self.k + 1e-30)
-                steps[j] = self._bounded_step(X[j], Hj + mu[j] * np.diag(scale), gj)
+            if use_prior:
+                H = H + 2.0 * P.T @ P
+                assert self.prior_log is not None
+                prior = self.prior_log - self.prior_log.mean()
+                gap = (X - X.mean(axis=1, keepdims=True)) - prior
+                g = g + 2.0 * (self.prior_strength * gap) @ P
+            diag = np.einsum("nkk->nk", H)
+            scale = diag + 1e-12 * (diag.mean(axis=1, keepdims=True) + 1e-30)
+            A = H + mu[:, None, None] * (scale[:, :, None] * np.eye(self.k))
+            steps = self._bounded_steps(X, A, g, live)
             Xn = np.array([self._recentre(x) for x in X + steps])
             rn, pn = self.forward_batch(Xn)
             Vn = values(rn, Xn)
@@ -728,6 +736,29 @@ class _FastObjective:
                     sub = [None if th is None else th[better] for th in pn]
                     R[better] = self.jacobian_batch(Xn[better], sub)
         return X, V
+
+    def _bounded_steps(self, X: NDArray, A: NDArray, g: NDArray, live: NDArray) -> NDArray:
+        """:meth:`_bounded_step` for the rows ``live`` of X (N, k), A (N, k, k), g (N, k), at
+        once where no weight is held (the common case); zero steps for the other rows."""
+        steps = np.zeros_like(X)
+        rows = np.flatnonzero(live)
+        if len(rows) == 0:
+            return steps
+        try:
+            free = np.linalg.solve(A[rows], -g[rows][:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            free = np.full((len(rows), self.k), np.nan)
+        x, new = X[rows], X[rows] + free
+        if self.fixed_logs:
+            held = ((x >= self.hi - 1e-9) & (free > 0)) | ((x <= self.lo + 1e-9) & (free < 0))
+            simple = ~held.any(axis=1)
+        else:
+            simple = np.ptp(new, axis=1) <= self.hi[0] - self.lo[0]
+        simple &= np.all(np.isfinite(free), axis=1)
+        steps[rows[simple]] = free[simple]
+        for j in rows[~simple]:
+            steps[j] = self._bounded_step(X[j], A[j], g[j])
+        return steps
 
     def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
         """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be
@@ -978,7 +1009,7 @@ RUGGED = 0.25
 #: More of the cheap starts' ends solved on a rugged criterion, before the population search.
 RUGGED_STARTS = 5
 #: The population search on a rugged criterion: members, generations.
-DE_POPULATION, DE_GENERATIONS = 64, 20
+DE_POPULATION, DE_GENERATIONS = 64, 40
 #: Distinct members of the last generation the local solve continues from.
 DE_SEEDS = 3
 #: At most this many rounds of the population search (another only after one that improved).

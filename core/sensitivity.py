@@ -116,6 +116,90 @@ def _batch_step(jr, q, dx, dy, dz, lam2: float):
     return d
 
 
+def _stacked_cross(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray) -> NDArray:
+    """``a x b`` for vectors stacked as (..., 3, N) (axis -2 the coordinates), into ``out``."""
+    ax, ay, az = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    bx, by, bz = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    np.subtract(ay * bz, az * by, out=out[..., 0, :])
+    np.subtract(az * bx, ax * bz, out=out[..., 1, :])
+    np.subtract(ax * by, ay * bx, out=out[..., 2, :])
+    return out
+
+
+def _open_loop_stacked(
+    geom: tuple[float, float, float, float, float],
+    theta0: NDArray[np.float64],
+    inc: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lam2: float,
+) -> NDArray[np.float64]:
+    """The recursion for N weight sets, (T, 7, N): :func:`wrist_and_jacobian_scalar` and
+    :func:`step_scalar` again, with the vectors stacked (3, N) and the seven Jacobian columns
+    (7, 3, N), so that each numpy call does several of the scalar code's operations (numpy's
+    per-call cost, not arithmetic, is what a step of a few dozen sets costs). An exactly
+    singular step is not damped here: its row turns non-finite (see :func:`open_loop_batch`)."""
+    l1, l2s, l2c, l3, l4 = geom
+    n = q.shape[1]
+    qg = q[:, None, :]
+    th = np.repeat(theta0[:, None], n, axis=1)
+    out = np.empty((len(inc) + 1, 7, n))
+    out[0] = th
+    axes = np.zeros((7, 3, n))  # the joint axes in the base frame
+    axes[0, 0] = 1.0
+    lever = np.empty((7, 3, n))  # from each joint's centre to the wrist
+    cols = np.empty((7, 3, n))
+    x1 = np.empty((3, n))
+    Y1, Z1, X2, Y3, A6, Z3 = axes[1], axes[2], axes[3], axes[4], axes[5], axes[6]
+    for t, (dx, dy, dz) in enumerate(inc.tolist(), start=1):
+        s1, s2, s3, s4, s5, s6, s7 = np.sin(th)
+        c1, c2, c3, c4, c5, c6, c7 = np.cos(th)
+        # R01 columns x1, Y1, Z1; R02's X2 (its y in y2); R03's x3, Y3, Z3.
+        x1[0], x1[1], x1[2] = c2, s1 * s2, -c1 * s2
+        Y1[1], Y1[2] = c1, s1
+        Z1[0], Z1[1], Z1[2] = s2, -s1 * c2, c1 * c2
+        np.multiply(c3, x1, out=X2)
+        X2 += s3 * Y1
+        y2 = c3 * Y1 - s3 * x1
+        x3 = (s4 * c5) * y2 - s5 * X2 - (c4 * c5) * Z1
+        np.multiply(c4, y2, out=Y3)
+        Y3 += s4 * Z1
+        np.multiply(c5, X2, out=Z3)
+        Z3 += (s4 * s5) * y2 - (c4 * s5) * Z1
+        np.multiply(-s7, x3, out=A6)
+        A6 += c7 * Y3
+        p1 = l1 * Z1
+        p2 = p1 + l2s * X2 + l2c * Z1
+        p3 = p2 + l3 * x3
+        r = p3 + (l4 * c6 * c7) * x3 + (l4 * c6 * s7) * Y3 - (l4 * s6) * Z3
+        lever[0] = lever[1] = r
+        np.subtract(r, p1, out=lever[2])
+        np.subtract(r, p2, out=lever[3])
+        lever[4] = lever[3]
+        np.subtract(r, p3, out=lever[5])
+        lever[6] = lever[5]
+        J = _stacked_cross(axes, lever, cols)
+        g = qg * J
+        gx, gy, gz = g[:, 0], g[:, 1], g[:, 2]
+        Jx, Jy, Jz = J[:, 0], J[:, 1], J[:, 2]
+        # A = J Q J^T + lam2 I, solved by the adjugate.
+        a = np.einsum("in,in->n", gx, Jx) + lam2
+        b = np.einsum("in,in->n", gx, Jy)
+        c = np.einsum("in,in->n", gx, Jz)
+        d = np.einsum("in,in->n", gy, Jy) + lam2
+        e = np.einsum("in,in->n", gy, Jz)
+        f = np.einsum("in,in->n", gz, Jz) + lam2
+        A00 = d * f - e * e
+        A01 = c * e - b * f
+        A02 = b * e - c * d
+        inv_det = 1.0 / (a * A00 + b * A01 + c * A02)
+        yx = (A00 * dx + A01 * dy + A02 * dz) * inv_det
+        yy = (A01 * dx + (a * f - c * c) * dy + (b * c - a * e) * dz) * inv_det
+        yz = (A02 * dx + (b * c - a * e) * dy + (a * d - b * b) * dz) * inv_det
+        th = th + gx * yx + gy * yy + gz * yz
+        out[t] = th
+    return out
+
+
 def open_loop_batch(
     linkage: Linkage,
     theta0: ArrayLike,
@@ -126,15 +210,35 @@ def open_loop_batch(
     """The open-loop recursion for N weight sets: angles (N, T, 7), rad.
 
     ``theta0`` (7,) rad, ``increments`` (T - 1, 3) m, ``q`` (N, 7) the ``1 / w^2`` of each set
-    (0 holds an angle). The scalar kernels run on arrays of N, so the result equals
-    :func:`core.predict.open_loop_angles` row by row, to rounding.
+    (0 holds an angle). Equals :func:`core.predict.open_loop_angles` row by row, to rounding: a
+    set whose stacked recursion turns non-finite (an exactly singular step, which the scalar
+    kernel damps by :data:`~core.kinematics.FALLBACK_DAMPING`, or a diverging prediction) is
+    run again step by step with that damping.
     """
     qq = np.atleast_2d(np.asarray(q, dtype=float))
     inc = np.asarray(increments, dtype=float)
-    n = len(qq)
+    th0 = np.asarray(theta0, dtype=float)
     geom = _geom(linkage)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        out = _open_loop_stacked(geom, th0, inc, qq.T.copy(), lam2)
+        bad = np.flatnonzero(~np.all(np.isfinite(out), axis=(0, 1)))
+        if len(bad):
+            out[:, :, bad] = _open_loop_columns(geom, th0, inc, qq[bad], lam2)
+    return out.transpose(2, 0, 1)
+
+
+def _open_loop_columns(
+    geom: tuple[float, float, float, float, float],
+    theta0: NDArray[np.float64],
+    inc: NDArray[np.float64],
+    qq: NDArray[np.float64],
+    lam2: float,
+) -> NDArray[np.float64]:
+    """The recursion for N weight sets on the scalar kernels, each angle an array (N,), the
+    exactly singular steps damped: (T, 7, N)."""
+    n = len(qq)
     qcols = list(qq.T)
-    th = [np.full(n, v) for v in np.asarray(theta0, dtype=float)]
+    th = [np.full(n, v) for v in theta0]
     out = np.empty((len(inc) + 1, 7, n))
     out[0] = th
     for t, (dx, dy, dz) in enumerate(inc.tolist(), start=1):
@@ -142,7 +246,7 @@ def open_loop_batch(
         d = _batch_step(jr, qcols, dx, dy, dz, lam2)
         th = [a + b for a, b in zip(th, d)]
         out[t] = th
-    return out.transpose(2, 0, 1)
+    return out
 
 
 def one_step_batch(

@@ -25,7 +25,9 @@ def reach():
 
 def _trajectory(reach, q):
     inc = [tuple(r) for r in np.diff(reach.hand_path, axis=0).tolist()]
-    return np.array(open_loop_angles(reach.theta[0].tolist(), inc, tuple(q), geometry(L)))
+    return np.array(
+        open_loop_angles(reach.theta[0].tolist(), inc, tuple(np.asarray(q).tolist()), geometry(L))
+    )
 
 
 def test_batch_equals_the_scalar_recursion(reach):
@@ -44,6 +46,23 @@ def test_batch_equals_the_scalar_recursion(reach):
             jr = wrist_and_jacobian_scalar(reach.theta[t].tolist(), *geom)
             want = safe_step(jr, tuple(q[n]), *inc[t], 0.0)
             assert np.abs(steps[n, t] - want).max() < 1e-12
+
+
+def test_batch_damps_a_singular_step_like_the_scalar_kernel(reach):
+    """Every angle held makes ``J Q J^T`` exactly zero; the scalar kernel then damps the step
+    (and moves nothing). The stacked batch must give the same row, and leave the others alone,
+    whichever position the singular row has."""
+    rng = np.random.default_rng(5)
+    q = np.exp(-2 * rng.uniform(0, 3, (5, 7)))
+    q[1] = 0.0
+    q[4, :6] = 0.0  # only the forearm's roll free: its column alone cannot carry dr
+    inc = np.diff(reach.hand_path, axis=0)
+    batch = open_loop_batch(L, reach.theta[0], inc, q)
+    for n in range(5):
+        want = _trajectory(reach, q[n])
+        assert np.all(np.isfinite(want))
+        assert np.abs(batch[n] - want).max() < 1e-9 * max(1.0, np.abs(want).max()), n
+    assert np.abs(batch[1] - reach.theta[0]).max() == 0.0
 
 
 @pytest.mark.parametrize("held", [None, 4])
