@@ -288,19 +288,19 @@ def step_derivatives(
     Ainv, y, f = _solve_steps(cols, qq, dr, lam2)
     c = np.einsum("nia,na->ni", cols, y)  # J^T y
     # df/dq_i = e_i c_i - Q J^T A^-1 J_i c_i; then dq_i/dz_i = -2 q_i.
-    B = np.einsum("nab,nib->nai", Ainv, cols)  # A^-1 J
-    M = qq[:, :, None] * np.einsum("nja,nai->nji", cols, B)  # Q J^T A^-1 J
+    # (matmul rather than einsum for the contractions: several times faster on many rows)
+    B = Ainv @ cols.swapaxes(1, 2)  # A^-1 J
+    M = qq[:, :, None] * (cols @ B)  # Q J^T A^-1 J
     P = (np.eye(7)[None] - M) * c[:, None, :]
     dfdz = P * (-2.0 * qq)[:, None, :]
     # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k.
-    first = np.where(_PROXIMAL[None, :, :, None], axes[:, :, None, :], axes[:, None, :, :])
-    second = np.where(_PROXIMAL[None, :, :, None], cols[:, None, :, :], cols[:, :, None, :])
-    dJ = _cross(first, second)  # [n, k, i, :]
-    t1 = qq[:, None, :] * np.einsum("nkia,na->nki", dJ, y)  # Q dJ_k^T y
-    u = np.einsum("nkia,ni->nka", dJ, f)  # dJ_k f
-    v = np.einsum("nia,nki->nka", cols, t1)  # J Q dJ_k^T y
-    z = np.einsum("nab,nkb->nka", Ainv, u + v)
-    t2 = qq[:, None, :] * np.einsum("nia,nka->nki", cols, z)
+    cross = _cross(axes[:, :, None, :], cols[:, None, :, :])  # [n, k, i]: a_k x J_i
+    dJ = np.where(_PROXIMAL[None, :, :, None], cross, cross.swapaxes(1, 2))  # [n, k, i, :]
+    t1 = qq[:, None, :] * (dJ @ y[:, None, :, None])[..., 0]  # Q dJ_k^T y
+    u = (f[:, None, None, :] @ dJ)[:, :, 0, :]  # dJ_k f
+    v = t1 @ cols  # J Q dJ_k^T y
+    z = (u + v) @ Ainv  # A^-1 (...), A symmetric
+    t2 = qq[:, None, :] * (z @ cols.swapaxes(1, 2))
     dfdth = np.swapaxes(t1 - t2, 1, 2)  # [n, i, k]
     return dfdth, dfdz
 
