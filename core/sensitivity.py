@@ -293,11 +293,14 @@ def step_derivatives(
     M = qq[:, :, None] * (cols @ B)  # Q J^T A^-1 J
     P = (np.eye(7)[None] - M) * c[:, None, :]
     dfdz = P * (-2.0 * qq)[:, None, :]
-    # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k.
-    cross = _cross(axes[:, :, None, :], cols[:, None, :, :])  # [n, k, i]: a_k x J_i
-    dJ = np.where(_PROXIMAL[None, :, :, None], cross, cross.swapaxes(1, 2))  # [n, k, i, :]
-    t1 = qq[:, None, :] * (dJ @ y[:, None, :, None])[..., 0]  # Q dJ_k^T y
-    u = (f[:, None, None, :] @ dJ)[:, :, 0, :]  # dJ_k f
+    # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k. It enters only through
+    # dJ_k^T y and dJ_k f, which need no (7, 7, 3) array per step:
+    #   (a_k x J_i) . y = a_k . (J_i x y),
+    #   dJ_k f = a_k x sum_{i after k} f_i J_i + (sum_{i not after k} f_i a_i) x J_k.
+    D = axes @ _cross(cols, y[:, None, :]).swapaxes(1, 2)  # [n, k, i]: a_k . (J_i x y)
+    t1 = qq[:, None, :] * np.where(_PROXIMAL[None], D, D.swapaxes(1, 2))  # Q dJ_k^T y
+    after = _PROXIMAL[None] * f[:, None, :]
+    u = _cross(axes, after @ cols) + _cross((f[:, None, :] - after) @ axes, cols)  # dJ_k f
     v = t1 @ cols  # J Q dJ_k^T y
     z = (u + v) @ Ainv  # A^-1 (...), A symmetric
     t2 = qq[:, None, :] * (z @ cols.swapaxes(1, 2))
