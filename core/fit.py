@@ -1105,6 +1105,7 @@ class _MultiStart:
         self.fo, self.callback = fo, callback
         self.results: list[tuple[float, NDArray[np.float64]]] = []
         self.stopped = self.improved = False
+        self.rivals = 0
         self.global_evals = 0
         self.local_best = math.inf
 
@@ -1219,10 +1220,13 @@ class _MultiStart:
         else:
             best_x, best_v = self.fo.polish(self.results[0][1], True)
         self.results[0] = (best_v, best_x)
-        # The population search improving on every local start shows a rugged criterion: the
-        # optimum it found may not be the global one either.
+        # A rugged criterion: the optimum found may not be the global one when the population
+        # search improved on every local start, when other basins fit nearly as well (within
+        # CONTENDER), or when only one of several starts reached it.
+        self.rivals = sum(_apart(x, best_x) and v <= best_v * (1 + CONTENDER)
+                          for v, x in self.results[1:])  # fmt: skip
         lone = len(self.results) > 1 and self.global_evals == 0 and self.agreeing() < 2
-        return best_x, best_v, self.improved or lone
+        return best_x, best_v, self.improved or self.rivals > 0 or lone
 
     def notes(self, best_v: float, possibly_local: bool) -> list[str]:
         if self.improved:
@@ -1230,6 +1234,14 @@ class _MultiStart:
                 f"the criterion is rugged: a global search ({self.global_evals} evaluations) "
                 f"found an optimum {1 - best_v / max(self.local_best, 1e-12):.0%} below every "
                 "local start's; another may exist (compare with the annealing, --method anneal)"
+            ]
+        if self.rivals:
+            searched = (f", and a global search ({self.global_evals} evaluations) found none "
+                        "lower") if self.global_evals else ""  # fmt: skip
+            return [
+                f"the criterion is rugged: {self.rivals} other start(s) ended in other basins "
+                f"within {CONTENDER:.0%} of this optimum{searched}; another may exist (compare "
+                "with the annealing, --method anneal)"
             ]
         if possibly_local:
             others = sorted(v for v, _ in self.results[1:])
@@ -1277,10 +1289,11 @@ def fit_fast(
        a population search (differential evolution, :data:`DE_POPULATION` members for
        :data:`DE_GENERATIONS` generations, each generation evaluated at once, seeded with the
        local solutions and the screen's best) runs, and the local solve continues from its
-       best. If it improved on every local start, the result says the optimum may not be
-       global (``possibly_local`` and a note); so does a result that only one of several
-       starts reached. ``search='local'`` never runs the population search, ``'global'``
-       always does.
+       best. The result says its optimum may not be global (``possibly_local``, and a note
+       first in the list) when the population search improved on every local start, when
+       other starts ended in other basins within :data:`CONTENDER` of it, or when only one of
+       several starts reached it. ``search='local'`` never runs the population search,
+       ``'global'`` always does.
 
     Within a range of motion (``problem.limits``) the steps are an active set without a
     closed-form derivative, and with ``derivatives='finite'`` (the method before the exact

@@ -54,3 +54,24 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
         # the paper's annealing found 23.18 and 21.15 with two seeds; the fit before, 29.39
         assert r.value <= 1.01 * best, (name, r.value)
         assert r.possibly_local and "rugged" in r.notes[0]
+
+
+#: (real segment, seed) -> best known C1 (deg): fits that ended 2-3% above it in a sweep of
+#: seeds 0-7 (the criterion is rugged; which seed misses moves with rounding).
+MISSED = {
+    ("real/boxlift/right-gap15/seg3/25Hz", 7): 4.79002434364873,
+    ("real/tennis/right-default/seg1/25Hz", 6): 28.75355719870302,
+    ("real/tennis/right-default/seg4/50Hz", 6): 27.445175690225753,
+}
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_fit_that_may_miss_the_optimum_says_so():
+    """Either the fit reaches the best known optimum (within 1%) or its result says the optimum
+    may not be global, with the reason first among the notes."""
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    for (name, seed), best in MISSED.items():
+        r = fit_fast(problems[name], "C1", rng=seed)
+        if r.value > 1.01 * best:
+            assert r.possibly_local, (name, seed, r.value / best)
+            assert "rugged" in r.notes[0] and "another may exist" in r.notes[0], r.notes
