@@ -75,8 +75,10 @@ def fit_many(
     cluster at ``scheduler`` (:func:`core.parallel.run_tasks`). Trial ``i`` is fitted with
     seed ``seed + i``, so results do not depend on where they run. Files are prepared
     with ``trial_options`` (:class:`core.trials.TrialOptions`). A trial that fails
-    with a user-fixable error is reported in its item, not raised.
+    with a user-fixable error is reported in its item, not raised; an option neither fitter
+    takes (and ``rng``: use ``seed``) is refused before any fit starts.
     """
+    _check_fit_options("fit_many", options)
     sc = Scenario.parse(scenario)
     labels = (
         list(names)
@@ -227,6 +229,21 @@ def _fit_option_names() -> set[str]:
     return names - {"problem", "criterion", "scenario", "rng"}
 
 
+def _check_fit_options(caller: str, options: dict) -> None:
+    """Refuse, before any fit starts, an option neither fitter takes (a typo would otherwise
+    fail every trial, or in a cluster's workers), and ``rng``, which the batch sets per trial."""
+    if "rng" in options:
+        raise TypeError(
+            f"{caller}() sets each trial's rng itself (trial i gets seed + i): give seed= instead"
+        )
+    unknown = sorted(set(options) - _fit_option_names())
+    if unknown:
+        raise TypeError(
+            f"{caller}() got unknown option(s) {', '.join(unknown)}; the fitters take "
+            + ", ".join(sorted(_fit_option_names()))
+        )
+
+
 def run_batch(
     trials: Sequence[ReachProblem | str | Path],
     *,
@@ -247,12 +264,7 @@ def run_batch(
 
     Returns ``(items, summary, warnings)``: one warning per trial that failed; raises
     :class:`ErgoReachError` if none could be fitted. Prints nothing."""
-    unknown = sorted(set(fit_options) - _fit_option_names())
-    if unknown:
-        raise TypeError(
-            f"run_batch() got unknown option(s) {', '.join(unknown)}; the fitters take "
-            + ", ".join(sorted(_fit_option_names()))
-        )
+    _check_fit_options("run_batch", fit_options)
     items = fit_many(
         trials,
         criterion,

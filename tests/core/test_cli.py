@@ -276,6 +276,14 @@ def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_pat
         run_batch([EXAMPLE_TRIAL], "C1")  # the options are keyword-only
     with pytest.raises(TypeError, match="startz"):
         run_batch([EXAMPLE_TRIAL], startz=2, jobs=1)
+    # fit_many, which it calls, refuses them too, before any fit starts (a trial that does
+    # not exist is never read), and rng, which it sets per trial from seed
+    from core.batch import fit_many
+
+    with pytest.raises(TypeError, match="startz.*the fitters take.*starts"):
+        fit_many([tmp_path / "missing.c3d"], startz=2, jobs=1)
+    with pytest.raises(TypeError, match="give seed= instead"):
+        fit_many([tmp_path / "missing.c3d"], rng=5, jobs=1)
     items, summary, warnings = run_batch(
         [EXAMPLE_TRIAL], criterion="C3", method="fast", jobs=1, starts=1, names=["one"]
     )
