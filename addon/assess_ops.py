@@ -239,6 +239,8 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
                 f"{r['body']} ({r['stature_m']:.2f} m): {reach}; RULA max {r['rula_max']}, "
                 f"action level {r['action_level_max']}, worst {r['worst_joint']}",
             )
+            if r["through_torso"]:
+                self.report({"WARNING"}, f"{r['body']}: {r['through_torso']}")
         return {"FINISHED"}
 
 

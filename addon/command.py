@@ -192,6 +192,8 @@ def _bake(args) -> int:
             f"baked {label}: frames {frame}-{frame + len(pred.theta) - 1} into {action.name} ({described}), "
             f"hand error {pred.max_hand_error * 1000:.2f} mm"
         )
+        for line in pred.warnings:
+            print(f"  warning: {line}")
         rom = convert.mannequin_rom(bpy.data.objects[name], convert.action_hand(action))
         for line in workflow.limit_report(pred, rom, frame):
             print(f"  {line}")

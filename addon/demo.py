@@ -240,7 +240,7 @@ def run(
             allow_clamp=True,
             hand="AUTO",  # the desk item on the left is taken with the left hand
         )
-        limits = workflow.limit_report(
+        limits = list(pred.warnings) + workflow.limit_report(
             pred, convert.mannequin_rom(obj, convert.action_hand(action)), frame
         )
         baked.append(

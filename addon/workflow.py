@@ -615,6 +615,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         limits=limits,
     )
     check_frames(start, len(pred.theta))
+    pred = _with_intrusion_warning(pred, L, obj, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     if old is not None and convert.has_mirrored_left(obj):
         _key_hand_of_older_frames(obj, old)
@@ -656,6 +657,21 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
     return action, pred, described
+
+
+def _with_intrusion_warning(pred, linkage, obj, hand: str, start: int):
+    """``pred`` with a warning added when its arm passes through the torso
+    (:func:`core.assess.torso_intrusion`), naming the scene frames."""
+    import dataclasses
+
+    from ..core.assess import describe_intrusion, torso_intrusion
+
+    size = obj.ergoreach.stature * convert.body_scale(obj)
+    depth = torso_intrusion(linkage, pred.theta, size)
+    lines = describe_intrusion(depth, start, hand.lower())
+    if not lines:
+        return pred
+    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
 
 
 def _key_hand_of_older_frames(obj, action) -> None:
@@ -916,7 +932,9 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     with a copy of the target each (``'SIDE_BY_SIDE'``, to look at). ``bake`` are Bake Reach
     options (a target out of reach is stopped short of, and said). Returns one row per body:
     ``{"body", "mannequin", "stature_m", "reached", "missing_mm", "rula_max",
-    "action_level_max", "worst_joint"}``. On any failure every mannequin made is removed."""
+    "action_level_max", "worst_joint", "through_torso"}`` (``through_torso``: the bake's
+    warning that the arm passes through the torso, or ``""``). On any failure every mannequin
+    made is removed."""
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
 
@@ -964,6 +982,9 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "rula_max": summary.get("rula_max"),
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
+                "through_torso": next(
+                    (w for w in pred.warnings if "passes through the torso" in w), ""
+                ),
             })  # fmt: skip
     except Exception:
         rig.remove_blocks(created)

@@ -156,6 +156,67 @@ class RulaDefaults:
         return cls(**data)
 
 
+#: The torso's core: a cylinder about the torso line (L5/S1 -> suprasternale), from ``bottom``
+#: to ``top`` of the way up (the upper belly and the chest), of radius ``radius`` x stature: a
+#: little less than the least depth of the mannequin's torso in front of the line over that
+#: span (``addon/body.py``: the woman's belly, 0.028); its back and sides lie farther out, so
+#: the core lies within the body whatever the torso's bend and twist (tested on the skinned
+#: body). Lower down, the belly folds toward the line when the torso bends forward (to 0.016
+#: of stature at 0.9 rad), so the core leaves the lower belly out.
+TORSO_CORE = {"radius": 0.027, "bottom": 0.28, "top": 0.92}
+
+
+def torso_intrusion(
+    linkage: Linkage, theta: ArrayLike, stature: float, samples: int = 9
+) -> NDArray[np.float64]:
+    """How deep (m) the arm lies inside the torso in each frame of ``theta`` (T, 7): over the
+    upper arm and forearm (acromion -> elbow -> wrist, ``samples`` points on each), the
+    greatest depth inside :data:`TORSO_CORE` (scaled to ``stature``), 0 where the arm stays
+    outside.
+
+    The paper's linkage has no body, and nothing in the prediction keeps the arm out of it: a
+    reach across the lap can take the forearm through the abdomen. The core lies within the
+    body, so a depth above 0 is a posture no one can take (an arm that only grazes the body
+    outside the core is not found). The same for either arm (a left arm's angles in its
+    mirrored model)."""
+    joints = forward_kinematics(linkage, np.atleast_2d(np.asarray(theta, dtype=float)))
+    base, top = joints[:, 0], joints[:, 1]
+    length = np.linalg.norm(top - base, axis=1)
+    up = (top - base) / length[:, None]
+    u = np.linspace(0.0, 1.0, samples)[None, :, None]
+    arm = np.concatenate(
+        [joints[:, 2:3] + u * (joints[:, 3:4] - joints[:, 2:3]),
+         joints[:, 3:4] + u * (joints[:, 4:5] - joints[:, 3:4])], axis=1,
+    ) - base[:, None]  # fmt: skip
+    h = np.einsum("tpa,ta->tp", arm, up)
+    radial = np.linalg.norm(arm - h[..., None] * up[:, None], axis=2)
+    within = (h >= TORSO_CORE["bottom"] * length[:, None]) & (
+        h <= TORSO_CORE["top"] * length[:, None]
+    )
+    depth = np.where(within, TORSO_CORE["radius"] * stature - radial, 0.0)
+    return np.maximum(depth.max(axis=1), 0.0)
+
+
+def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
+    """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
+    ``first_frame``), and what to do about it; none when the arm stays outside."""
+    from .rom import limit_spans
+
+    d = np.asarray(depth, dtype=float)
+    runs = limit_spans((d > 0.0).astype(int)[:, None])
+    if not runs:
+        return []
+    frames = ", ".join(
+        f"{a + first_frame}" if a == b else f"{a + first_frame}-{b + first_frame}"
+        for _, _, a, b in runs
+    )
+    return [
+        f"the {arm} arm passes through the torso in frames {frames} (up to "
+        f"{d.max() * 100:.1f} cm inside it; the model has no body to keep it out): move the "
+        "target, or reach it with the other hand"
+    ]
+
+
 def upper_arm_base(flexion_deg: ArrayLike) -> NDArray[np.int64]:
     """RULA's upper-arm position score: 20 ext..20 flex 1; > 20 ext or 20-45 flex 2;
     45-90 flex 3; > 90 flex 4."""

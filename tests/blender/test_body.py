@@ -161,3 +161,40 @@ def test_the_arms_and_trunk_carry_the_posture_zone_slots(scene):
                        ("hand.L", 5), ("head", 0), ("thigh.R", 0)):  # fmt: skip
         on = dominant == names.index(bone)
         assert on.any() and np.all(slots[on] == slot), bone
+
+
+@pytest.mark.parametrize("sex", ["MALE", "FEMALE"])
+@pytest.mark.parametrize("stature", [1.55, 1.90])
+def test_the_torso_core_lies_within_the_body(scene, sex, stature):
+    """``core.assess.TORSO_CORE``, the cylinder the bake's through-the-torso warning reads, lies
+    within the skin: at heights along the torso line over its span, every vertex of the body
+    is farther from the line than the core's radius, upright and with the torso bent forward
+    (to 0.9 rad), sideways and twisted."""
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.assess import TORSO_CORE
+    from ergoreach.core.kinematics import forward_kinematics
+
+    obj, body = add(sex, stature)
+    radius = TORSO_CORE["radius"] * obj.ergoreach.stature * convert.body_scale(obj)
+    rest = convert.get_angles(obj, "RIGHT")
+    for torso in (
+        (0.0, 0.0, 0.0),
+        (-0.5, 0.25, 0.45),
+        (-0.3, -0.2, -0.45),
+        (-0.9, 0.0, 0.0),
+        (0.25, 0.0, 0.0),
+        (-0.7, 0.3, 0.6),
+    ):
+        theta = np.concatenate([torso, rest[3:]])
+        convert.set_angles(obj, theta, "RIGHT")
+        bpy.context.view_layer.update()
+        j = forward_kinematics(workflow.mannequin_linkage(obj), theta)
+        verts = convert.world_to_model(obj, evaluated_verts(body)) - j[0]
+        length = np.linalg.norm(j[1] - j[0])
+        up = (j[1] - j[0]) / length
+        h = verts @ up
+        radial = np.linalg.norm(verts - h[:, None] * up, axis=1)
+        for share in np.linspace(TORSO_CORE["bottom"], TORSO_CORE["top"], 12):
+            slab = np.abs(h - share * length) < 0.01
+            assert slab.sum() > 20, (torso, share)  # the slab cuts the torso's skin
+            assert radial[slab].min() > radius, (torso, share, radial[slab].min(), radius)

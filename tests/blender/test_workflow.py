@@ -831,6 +831,7 @@ def test_design_check_bakes_each_body_and_reports_reach_and_score(scene):
     # a far shelf: the small woman stops short, the tall man reaches it; each is scored
     assert not rows[0]["reached"] and rows[0]["missing_mm"] > 1.0
     assert rows[2]["reached"] and all(r["rula_max"] >= 1 for r in rows)
+    assert all(r["through_torso"] == "" for r in rows)  # the arm stays out of the torso
     assert bpy.context.view_layer.objects.active == ref  # the user's mannequin stays active
     for r in rows:  # every checked body sits where the reference does
         obj = bpy.data.objects[r["mannequin"]]

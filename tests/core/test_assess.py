@@ -356,3 +356,51 @@ def test_the_neck_is_scored_from_the_heads_pose_in_the_models_signs():
     b = assess(L, theta, 25.0)
     assert a.rula.score_b[0] == b.rula.score_b[0] and a.rula.score_b[2] > b.rula.score_b[2]
     assert math.isclose(float(b.rula.score_b[1]), float(b.rula.score_b[0]))
+
+
+def test_an_arm_through_the_torso_is_found_and_its_frames_named():
+    """The linkage has no body. With equal weights, a right-hand reach across the lap to
+    model (-0.30, 0.10, 0.0) m (beside the left hip) takes the forearm through the abdomen; a
+    reach with the AP preset across the lap farther forward, a forward reach and the seated
+    start stay outside the torso's core."""
+    from core import predict
+    from core.assess import TORSO_CORE, describe_intrusion, torso_intrusion
+    from core.kinematics import forward_kinematics, wrist_position
+    from core.paths import SEATED_POSTURE, minimum_jerk_path
+    from core.strategies import preset
+
+    th0 = np.array(SEATED_POSTURE)
+    start = wrist_position(L, th0)
+    assert torso_intrusion(L, th0, 1.75)[0] == 0.0
+
+    def reach(goal, w):
+        return predict(L, th0, minimum_jerk_path(start, goal, 1.0, 25.0), w).theta
+
+    across = reach((-0.30, 0.10, 0.0), [1, 1, 1, 1])
+    depth = torso_intrusion(L, across, 1.75)
+    assert depth[0] == 0.0 and depth.max() > 0.02
+    # the deepest frame, checked from the joint centres alone: points of the arm lie nearer
+    # the torso line (L5/S1 -> suprasternale), within the core's span, than its radius, by
+    # the depth the function gives
+    t = int(np.argmax(depth))
+    j = forward_kinematics(L, across[t])
+    up = (j[1] - j[0]) / np.linalg.norm(j[1] - j[0])
+    u = np.linspace(0, 1, 401)[:, None]
+    arm = np.vstack([j[2] + u * (j[3] - j[2]), j[3] + u * (j[4] - j[3])]) - j[0]
+    h = arm @ up
+    radial = np.linalg.norm(arm - h[:, None] * up, axis=1)
+    span = np.array([TORSO_CORE["bottom"], TORSO_CORE["top"]]) * np.linalg.norm(j[1] - j[0])
+    ok = (h >= span[0]) & (h <= span[1])
+    deepest = TORSO_CORE["radius"] * 1.75 - radial[ok].min()
+    assert deepest == pytest.approx(depth[t], abs=2e-3)
+    # a body of another size, in proportion: the same posture, the depth in proportion
+    small = Linkage.from_stature(1.50, "MALE")
+    assert np.allclose(torso_intrusion(small, across, 1.50), depth * 1.50 / 1.75)
+    # the line names the frames (numbered from the bake's start) and the depth
+    first = int(np.flatnonzero(depth > 0)[0])
+    (line,) = describe_intrusion(depth, first_frame=100, arm="left")
+    assert f"the left arm passes through the torso in frames {100 + first}-" in line
+    assert f"up to {depth.max() * 100:.1f} cm" in line
+    for goal, w in (((-0.35, 0.25, 0.0), preset("AP").weights), ((0.0, 0.5, 0.3), [1, 1, 1, 1])):
+        clear = torso_intrusion(L, reach(goal, w), 1.75)
+        assert clear.max() == 0.0 and describe_intrusion(clear) == []
