@@ -166,13 +166,13 @@ class RulaDefaults:
 TORSO_CORE = {"radius": 0.027, "bottom": 0.28, "top": 0.92}
 
 
-def torso_intrusion(
-    linkage: Linkage, theta: ArrayLike, stature: float, samples: int = 9
-) -> NDArray[np.float64]:
-    """How deep (m) the arm lies inside the torso in each frame of ``theta`` (T, 7): over the
-    upper arm and forearm (acromion -> elbow -> wrist, ``samples`` points on each), the
-    greatest depth inside :data:`TORSO_CORE` (scaled to ``stature``), 0 where the arm stays
-    outside.
+def torso_intrusion(linkage: Linkage, theta: ArrayLike, stature: float) -> NDArray[np.float64]:
+    """How deep (m) the arm lies inside the torso in each frame of ``theta`` (T, 7): the
+    greatest depth inside :data:`TORSO_CORE` (scaled to ``stature``) of a point of the upper
+    arm (acromion -> elbow) or of the forearm (elbow -> the linkage's hand end: the wrist, or a
+    grip point for a :func:`~core.linkage.grip_linkage`), 0 where the arm stays outside. Exact:
+    along a segment the height on the torso line is linear and the squared distance from it
+    quadratic, so the nearest point within the core's span is found in closed form.
 
     The paper's linkage has no body, and nothing in the prediction keeps the arm out of it: a
     reach across the lap can take the forearm through the abdomen. The core lies within the
@@ -182,18 +182,27 @@ def torso_intrusion(
     joints = forward_kinematics(linkage, np.atleast_2d(np.asarray(theta, dtype=float)))
     base, top = joints[:, 0], joints[:, 1]
     length = np.linalg.norm(top - base, axis=1)
-    up = (top - base) / length[:, None]
-    u = np.linspace(0.0, 1.0, samples)[None, :, None]
-    arm = np.concatenate(
-        [joints[:, 2:3] + u * (joints[:, 3:4] - joints[:, 2:3]),
-         joints[:, 3:4] + u * (joints[:, 4:5] - joints[:, 3:4])], axis=1,
-    ) - base[:, None]  # fmt: skip
-    h = np.einsum("tpa,ta->tp", arm, up)
-    radial = np.linalg.norm(arm - h[..., None] * up[:, None], axis=2)
-    within = (h >= TORSO_CORE["bottom"] * length[:, None]) & (
-        h <= TORSO_CORE["top"] * length[:, None]
-    )
-    depth = np.where(within, TORSO_CORE["radius"] * stature - radial, 0.0)
+    up = ((top - base) / length[:, None])[:, None]  # (T, 1, 3)
+    start = joints[:, 2:4] - base[:, None]  # (T, 2, 3): acromion, elbow
+    step = joints[:, 3:5] - joints[:, 2:4]  # to the elbow, to the hand
+    h0 = np.sum(start * up, axis=2)  # height at the segment's start, and its rate
+    dh = np.sum(step * up, axis=2)
+    a = start - h0[..., None] * up  # the parts across the torso line
+    b = step - dh[..., None] * up
+    lo = (TORSO_CORE["bottom"] * length)[:, None]
+    hi = (TORSO_CORE["top"] * length)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u1, u2 = (lo - h0) / dh, (hi - h0) / dh
+    flat = np.abs(dh) < 1e-12  # a segment square to the line: all in the span, or none of it
+    inside = (h0 >= lo) & (h0 <= hi)
+    first = np.where(flat, np.where(inside, 0.0, 1.0), np.maximum(np.minimum(u1, u2), 0.0))
+    last = np.where(flat, np.where(inside, 1.0, 0.0), np.minimum(np.maximum(u1, u2), 1.0))
+    bb = np.sum(b * b, axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nearest = np.where(bb > 0.0, -np.sum(a * b, axis=2) / bb, 0.0)
+    u = np.clip(nearest, first, np.maximum(first, last))
+    radial = np.linalg.norm(a + u[..., None] * b, axis=2)
+    depth = np.where(first <= last, TORSO_CORE["radius"] * stature - radial, 0.0)
     return np.maximum(depth.max(axis=1), 0.0)
 
 

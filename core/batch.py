@@ -78,7 +78,7 @@ def fit_many(
     with a user-fixable error is reported in its item, not raised; an option neither fitter
     takes (and ``rng``: use ``seed``) is refused before any fit starts.
     """
-    _check_fit_options("fit_many", options)
+    _check_fit_options("fit_many", options, method)
     sc = Scenario.parse(scenario)
     labels = (
         list(names)
@@ -218,29 +218,38 @@ def write_summary_csv(
                 )
 
 
-def _fit_option_names() -> set[str]:
-    """The options :func:`core.fit.fit_weights` passes on to either fitter (``rng`` is set per
-    trial from ``seed``)."""
+def _fit_option_names(method: str = "fast") -> set[str]:
+    """The options :func:`core.fit.fit_weights` takes for ``method`` (for the annealing also the
+    fast fitter's search options, which it drops; ``rng`` is set per trial from ``seed``). An
+    unknown method takes any: :func:`core.fit.fit_weights` refuses it per trial."""
     import inspect
 
     from .fit import anneal, fit_fast
 
-    names = {n for f in (fit_fast, anneal) for n in inspect.signature(f).parameters}
+    fast, slow = (set(inspect.signature(f).parameters) for f in (fit_fast, anneal))
+    if method == "fast":
+        names = fast
+    elif method == "anneal":
+        names = slow | {"starts", "screen", "search", "derivatives"}
+    else:
+        names = fast | slow
     return names - {"problem", "criterion", "scenario", "rng"}
 
 
-def _check_fit_options(caller: str, options: dict) -> None:
-    """Refuse, before any fit starts, an option neither fitter takes (a typo would otherwise
-    fail every trial, or in a cluster's workers), and ``rng``, which the batch sets per trial."""
+def _check_fit_options(caller: str, options: dict, method: str = "fast") -> None:
+    """Refuse, before any fit starts, an option ``method``'s fitter does not take (a typo would
+    otherwise fail every trial, or in a cluster's workers), and ``rng``, which the batch sets
+    per trial."""
     if "rng" in options:
         raise TypeError(
             f"{caller}() sets each trial's rng itself (trial i gets seed + i): give seed= instead"
         )
-    unknown = sorted(set(options) - _fit_option_names())
+    allowed = _fit_option_names(method)
+    unknown = sorted(set(options) - allowed)
     if unknown:
         raise TypeError(
-            f"{caller}() got unknown option(s) {', '.join(unknown)}; the fitters take "
-            + ", ".join(sorted(_fit_option_names()))
+            f"{caller}() got unknown option(s) {', '.join(unknown)}; the {method} fitter takes "
+            + ", ".join(sorted(allowed))
         )
 
 
@@ -264,7 +273,7 @@ def run_batch(
 
     Returns ``(items, summary, warnings)``: one warning per trial that failed; raises
     :class:`ErgoReachError` if none could be fitted. Prints nothing."""
-    _check_fit_options("run_batch", fit_options)
+    _check_fit_options("run_batch", fit_options, method)
     items = fit_many(
         trials,
         criterion,

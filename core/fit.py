@@ -1203,7 +1203,7 @@ class _MultiStart:
                 ranked = sorted(self.results, key=lambda r: r[0])
                 known = [x for _, x in ranked] + list(X[np.argsort(V)])
                 seeds = _population_search(fo, known, gen)
-                self.global_evals += DE_POPULATION * (DE_GENERATIONS + 1)
+                self.global_evals += DE_POPULATION * (DE_GENERATIONS + 1 if fo.k > 1 else 1)
                 self.stopped = self.local(seeds)
                 if self.stopped:
                     break
@@ -1222,9 +1222,10 @@ class _MultiStart:
         self.results[0] = (best_v, best_x)
         # A rugged criterion: the optimum found may not be the global one when the population
         # search improved on every local start, when other basins fit nearly as well (within
-        # CONTENDER), or when only one of several starts reached it.
-        self.rivals = sum(_apart(x, best_x) and v <= best_v * (1 + CONTENDER)
-                          for v, x in self.results[1:])  # fmt: skip
+        # CONTENDER, but not as well: within AGREEMENT is a flat valley, the weights not
+        # identified, which the notes say), or when only one of several starts reached it.
+        low, high = best_v * (1 + AGREEMENT) + 1e-9, best_v * (1 + CONTENDER)
+        self.rivals = sum(_apart(x, best_x) and low < v <= high for v, x in self.results[1:])
         lone = len(self.results) > 1 and self.global_evals == 0 and self.agreeing() < 2
         return best_x, best_v, self.improved or self.rivals > 0 or lone
 
@@ -1240,8 +1241,8 @@ class _MultiStart:
                         "lower") if self.global_evals else ""  # fmt: skip
             return [
                 f"the criterion is rugged: {self.rivals} other start(s) ended in other basins "
-                f"within {CONTENDER:.0%} of this optimum{searched}; another may exist (compare "
-                "with the annealing, --method anneal)"
+                f"{AGREEMENT:.0%}-{CONTENDER:.0%} above this optimum{searched}; another may exist "
+                "(compare with the annealing, --method anneal)"
             ]
         if possibly_local:
             others = sorted(v for v, _ in self.results[1:])
@@ -1291,8 +1292,8 @@ def fit_fast(
        local solutions and the screen's best) runs, and the local solve continues from its
        best. The result says its optimum may not be global (``possibly_local``, and a note
        first in the list) when the population search improved on every local start, when
-       other starts ended in other basins within :data:`CONTENDER` of it, or when only one of
-       several starts reached it. ``search='local'`` never runs the population search,
+       other starts ended in other basins :data:`AGREEMENT` to :data:`CONTENDER` above it, or
+       when only one of several starts reached it. ``search='local'`` never runs the population search,
        ``'global'`` always does.
 
     Within a range of motion (``problem.limits``) the steps are an active set without a

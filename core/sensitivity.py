@@ -213,7 +213,8 @@ def open_loop_batch(
     (0 holds an angle). Equals :func:`core.predict.open_loop_angles` row by row, to rounding: a
     set whose stacked recursion turns non-finite (an exactly singular step, which the scalar
     kernel damps by :data:`~core.kinematics.FALLBACK_DAMPING`, or a diverging prediction) is
-    run again step by step with that damping.
+    run again step by step with that damping. With fewer than three free angles ``J Q J^T`` is
+    singular only up to rounding: both kernels' steps are then rounding noise, and differ.
     """
     qq = np.atleast_2d(np.asarray(q, dtype=float))
     inc = np.asarray(increments, dtype=float)

@@ -360,9 +360,10 @@ def test_the_neck_is_scored_from_the_heads_pose_in_the_models_signs():
 
 def test_an_arm_through_the_torso_is_found_and_its_frames_named():
     """The linkage has no body. With equal weights, a right-hand reach across the lap to
-    model (-0.30, 0.10, 0.0) m (beside the left hip) takes the forearm through the abdomen; a
-    reach with the AP preset across the lap farther forward, a forward reach and the seated
-    start stay outside the torso's core."""
+    model (-0.30, 0.10, 0.0) m (beside the left hip) takes the forearm through the abdomen; from
+    the seated start posture (not the hand on the thigh the add-on's bakes start from), a reach
+    with the AP preset across the lap farther forward, a forward reach and the start itself stay
+    outside the torso's core."""
     from core import predict
     from core.assess import TORSO_CORE, describe_intrusion, torso_intrusion
     from core.kinematics import forward_kinematics, wrist_position
@@ -404,3 +405,36 @@ def test_an_arm_through_the_torso_is_found_and_its_frames_named():
     for goal, w in (((-0.35, 0.25, 0.0), preset("AP").weights), ((0.0, 0.5, 0.3), [1, 1, 1, 1])):
         clear = torso_intrusion(L, reach(goal, w), 1.75)
         assert clear.max() == 0.0 and describe_intrusion(clear) == []
+
+
+def test_the_torso_depth_is_exact_where_the_arm_crosses_the_cores_ends():
+    """At seeded random postures within the range of motion the closed-form depth equals the
+    deepest of 1001 points per segment (to the spacing's error), never less: an arm that dips
+    into the core between sample points, at the core's lower end where lap reaches cross it, is
+    found."""
+    from core.assess import TORSO_CORE, torso_intrusion
+    from core.kinematics import forward_kinematics
+
+    rom = default_rom()
+    gen = np.random.default_rng(12)
+    lo, hi = np.array(rom.lower), np.array(rom.upper)
+    theta = lo + gen.random((5000, 7)) * (hi - lo)
+    exact = torso_intrusion(L, theta, 1.75)
+    j = forward_kinematics(L, theta)
+    length = np.linalg.norm(j[:, 1] - j[:, 0], axis=1)
+    up = (j[:, 1] - j[:, 0]) / length[:, None]
+    u = np.linspace(0, 1, 1001)[None, :, None]
+    dense = np.zeros(len(theta))
+    for a, b in ((2, 3), (3, 4)):
+        pts = j[:, a, None] + u * (j[:, b, None] - j[:, a, None]) - j[:, 0, None]
+        h = np.einsum("tpa,ta->tp", pts, up)
+        radial = np.linalg.norm(pts - h[..., None] * up[:, None], axis=2)
+        ok = (h >= TORSO_CORE["bottom"] * length[:, None]) & (
+            h <= TORSO_CORE["top"] * length[:, None]
+        )
+        dense = np.maximum(
+            dense, np.where(ok, TORSO_CORE["radius"] * 1.75 - radial, 0.0).max(axis=1)
+        )
+    assert (exact > 0.003).sum() > 25  # plenty of postures take the arm into the torso
+    assert np.all(exact >= dense - 1e-12)
+    assert np.max(exact - dense) < 5e-4

@@ -280,8 +280,14 @@ def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_pat
     # not exist is never read), and rng, which it sets per trial from seed
     from core.batch import fit_many
 
-    with pytest.raises(TypeError, match="startz.*the fitters take.*starts"):
+    with pytest.raises(TypeError, match="startz.*the fast fitter takes.*starts"):
         fit_many([tmp_path / "missing.c3d"], startz=2, jobs=1)
+    # an option of the other fitter only (the fast fitter's search options the annealing
+    # ignores, as fit_weights says)
+    with pytest.raises(TypeError, match="max_iterations.*the fast fitter takes"):
+        fit_many([tmp_path / "missing.c3d"], max_iterations=5, jobs=1)
+    with pytest.raises(TypeError, match="prior.*the anneal fitter takes"):
+        fit_many([tmp_path / "missing.c3d"], method="anneal", prior=[1, 1, 1, 1], jobs=1)
     with pytest.raises(TypeError, match="give seed= instead"):
         fit_many([tmp_path / "missing.c3d"], rng=5, jobs=1)
     items, summary, warnings = run_batch(
