@@ -615,7 +615,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         limits=limits,
     )
     check_frames(start, len(pred.theta))
-    pred = _with_intrusion_warning(pred, L, obj, hand, start)
+    size = obj.ergoreach.stature * convert.body_scale(obj)  # the body's stature in metres
+    pred = _with_intrusion_warning(pred, L, size, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     if old is not None and convert.has_mirrored_left(obj):
         _key_hand_of_older_frames(obj, old)
@@ -625,7 +626,6 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
 
         real = convert.torso_for("RIGHT", pred.theta, hand)
         posture = np.column_stack([real, np.zeros((len(real), 5))])
-        size = obj.ergoreach.stature * convert.body_scale(obj)
         look = gaze_angles(
             body,
             posture,
@@ -659,15 +659,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     return action, pred, described
 
 
-def _with_intrusion_warning(pred, linkage, obj, hand: str, start: int):
-    """``pred`` with a warning added when its arm passes through the torso
-    (:func:`core.assess.torso_intrusion`), naming the scene frames."""
+def _with_intrusion_warning(pred, linkage, stature: float, hand: str, start: int):
+    """``pred`` with a warning added when its arm passes through the torso of a body of
+    ``stature`` (m) (:func:`core.assess.torso_intrusion`), naming the scene frames."""
     import dataclasses
 
     from ..core.assess import describe_intrusion, torso_intrusion
 
-    size = obj.ergoreach.stature * convert.body_scale(obj)
-    depth = torso_intrusion(linkage, pred.theta, size)
+    depth = torso_intrusion(linkage, pred.theta, stature)
     lines = describe_intrusion(depth, start, hand.lower())
     if not lines:
         return pred
@@ -935,6 +934,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     "action_level_max", "worst_joint", "through_torso"}`` (``through_torso``: the bake's
     warning that the arm passes through the torso, or ``""``). On any failure every mannequin
     made is removed."""
+    from ..core.assess import INTRUSION
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
 
@@ -982,9 +982,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "rula_max": summary.get("rula_max"),
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
-                "through_torso": next(
-                    (w for w in pred.warnings if "passes through the torso" in w), ""
-                ),
+                "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
             })  # fmt: skip
     except Exception:
         rig.remove_blocks(created)

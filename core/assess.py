@@ -206,6 +206,10 @@ def torso_intrusion(linkage: Linkage, theta: ArrayLike, stature: float) -> NDArr
     return np.maximum(depth.max(axis=1), 0.0)
 
 
+#: What :func:`describe_intrusion`'s line says, for those who look for it among warnings.
+INTRUSION = "passes through the torso"
+
+
 def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
     """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
     ``first_frame``), and what to do about it; none when the arm stays outside."""
@@ -220,7 +224,7 @@ def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right
         for _, _, a, b in runs
     )
     return [
-        f"the {arm} arm passes through the torso in frames {frames} (up to "
+        f"the {arm} arm {INTRUSION} in frames {frames} (up to "
         f"{d.max() * 100:.1f} cm inside it; the model has no body to keep it out): move the "
         "target, or reach it with the other hand"
     ]

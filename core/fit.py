@@ -558,8 +558,9 @@ class _FastObjective:
         return self.sc.full(np.exp(x))
 
     def _prior_gap(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The centred log-weights' gap to the prior's, for x (k,) or row by row for (N, k)."""
         assert self.prior_log is not None
-        return (x - x.mean()) - (self.prior_log - self.prior_log.mean())
+        return (x - x.mean(axis=-1, keepdims=True)) - (self.prior_log - self.prior_log.mean())
 
     def _prior_term(self, x: NDArray[np.float64]) -> float:
         if self.prior_log is None:
@@ -717,10 +718,7 @@ class _FastObjective:
             g = np.einsum("nmk,nm,nm->nk", R, w, np.where(np.isfinite(r), r, 0.0))
             if use_prior:
                 H = H + 2.0 * P.T @ P
-                assert self.prior_log is not None
-                prior = self.prior_log - self.prior_log.mean()
-                gap = (X - X.mean(axis=1, keepdims=True)) - prior
-                g = g + 2.0 * (self.prior_strength * gap) @ P
+                g = g + 2.0 * (self.prior_strength * self._prior_gap(X)) @ P
             diag = np.einsum("nkk->nk", H)
             scale = diag + 1e-12 * (diag.mean(axis=1, keepdims=True) + 1e-30)
             A = H + mu[:, None, None] * (scale[:, :, None] * np.eye(self.k))
@@ -750,8 +748,7 @@ class _FastObjective:
             free = np.full((len(rows), self.k), np.nan)
         x, new = X[rows], X[rows] + free
         if self.fixed_logs:
-            held = ((x >= self.hi - 1e-9) & (free > 0)) | ((x <= self.lo + 1e-9) & (free < 0))
-            simple = ~held.any(axis=1)
+            simple = ~self._pushed_off_box(x, free).any(axis=1)
         else:
             simple = np.ptp(new, axis=1) <= self.hi[0] - self.lo[0]
         simple &= np.all(np.isfinite(free), axis=1)
@@ -759,6 +756,11 @@ class _FastObjective:
         for j in rows[~simple]:
             steps[j] = self._bounded_step(X[j], A[j], g[j])
         return steps
+
+    def _pushed_off_box(self, x: NDArray, step: NDArray) -> NDArray:
+        """With fixed weights: the free logs (x (k,) or rows (N, k)) on a bound of their box
+        that ``step`` would push past it."""
+        return ((x >= self.hi - 1e-9) & (step > 0)) | ((x <= self.lo + 1e-9) & (step < 0))
 
     def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
         """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be
@@ -778,7 +780,7 @@ class _FastObjective:
             span = self.hi[0] - self.lo[0]
             new = x + step
             if self.fixed_logs:
-                out = ((x >= self.hi - 1e-9) & (step > 0)) | ((x <= self.lo + 1e-9) & (step < 0))
+                out = self._pushed_off_box(x, step)
             elif np.ptp(new) > span:
                 top, bottom = x >= x.max() - 1e-9, x <= x.min() + 1e-9
                 at_bound = np.ptp(x) >= span - 1e-9

@@ -45,12 +45,17 @@ _PROXIMAL = CHAIN_ORDER[:, None] < CHAIN_ORDER[None, :]
 _CENTRES = ("p0", "p0", "p1", "p2", "p2", "p3", "p3")
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a x b`` over the last axis (np.cross is slow for many small vectors)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+def _cross(
+    a: NDArray[np.float64], b: NDArray[np.float64], axis: int = -1, out: NDArray | None = None
+) -> NDArray[np.float64]:
+    """``a x b`` with the coordinates along ``axis`` (-1, or -2 for vectors stacked (..., 3,
+    N)), into ``out`` if given (np.cross is slow for many small vectors)."""
+    x, y, z = ((Ellipsis, k) + (slice(None),) * (-1 - axis) for k in range(3))
+    if out is None:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.subtract(a[y] * b[z], a[z] * b[y], out=out[x])
+    np.subtract(a[z] * b[x], a[x] * b[z], out=out[y])
+    np.subtract(a[x] * b[y], a[y] * b[x], out=out[z])
     return out
 
 
@@ -116,16 +121,6 @@ def _batch_step(jr, q, dx, dy, dz, lam2: float):
     return d
 
 
-def _stacked_cross(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray) -> NDArray:
-    """``a x b`` for vectors stacked as (..., 3, N) (axis -2 the coordinates), into ``out``."""
-    ax, ay, az = a[..., 0, :], a[..., 1, :], a[..., 2, :]
-    bx, by, bz = b[..., 0, :], b[..., 1, :], b[..., 2, :]
-    np.subtract(ay * bz, az * by, out=out[..., 0, :])
-    np.subtract(az * bx, ax * bz, out=out[..., 1, :])
-    np.subtract(ax * by, ay * bx, out=out[..., 2, :])
-    return out
-
-
 def _open_loop_stacked(
     geom: tuple[float, float, float, float, float],
     theta0: NDArray[np.float64],
@@ -177,7 +172,7 @@ def _open_loop_stacked(
         lever[4] = lever[3]
         np.subtract(r, p3, out=lever[5])
         lever[6] = lever[5]
-        J = _stacked_cross(axes, lever, cols)
+        J = _cross(axes, lever, axis=-2, out=cols)
         g = qg * J
         gx, gy, gz = g[:, 0], g[:, 1], g[:, 2]
         Jx, Jy, Jz = J[:, 0], J[:, 1], J[:, 2]
