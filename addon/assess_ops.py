@@ -241,6 +241,8 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
             )
             if r["through_torso"]:
                 self.report({"WARNING"}, f"{r['body']}: {r['through_torso']}")
+            if r["collides_with"]:
+                self.report({"WARNING"}, f"{r['body']}: passes through {r['collides_with']}")
         return {"FINISHED"}
 
 

@@ -182,6 +182,12 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         description="Turn the neck and head toward the target during the reach (a damped "
         "look-at within the neck's range of motion; not part of the paper's model)",
     )
+    check_scene: BoolProperty(
+        name="Check the Scene",
+        default=True,
+        description="Test the baked body against the scene's other visible meshes and warn of "
+        "each one it passes through (the model does not see the scene)",
+    )
     mannequin: StringProperty(
         name="Mannequin", description="Empty: the active object", search=_search(_mannequin_names)
     )
@@ -221,6 +227,7 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
             use_limits=self.use_limits,
             hand=self.hand,
             gaze=self.gaze,
+            check_scene=self.check_scene,
         )
         for w in pred.warnings:
             self.report({"WARNING"}, w)

@@ -65,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep the head still (default: it looks at the target)",
     )
+    b.add_argument(
+        "--no-scene-check",
+        action="store_true",
+        help="do not test the baked body against the scene's objects (default: warn of each "
+        "one it passes through)",
+    )
     b.add_argument("--out", help="save the scene to this .blend")
     b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
     b.add_argument("--render-dir", default="render")
@@ -186,6 +192,7 @@ def _bake(args) -> int:
             use_limits=not args.no_limits,
             hand=args.hand.upper(),
             gaze=not args.no_gaze,
+            check_scene=not args.no_scene_check,
             **weights,
         )
         print(

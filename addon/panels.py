@@ -142,6 +142,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(settings, "bake_hand", expand=True)
         row.prop(settings, "bake_gaze", text="", icon="HIDE_OFF")
+        row.prop(settings, "bake_check_scene", text="", icon="PHYSICS")
         row = layout.row(align=True)
         target, curve = settings.bake_target, settings.bake_curve
         ops = []
@@ -158,6 +159,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
             ops.append(op)
         for op in ops:
             op.hand, op.gaze = settings.bake_hand, settings.bake_gaze
+            op.check_scene = settings.bake_check_scene
         if target is None and curve is None:
             row.label(text="Pick a target or a curve")
         row = layout.row(align=True)

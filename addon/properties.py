@@ -287,6 +287,12 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
         description="Turn the head toward the target during the sidebar's reaches (not part "
         "of the paper's model)",
     )
+    bake_check_scene: BoolProperty(
+        name="Check the Scene",
+        default=True,
+        description="Warn of each of the scene's objects the baked body passes through (the "
+        "model does not see the scene)",
+    )
 
     last_mannequin: StringProperty(
         name="Last Mannequin", description="Name of the mannequin added last"

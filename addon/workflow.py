@@ -22,7 +22,7 @@ from ..core.linkage import Linkage
 from ..core.markers import LANDMARKS
 from ..core.readers import read_trial
 from ..core.trials import TrialOptions, prepare_trial
-from . import convert, ids, rig
+from . import clearance, convert, ids, rig
 
 
 def scene_rate(scene) -> float:
@@ -511,6 +511,7 @@ class BakeOptions:
     use_limits: bool = True
     hand: str = "RIGHT"
     gaze: bool = True
+    check_scene: bool = True
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -564,6 +565,11 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     mirrored). The other arm rests with its fingertips on the thigh while the torso moves.
     ``gaze`` turns the neck and head toward the target (a damped look-at within the cervical
     range of motion; not part of the paper's model, it moves no other joint).
+
+    ``check_scene`` tests the baked body against the scene's other visible meshes
+    (:func:`clearance.scene_contacts`): a warning names each object it passes through, with
+    the body parts and frames, and the action keeps them (``action["ergoreach_contacts"]``,
+    object name -> frames). The model does not see the scene, so nothing moves around it.
 
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
@@ -653,6 +659,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         "closed_loop": bool(opts.closed_loop),
         "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
+    if opts.check_scene:
+        pred = _with_contact_warnings(context, obj, opts, pred, action, hand, start, size)
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
@@ -670,6 +678,24 @@ def _with_intrusion_warning(pred, linkage, stature: float, hand: str, start: int
     lines = describe_intrusion(depth, start, hand.lower())
     if not lines:
         return pred
+    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
+
+
+def _with_contact_warnings(context, obj, opts: BakeOptions, pred, action, hand, start, size):
+    """``pred`` with a warning per object of the scene the baked body passes through
+    (:func:`clearance.scene_contacts`), which the action also keeps (:data:`CONTACTS_KEY`:
+    object name -> frames)."""
+    import dataclasses
+
+    from ..core.assess import frame_runs
+
+    aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
+    touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= clearance.TOUCH_SHARE * size
+    found = clearance.scene_contacts(
+        context, obj, start, len(pred.theta), hand, touching, exclude=(aim,)
+    )
+    action[CONTACTS_KEY] = {name: frame_runs(c.frames, start) for name, c in found.items()}
+    lines = clearance.describe(found, start)
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
 
 
@@ -844,6 +870,8 @@ def saved_strategy(name: str):
 # --- assessment ------------------------------------------------------------------------------------
 
 ASSESSMENT_KEY = "ergoreach_assessment"
+#: Where a bake keeps the scene's objects its body passes through (name -> frames, "12-30").
+CONTACTS_KEY = "ergoreach_contacts"
 
 
 def assess_action(context, obj, action=None):
@@ -931,9 +959,10 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     with a copy of the target each (``'SIDE_BY_SIDE'``, to look at). ``bake`` are Bake Reach
     options (a target out of reach is stopped short of, and said). Returns one row per body:
     ``{"body", "mannequin", "stature_m", "reached", "missing_mm", "rula_max",
-    "action_level_max", "worst_joint", "through_torso"}`` (``through_torso``: the bake's
-    warning that the arm passes through the torso, or ``""``). On any failure every mannequin
-    made is removed."""
+    "action_level_max", "worst_joint", "through_torso", "collides_with"}`` (``through_torso``:
+    the bake's warning that the arm passes through the torso, or ``""``; ``collides_with``: the
+    scene's objects the body passes through, comma-separated, or ``""``; see
+    :mod:`.clearance`). On any failure every mannequin made is removed."""
     from ..core.assess import INTRUSION
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
@@ -983,6 +1012,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
                 "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
+                "collides_with": ", ".join(sorted(action.get(CONTACTS_KEY, {}).keys())),
             })  # fmt: skip
     except Exception:
         rig.remove_blocks(created)

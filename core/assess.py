@@ -31,6 +31,7 @@ the torso), the neck is scored from it instead (:func:`neck_score`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -210,24 +211,57 @@ def torso_intrusion(linkage: Linkage, theta: ArrayLike, stature: float) -> NDArr
 INTRUSION = "passes through the torso"
 
 
-def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
-    """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
-    ``first_frame``), and what to do about it; none when the arm stays outside."""
+def frame_runs(mask: ArrayLike, first_frame: int = 1) -> str:
+    """The frames where ``mask`` (T,) is true as runs, numbered from ``first_frame``:
+    ``"3-7, 12"``; ``""`` when none is."""
     from .rom import limit_spans
 
-    d = np.asarray(depth, dtype=float)
-    runs = limit_spans((d > 0.0).astype(int)[:, None])
-    if not runs:
-        return []
-    frames = ", ".join(
+    runs = limit_spans(np.asarray(mask, dtype=bool).astype(int)[:, None])
+    return ", ".join(
         f"{a + first_frame}" if a == b else f"{a + first_frame}-{b + first_frame}"
         for _, _, a, b in runs
     )
+
+
+def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
+    """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
+    ``first_frame``), and what to do about it; none when the arm stays outside."""
+    d = np.asarray(depth, dtype=float)
+    frames = frame_runs(d > 0.0, first_frame)
+    if not frames:
+        return []
     return [
         f"the {arm} arm {INTRUSION} in frames {frames} (up to "
         f"{d.max() * 100:.1f} cm inside it; the model has no body to keep it out): move the "
         "target, or reach it with the other hand"
     ]
+
+
+#: What :func:`describe_contact`'s lines say, for those who look for them among warnings.
+CONTACT = "through the scene's"
+
+
+def describe_contact(
+    obstacle: str,
+    parts: Sequence[str],
+    frames: ArrayLike,
+    depth_m: float | None = None,
+    first_frame: int = 1,
+) -> str:
+    """A line saying that the body ``parts`` (e.g. ``["right hand", "right forearm"]``) pass
+    through the scene's object ``obstacle`` in the frames where ``frames`` (T,) is true,
+    numbered from ``first_frame``, and what to do about it; ``depth_m`` how deep the deepest
+    point of the body lies inside it (None when the object is not closed, so no inside is
+    known)."""
+    runs = frame_runs(frames, first_frame)
+    who = ", ".join(parts[:-1]) + f" and {parts[-1]}" if len(parts) > 1 else "".join(parts)
+    verb = "passes" if len(parts) == 1 else "pass"
+    deep = "" if depth_m is None else f" (up to {depth_m * 100:.1f} cm inside it)"
+    return (
+        f"the {who} {verb} {CONTACT} {obstacle!r} in frames {runs}{deep}: the model does not see "
+        "the scene; move the target or the start, or bake along a curve that goes around it "
+        "(Source: Curve)"
+    )
 
 
 def upper_arm_base(flexion_deg: ArrayLike) -> NDArray[np.int64]:
