@@ -1,11 +1,13 @@
 """Blender-side speed, medians of repeated runs in one process (bpy module, headless).
 
     bake_reach, 250 frames end to end (operator: pose, path, closed-loop prediction, keyframes);
-    the same prediction in core alone, for the share Blender adds;
+    the same prediction in core alone, for the share Blender adds; the bake in the demo's
+    workstation with and without the scene check (addon/clearance.py);
     importing the pyomeca box-lift C3D (580 frames, 51 markers): the file read alone, the
     core preparation (landmarks, gaps, filter, segments, angles), and the whole operator.
 
-Targets: bake under 0.25 s, import under 1 s.
+Targets: bake under 0.25 s (without the scene check, which evaluates the skin each frame),
+import under 1 s.
 """
 
 from __future__ import annotations
@@ -70,6 +72,21 @@ def main() -> None:
             ("bake_reach, 250 frames (operator), no limits", *timed(lambda: bake(False), 15)),
             ("  closed-loop prediction (core), no limits", *timed(core_only, 15))]  # fmt: skip
     obj.ergoreach.use_limits = True
+    # The same bake in the demo's workstation (12 boxes): the scene check evaluates the skin
+    # every frame and overlaps it with each box.
+    from ergoreach.addon import demo
+
+    demo.build_workstation(scene, obj)
+
+    def bake_at_desk(check_scene=True):
+        bpy.ops.ergoreach.bake_reach(
+            source="TARGET", target="Target", duration=duration, frame_start=1,
+            check_scene=check_scene,
+        )  # fmt: skip
+
+    rows += [("bake_reach, 250 frames, at the desk, scene check", *timed(bake_at_desk, 5)),
+             ("bake_reach, 250 frames, at the desk, no scene check",
+              *timed(lambda: bake_at_desk(False), 5))]  # fmt: skip
     if BOXLIFT.exists():
         rows.append(("read pyomeca C3D (580 x 51 markers)", *timed(lambda: read_trial(BOXLIFT), 7)))
         rows.append(
