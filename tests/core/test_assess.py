@@ -438,3 +438,20 @@ def test_the_torso_depth_is_exact_where_the_arm_crosses_the_cores_ends():
     assert (exact > 0.003).sum() > 25  # plenty of postures take the arm into the torso
     assert np.all(exact >= dense - 1e-12)
     assert np.max(exact - dense) < 5e-4
+
+
+def test_frame_runs_and_the_scene_contact_line():
+    """Frames as runs numbered from the scene's first frame; the line names the parts (one or
+    several), the object and the runs, and a depth only for a closed object."""
+    from core.assess import CONTACT, describe_contact, frame_runs
+
+    mask = np.array([0, 1, 1, 1, 0, 0, 1, 0, 1, 1], dtype=bool)
+    assert frame_runs(mask, 20) == "21-23, 26, 28-29"
+    assert frame_runs(np.zeros(5, dtype=bool)) == ""
+    one = describe_contact("Desk", ["right hand"], mask, 0.0123, first_frame=20)
+    assert one.startswith(f"the right hand passes {CONTACT} 'Desk' in frames 21-23, 26, 28-29 ")
+    assert "(up to 1.2 cm inside it)" in one
+    many = describe_contact("Shelf", ["head", "torso", "right forearm"], mask[:4])
+    assert many.startswith("the head, torso and right forearm pass through the scene's 'Shelf' in "
+                           "frames 2-4: ")  # fmt: skip
+    assert "cm inside" not in many  # an object that is not closed has no inside
