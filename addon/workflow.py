@@ -659,8 +659,10 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         "closed_loop": bool(opts.closed_loop),
         "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
+    found = {}
     if opts.check_scene:
-        pred = _with_contact_warnings(context, obj, opts, pred, action, hand, start, size)
+        pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
+    _keep_contacts(action, start, len(pred.theta), found)
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
@@ -681,22 +683,41 @@ def _with_intrusion_warning(pred, linkage, stature: float, hand: str, start: int
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
 
 
-def _with_contact_warnings(context, obj, opts: BakeOptions, pred, action, hand, start, size):
-    """``pred`` with a warning per object of the scene the baked body passes through
-    (:func:`clearance.scene_contacts`), which the action also keeps (:data:`CONTACTS_KEY`:
-    object name -> frames)."""
+def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, size):
+    """``(pred with a warning per object of the scene the baked body passes through, those
+    contacts)`` (:func:`clearance.scene_contacts`)."""
     import dataclasses
-
-    from ..core.assess import frame_runs
 
     aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
     touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= clearance.TOUCH_SHARE * size
     found = clearance.scene_contacts(
         context, obj, start, len(pred.theta), hand, touching, exclude=(aim,)
     )
-    action[CONTACTS_KEY] = {name: frame_runs(c.frames, start) for name, c in found.items()}
     lines = clearance.describe(found, start)
-    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
+    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
+
+
+def _keep_contacts(action, start: int, count: int, found) -> None:
+    """The action's contacts (:data:`CONTACTS_KEY`: object name -> frames) with the baked
+    frames ``start`` .. ``start + count - 1`` replaced by ``found`` (none when the check was
+    off): those of the action's other frames (earlier reaches appended to) are kept."""
+    from ..core.assess import frame_runs, parse_runs
+
+    baked = range(start, start + count)
+    frames: dict[str, set] = {}
+    for name, runs in dict(action.get(CONTACTS_KEY, {})).items():
+        kept = {f for f in parse_runs(runs) if f not in baked}
+        if kept:
+            frames[name] = kept
+    for name, c in found.items():
+        frames.setdefault(name, set()).update(start + np.flatnonzero(c.frames))
+    out = {}
+    for name, fs in frames.items():
+        first, last = min(fs), max(fs)
+        mask = np.zeros(last - first + 1, dtype=bool)
+        mask[np.array(sorted(fs)) - first] = True
+        out[name] = frame_runs(mask, first)
+    action[CONTACTS_KEY] = out
 
 
 def _key_hand_of_older_frames(obj, action) -> None:

@@ -223,6 +223,18 @@ def frame_runs(mask: ArrayLike, first_frame: int = 1) -> str:
     )
 
 
+def parse_runs(text: str) -> list[int]:
+    """The frames of a :func:`frame_runs` text (``"3-7, 12"`` -> 3, 4, 5, 6, 7, 12)."""
+    out: list[int] = []
+    for run in (r.strip() for r in str(text).split(",") if r.strip()):
+        a, sep, b = run.partition("-")
+        try:
+            out.extend(range(int(a), int(b if sep else a) + 1))
+        except ValueError:
+            raise ErgoReachError(f"frames {text!r}: give runs like '3-7, 12'") from None
+    return out
+
+
 def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
     """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
     ``first_frame``), and what to do about it; none when the arm stays outside."""

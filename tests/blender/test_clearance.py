@@ -170,3 +170,30 @@ def test_the_command_line_can_skip_the_scene_check(scene, capsys):
     assert "through the scene's 'Panel'" in capsys.readouterr().out
     assert command.main(["bake", "--target", target, "--no-scene-check"]) == 0
     assert "through the scene's" not in capsys.readouterr().out
+
+
+def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
+    """Two reaches in one action (the second appended with Replace): the action's contacts hold
+    both reaches' frames; baking the first one's frames again without the check drops only its
+    own."""
+    from ergoreach.addon import convert, demo, workflow
+    from ergoreach.core.assess import parse_runs
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_empty(scene, "Desk top", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.25])))
+    action, first, _ = workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT",
+                                           frame_start=1)  # fmt: skip
+    assert contact_lines(first, "Desk")  # up through the desk's edge from the thigh
+    end = len(first.theta)
+    desk_first = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
+    assert desk_first and max(desk_first) <= end
+    _, second, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT", replace=True,
+                                       frame_start=end + 10, allow_clamp=True)  # fmt: skip
+    both = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
+    assert set(desk_first) <= set(both) and max(both) > end + 10
+    workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT", frame_start=1,
+                        replace=True, check_scene=False)  # fmt: skip
+    left = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
+    assert left and min(left) > end + 10

@@ -455,3 +455,16 @@ def test_frame_runs_and_the_scene_contact_line():
     assert many.startswith("the head, torso and right forearm pass through the scene's 'Shelf' in "
                            "frames 2-4: ")  # fmt: skip
     assert "cm inside" not in many  # an object that is not closed has no inside
+
+
+def test_parse_runs_reads_what_frame_runs_writes():
+    from core.assess import frame_runs, parse_runs
+    from core.errors import ErgoReachError
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        mask = rng.random(30) < 0.4
+        assert parse_runs(frame_runs(mask, 7)) == list(7 + np.flatnonzero(mask))
+    assert parse_runs("") == []
+    with pytest.raises(ErgoReachError, match="runs like"):
+        parse_runs("3-x")
