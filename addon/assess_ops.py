@@ -164,9 +164,8 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
                 + "  ".join(f"{k}: {100 * share[k]:.0f}%" for k in ("1", "2", "3", "4"))
             )
             box.label(text=f"Worst: {s['worst_joint']} ({s['worst_zone']})", icon="ERROR")
-        contacts = current.get(workflow.CONTACTS_KEY) if current is not None else None
-        for name, frames in (contacts or {}).items():
-            box.label(text=f"Passes through {name}: frames {frames}", icon="ERROR")
+        for name, runs in (workflow.contact_runs(current) if current is not None else {}).items():
+            box.label(text=f"Passes through {name}: frames {runs}", icon="ERROR")
         layout.prop(obj.ergoreach, "show_zones")
         row = layout.row(align=True)
         row.operator(ids.ASSESS_ACTION, icon="CHECKMARK")

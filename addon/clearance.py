@@ -3,14 +3,19 @@
 The paper's model sees no scene, and neither does the prediction: a reach from the thigh to
 the desk takes the hand up through the desk top, a reach to the floor under the desk takes the
 head through it. After a bake, :func:`scene_contacts` evaluates the mannequin's skin at every
-baked frame and tests its triangles against every other visible mesh of the scene (BVH overlap,
-``mathutils.bvhtree``). Not tested: the seated lower body (pelvis, thighs, shins, feet: the
-reach does not move it, and it sits on the seat), the target itself with its parents and
-children, other mannequins and what belongs to them, and the reaching hand in the frames where
-it is within :data:`TOUCH_SHARE` of stature of the path's end (it touches what it takes there).
-A contact less than :data:`TOUCH_DEPTH_M` deep into a closed object is a touch, not a pass;
-an object that is not closed has no inside, so any crossing counts. The scene is taken as it
-stands at the reach's first frame (furniture that moves during the reach is not followed).
+baked frame and tests it against the scene's other visible geometry (meshes, curves, text and
+collection instances, evaluated with their modifiers): the two surfaces crossing (BVH overlap,
+``mathutils.bvhtree``) and, for a closed object, the skin inside it or the object inside the
+skin.
+
+Not tested: the seated lower body (pelvis, thighs, shins, feet: the reach does not move it, and
+it sits on the seat), the target itself and its children, other mannequins and what belongs to
+them, objects farther than :data:`NEAR_SHARE` of stature from L5/S1, and the reaching hand in
+the frames where its grip point is within :data:`TOUCH_SHARE` of stature of the path's start or
+end (it holds, presses or touches what it reaches, or what it left). The skin less than
+:data:`TOUCH_DEPTH_M` inside a closed object is a touch, not a pass; an object that is not
+closed has no inside, so any crossing counts. The scene is taken as it stands at the reach's
+first frame (furniture that moves during the reach is not followed; a mannequin that moves is).
 """
 
 from __future__ import annotations
@@ -40,27 +45,44 @@ PARTS = {
     ids.HAND_L: "left hand",
 }
 #: The reaching hand is not checked where its grip point is this share of stature or less from
-#: the path's end (about a hand's length: it holds, presses or touches what it reaches there).
+#: the path's start or end (about a hand's length).
 TOUCH_SHARE = 0.1
-#: A body this little inside a closed object (m) touches it rather than passing through.
+#: The skin this little inside a closed object (m) touches it rather than passing through.
 TOUCH_DEPTH_M = 0.005
+#: Objects farther than this share of stature from L5/S1 (their bounding box) are not tested:
+#: no reach of the linkage gets there (arm span and torso together stay within 0.75).
+NEAR_SHARE = 1.0
+#: The kinds of object that have a surface to pass through.
+GEOMETRY = ("MESH", "CURVE", "SURFACE", "FONT", "META")
 
 
 @dataclass
 class Contact:
     """One object the body passes through: per baked frame whether it does, the body parts
-    (keys of :data:`PARTS`) and the deepest point inside it (m; None if it is not closed)."""
+    (keys of :data:`PARTS`) and how far (m) the skin reaches into it (None if it is not
+    closed)."""
 
     frames: np.ndarray
     parts: set = field(default_factory=set)
     depth_m: float | None = None
 
 
-def _mesh_arrays(ob, depsgraph) -> tuple[np.ndarray, np.ndarray, bool]:
-    """An object's evaluated mesh in its own coordinates: vertices (n, 3), triangles (m, 3),
-    and whether it is closed (every edge shared by two faces)."""
-    ev = ob.evaluated_get(depsgraph)
-    me = ev.to_mesh()
+@dataclass
+class _Obstacle:
+    name: str
+    tree: BVHTree
+    closed: bool
+    vertices: np.ndarray  # in the skin's coordinates
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+def _mesh_arrays(ob, matrix=None) -> tuple[np.ndarray, np.ndarray, bool]:
+    """An evaluated object's mesh: vertices (n, 3) (through ``matrix``, 4x4, if given),
+    triangles (m, 3) and whether it is closed (every edge shared by two faces). A closed mesh's
+    triangles wind outwards (a mirrored matrix or flipped normals are undone: its volume is
+    made positive)."""
+    me = ob.to_mesh()
     try:
         me.calc_loop_triangles()
         co = np.empty(len(me.vertices) * 3)
@@ -73,18 +95,31 @@ def _mesh_arrays(ob, depsgraph) -> tuple[np.ndarray, np.ndarray, bool]:
             np.all(np.bincount(edges, minlength=len(me.edges)) == 2)
         )
     finally:
-        ev.to_mesh_clear()
-    return co.reshape(-1, 3), tris.reshape(-1, 3), closed
+        ob.to_mesh_clear()
+    co, tris = co.reshape(-1, 3), tris.reshape(-1, 3)
+    if matrix is not None:
+        co = co @ matrix[:3, :3].T + matrix[:3, 3]
+    if closed and len(tris):
+        v = co[tris]
+        if np.einsum("ij,ij->", v[:, 0], np.cross(v[:, 1], v[:, 2])) < 0.0:
+            tris = tris[:, ::-1]
+    return co, tris, closed
 
 
-def _family(ob) -> set:
-    """An object with its parents and all its children, by name."""
-    names = set()
-    up = ob
-    while up is not None:
-        names.add(up.name)
-        up = up.parent
-    stack = [ob]
+def _vertices(ob) -> np.ndarray:
+    """An evaluated object's vertices (n, 3), in its own coordinates."""
+    me = ob.to_mesh()
+    try:
+        co = np.empty(len(me.vertices) * 3)
+        me.vertices.foreach_get("co", co)
+    finally:
+        ob.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def _with_children(ob) -> set:
+    """An object and all its children, by name."""
+    names, stack = set(), [ob]
     while stack:
         o = stack.pop()
         names.add(o.name)
@@ -100,45 +135,99 @@ def _belongs_to_mannequin(ob) -> bool:
     return False
 
 
-def obstacles(context, frame, exclude=()) -> list[tuple[str, BVHTree, bool]]:
-    """The scene's visible meshes that a body may pass through, as they stand now: ``(name,
-    BVH tree, closed)``, the trees in the coordinates of ``frame`` (a 4x4 from world), without
-    mannequins and what belongs to them and without the ``exclude`` objects' families
-    (:func:`_family`)."""
+def obstacles(context, frame, near, exclude=()) -> list[_Obstacle]:
+    """The scene's visible geometry a body may pass through, as it stands now, in the
+    coordinates of ``frame`` (a 4x4 from world): every evaluated object instance of a kind in
+    :data:`GEOMETRY` (a collection instance's objects named ``"instancer: object"``), without
+    mannequins and what belongs to them, the ``exclude`` objects and their children, and what
+    lies farther than ``near`` = (centre (3,), radius) in world units."""
     skip: set = set()
     for ob in exclude:
         if ob is not None:
-            skip |= _family(ob)
-    depsgraph = context.evaluated_depsgraph_get()
+            skip |= _with_children(ob)
+    centre, radius = near
     out = []
-    for ob in context.scene.objects:
-        if ob.type != "MESH" or ob.name in skip or _belongs_to_mannequin(ob):
+    depsgraph = context.evaluated_depsgraph_get()
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type not in GEOMETRY:
             continue
-        if not ob.visible_get():
+        orig = ob.original
+        owner = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        if orig.name in skip or (owner is not None and owner.name in skip):
             continue
-        co, tris, closed = _mesh_arrays(ob, depsgraph)
-        if len(tris):
-            m = frame @ np.array(ob.evaluated_get(depsgraph).matrix_world)
-            co = co @ m[:3, :3].T + m[:3, 3]
-            out.append((ob.name, BVHTree.FromPolygons(co.tolist(), tris.tolist()), closed))
+        if _belongs_to_mannequin(orig) or (owner is not None and _belongs_to_mannequin(owner)):
+            continue
+        if owner is None and not orig.visible_get():
+            continue
+        world = np.array(inst.matrix_world)
+        co, tris, closed = _mesh_arrays(ob, world)
+        if not len(tris):
+            continue
+        gap = np.maximum(np.maximum(co.min(axis=0) - centre, centre - co.max(axis=0)), 0.0)
+        if np.linalg.norm(gap) > radius:
+            continue
+        local = co @ frame[:3, :3].T + frame[:3, 3]
+        if np.linalg.det(frame[:3, :3]) < 0.0:
+            tris = tris[:, ::-1]
+        out.append(
+            _Obstacle(
+                orig.name if owner is None else f"{owner.name}: {orig.name}",
+                BVHTree.FromPolygons(local.tolist(), tris.tolist()),
+                closed,
+                local,
+                local.min(axis=0),
+                local.max(axis=0),
+            )
+        )
     return out
+
+
+#: An object's own animated properties that move it (and a mannequin with it).
+_PLACE = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
+          "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale",
+          "matrix_world")  # fmt: skip
+
+
+def _moves(mannequin) -> bool:
+    """Whether the mannequin or one of its parents has its place animated or driven."""
+    from . import convert
+
+    ob = mannequin
+    while ob is not None:
+        ad = ob.animation_data
+        if ad is not None:
+            curves = list(ad.drivers) + (convert.read_fcurves(ad.action) if ad.action else [])
+            if any(fc.data_path in _PLACE for fc in curves):
+                return True
+        ob = ob.parent
+    return False
 
 
 def _body_object(mannequin):
     return next((c for c in mannequin.children if c.type == "MESH" and c.vertex_groups), None)
 
 
-def _polygon_bones(body) -> tuple[list[np.ndarray], list[tuple[int, ...]]]:
-    """Per polygon of the skin: its vertices' bones of greatest weight ('' for none), and its
-    vertices."""
+def _dominant_bones(body) -> np.ndarray:
+    """Each vertex's bone of greatest weight ('' for none)."""
     names = [g.name for g in body.vertex_groups]
     dominant = []
     for v in body.data.vertices:
         best = max(v.groups, key=lambda g: g.weight, default=None)
         dominant.append(names[best.group] if best is not None and best.weight > 0.0 else "")
-    bones = np.array(dominant)
-    verts = [tuple(p.vertices) for p in body.data.polygons]
-    return [bones[list(v)] for v in verts], verts
+    return np.array(dominant)
+
+
+def _inside(points: np.ndarray, tree: BVHTree) -> np.ndarray:
+    """How deep each of ``points`` lies inside a closed mesh whose triangles wind outwards (0
+    outside): a point is inside when it lies behind its nearest face."""
+    depth = np.zeros(len(points))
+    for k, p in enumerate(points):
+        v = Vector(p)
+        loc, normal, _, dist = tree.find_nearest(v)
+        if loc is not None and (v - loc).dot(normal) < 0.0:
+            depth[k] = dist
+    return depth
 
 
 def scene_contacts(
@@ -146,10 +235,10 @@ def scene_contacts(
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
-    (``'RIGHT'``/``'LEFT'``), ``touching`` (count,) whether its grip point is at the path's end
-    in each frame (its hand is not checked there). The scene is left at the frame it was at.
-    The skin's tree is built in its own coordinates each frame (fast); the scene's objects
-    are brought into them once."""
+    (``'RIGHT'``/``'LEFT'``), ``touching`` (count,) whether its grip point is at the path's
+    start or end in each frame (its hand is not checked there). The scene is left at the frame
+    it was at. The skin's tree is built in its own coordinates each frame (fast); the scene's
+    objects are brought into them (again if the mannequin moves)."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -158,45 +247,56 @@ def scene_contacts(
     here = scene.frame_current
     if body is None or count < 1:
         return found
-    scene.frame_set(start)
-    to_world = np.array(body.matrix_world)
-    things = obstacles(context, np.linalg.inv(to_world), exclude)
-    if not things:
-        scene.frame_set(here)
-        return found
-    # metres per unit of the skin's own coordinates (a mannequin scales uniformly)
-    metres = abs(np.linalg.det(to_world[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
-    bones, verts = _polygon_bones(body)
-    seated = np.array([bool(np.isin(b, SEATED).any()) for b in bones])
-    own_hand = ids.HAND if hand == "RIGHT" else ids.HAND_L
-    is_hand = np.array([bool((b == own_hand).any()) for b in bones])
     wm = getattr(context, "window_manager", None)
     if wm is not None:
         wm.progress_begin(0, count)
     try:
+        stature = mannequin.ergoreach.stature * convert.body_scale(mannequin)
+        units = 1.0 / convert.metres_per_unit(scene)
+        scene.frame_set(start)
+        centre = np.array(convert.model_to_world(mannequin, np.zeros(3)))
+        near = (centre, NEAR_SHARE * stature * units)
+        to_world = np.array(body.matrix_world)
+        things = obstacles(context, np.linalg.inv(to_world), near, exclude)
+        moves = _moves(mannequin)
+        if not things and not moves:
+            return found  # nothing near, and nothing will come near
+        bones = np.array(_dominant_bones(body))
+        polygons = [tuple(p.vertices) for p in body.data.polygons]
+        seated_v = np.isin(bones, SEATED)
+        hand_v = bones == (ids.HAND if hand == "RIGHT" else ids.HAND_L)
+        seated_p = np.array([seated_v[list(p)].any() for p in polygons])
+        hand_p = np.array([hand_v[list(p)].any() for p in polygons])
+        # metres per unit of the skin's own coordinates (a mannequin scales uniformly)
+        metres = abs(np.linalg.det(to_world[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
         for k in range(count):
             scene.frame_set(start + k)
             depsgraph = context.evaluated_depsgraph_get()
+            m = np.array(body.matrix_world)
+            if moves and not np.allclose(m, to_world):
+                to_world = m
+                centre = np.array(convert.model_to_world(mannequin, np.zeros(3)))
+                near = (centre, NEAR_SHARE * stature * units)
+                things = obstacles(context, np.linalg.inv(m), near, exclude)
+                metres = abs(np.linalg.det(m[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
+            if not things:
+                continue
+            ev = body.evaluated_get(depsgraph)
             tree = BVHTree.FromObject(body, depsgraph)
-            skip = seated | (is_hand & bool(touching[k]))
-            co = None
-            for name, other, closed in things:
-                hit = sorted({i for i, _ in tree.overlap(other) if not skip[i]})
-                if not hit:
+            co = _vertices(ev)
+            skip_p = seated_p | (hand_p & bool(touching[k]))
+            rows = np.flatnonzero(~seated_v & ~(hand_v & bool(touching[k])))
+            skin = _Skin(tree, co[rows], rows, bones, polygons, skip_p)
+            for obs in things:
+                c = _test(skin, obs, metres)
+                if c is None:
                     continue
-                depth = None
-                if closed:
-                    if co is None:
-                        co = _mesh_arrays(body, depsgraph)[0]
-                    points = co[sorted({v for i in hit for v in verts[i]})]
-                    depth = _depth_inside(points, other) * metres
-                    if depth < TOUCH_DEPTH_M:
-                        continue
-                c = found.setdefault(name, Contact(np.zeros(count, dtype=bool)))
-                c.frames[k] = True
-                c.parts |= {str(b) for i in hit for b in bones[i] if b in PARTS}
+                parts, depth = c
+                hit = found.setdefault(obs.name, Contact(np.zeros(count, dtype=bool)))
+                hit.frames[k] = True
+                hit.parts |= parts
                 if depth is not None:
-                    c.depth_m = max(c.depth_m or 0.0, depth)
+                    hit.depth_m = max(hit.depth_m or 0.0, depth)
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
@@ -206,17 +306,55 @@ def scene_contacts(
     return found
 
 
-def _depth_inside(points: np.ndarray, tree: BVHTree) -> float:
-    """How deep the deepest of ``points`` lies inside a closed mesh (0 if none does), in the
-    points' units: a point is inside when it lies behind its nearest face (whose normal points
-    outwards)."""
-    deepest = 0.0
-    for p in points:
+@dataclass
+class _Skin:
+    """The tested skin in one frame: its tree (all of it), the tested vertices ``co`` (their
+    indices ``rows``) and their bounds, each vertex's bone, the polygons and which are not
+    tested."""
+
+    tree: BVHTree
+    co: np.ndarray
+    rows: np.ndarray
+    bones: np.ndarray
+    polygons: list
+    skip: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.lo = self.co.min(axis=0) if len(self.co) else np.full(3, np.inf)
+        self.hi = self.co.max(axis=0) if len(self.co) else np.full(3, -np.inf)
+
+
+def _test(skin: _Skin, obs: _Obstacle, metres: float):
+    """Whether the skin passes through one obstacle in this frame: ``(parts, depth in m or
+    None)``, or None."""
+    bones, polygons = skin.bones, skin.polygons
+    crossing = sorted({i for i, _ in skin.tree.overlap(obs.tree) if not skin.skip[i]})
+    parts = {str(b) for i in crossing for b in bones[list(polygons[i])] if b in PARTS}
+    if not obs.closed:
+        return (parts, None) if crossing else None
+    if not crossing and (np.any(obs.lo > skin.hi) or np.any(obs.hi < skin.lo)):
+        return None  # apart
+    # the skin inside the object, and how far it reaches in
+    inbox = np.flatnonzero(np.all((skin.co >= obs.lo) & (skin.co <= obs.hi), axis=1))
+    depth = _inside(skin.co[inbox], obs.tree) * metres if len(inbox) else np.zeros(0)
+    # a touch: less than TOUCH_DEPTH_M in, or a quarter of a thin object's least extent
+    touch = min(TOUCH_DEPTH_M, 0.25 * float(np.min(obs.hi - obs.lo)) * metres)
+    deep = skin.rows[inbox[depth >= touch]]
+    parts |= {str(b) for b in bones[deep] if b in PARTS}
+    reach = float(depth.max()) if len(depth) else 0.0
+    # the object inside the skin (smaller than a body part: no skin vertex is inside it)
+    mine = obs.vertices[np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi), axis=1)]
+    held = []
+    for p in mine:
         v = Vector(p)
-        loc, normal, _, dist = tree.find_nearest(v)
-        if loc is not None and (v - loc).dot(normal) < 0.0:
-            deepest = max(deepest, float(dist))
-    return deepest
+        loc, normal, i, dist = skin.tree.find_nearest(v)
+        if loc is not None and not skin.skip[i] and (v - loc).dot(normal) < 0.0:
+            held.append(i)
+            reach = max(reach, float(dist) * metres)
+    parts |= {str(b) for i in held for b in bones[list(polygons[i])] if b in PARTS}
+    if len(deep) or held:
+        return parts, reach
+    return None
 
 
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:

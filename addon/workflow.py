@@ -659,7 +659,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         "closed_loop": bool(opts.closed_loop),
         "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
-    found = {}
+    found: dict = {}
     if opts.check_scene:
         pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
     _keep_contacts(action, start, len(pred.theta), found)
@@ -689,35 +689,47 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     import dataclasses
 
     aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
-    touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= clearance.TOUCH_SHARE * size
-    found = clearance.scene_contacts(
-        context, obj, start, len(pred.theta), hand, touching, exclude=(aim,)
+    reach = clearance.TOUCH_SHARE * size
+    touching = (np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach) | (
+        np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
     )
+    try:
+        found = clearance.scene_contacts(
+            context, obj, start, len(pred.theta), hand, touching, exclude=(aim,)
+        )
+    except Exception as err:  # the reach is baked: a failed check must not undo it
+        line = f"the scene check failed ({type(err).__name__}: {err}); the reach is baked unchecked"
+        return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), {}
     lines = clearance.describe(found, start)
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
 
 
 def _keep_contacts(action, start: int, count: int, found) -> None:
-    """The action's contacts (:data:`CONTACTS_KEY`: object name -> frames) with the baked
+    """The action's contacts (:data:`CONTACTS_KEY`: object name -> its frames) with the baked
     frames ``start`` .. ``start + count - 1`` replaced by ``found`` (none when the check was
     off): those of the action's other frames (earlier reaches appended to) are kept."""
-    from ..core.assess import frame_runs, parse_runs
-
-    baked = range(start, start + count)
     frames: dict[str, set] = {}
-    for name, runs in dict(action.get(CONTACTS_KEY, {})).items():
-        kept = {f for f in parse_runs(runs) if f not in baked}
+    for name, old in dict(action.get(CONTACTS_KEY, {})).items():
+        kept = {int(f) for f in old if not start <= int(f) < start + count}
         if kept:
             frames[name] = kept
     for name, c in found.items():
-        frames.setdefault(name, set()).update(start + np.flatnonzero(c.frames))
+        frames.setdefault(name, set()).update(int(start + f) for f in np.flatnonzero(c.frames))
+    action[CONTACTS_KEY] = {name: sorted(fs) for name, fs in frames.items()}
+
+
+def contact_runs(action) -> dict[str, str]:
+    """The action's contacts as frame runs (``{"Desk": "17-26"}``)."""
+    from ..core.assess import frame_runs
+
     out = {}
-    for name, fs in frames.items():
-        first, last = min(fs), max(fs)
-        mask = np.zeros(last - first + 1, dtype=bool)
-        mask[np.array(sorted(fs)) - first] = True
-        out[name] = frame_runs(mask, first)
-    action[CONTACTS_KEY] = out
+    for name, frames in dict(action.get(CONTACTS_KEY, {})).items():
+        fs = np.array([int(f) for f in frames], dtype=int)
+        if len(fs):
+            mask = np.zeros(fs.max() - fs.min() + 1, dtype=bool)
+            mask[fs - fs.min()] = True
+            out[name] = frame_runs(mask, int(fs.min()))
+    return out
 
 
 def _key_hand_of_older_frames(obj, action) -> None:
@@ -891,7 +903,7 @@ def saved_strategy(name: str):
 # --- assessment ------------------------------------------------------------------------------------
 
 ASSESSMENT_KEY = "ergoreach_assessment"
-#: Where a bake keeps the scene's objects its body passes through (name -> frames, "12-30").
+#: Where a bake keeps the scene's objects its body passes through (name -> its frames).
 CONTACTS_KEY = "ergoreach_contacts"
 
 
@@ -983,7 +995,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     "action_level_max", "worst_joint", "through_torso", "collides_with"}`` (``through_torso``:
     the bake's warning that the arm passes through the torso, or ``""``; ``collides_with``: the
     scene's objects the body passes through, comma-separated, or ``""``; see
-    :mod:`.clearance`). On any failure every mannequin made is removed."""
+    :mod:`.clearance`; None for a body moved side by side, away from the furniture, which is
+    not checked). On any failure every mannequin made is removed."""
     from ..core.assess import INTRUSION
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
@@ -1021,8 +1034,11 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 copy.location = tuple(np.array(goal.matrix_world.translation) + shift)
                 aim = copy.name
             context.view_layer.update()
+            # a body moved away from the furniture (side by side) is not checked against it
+            moved = bool(np.any(shift))
             action, pred, _ = bake_reach(context, obj.name, source="TARGET", target=aim,
-                                         **{"allow_clamp": True, **bake})  # fmt: skip
+                                         **{"allow_clamp": True, **bake,
+                                            **({"check_scene": False} if moved else {})})  # fmt: skip
             created.append(action)
             summary = dict(action.get(ASSESSMENT_KEY, {}))
             rows.append({
@@ -1033,7 +1049,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
                 "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
-                "collides_with": ", ".join(sorted(action.get(CONTACTS_KEY, {}).keys())),
+                "collides_with": (None if moved
+                                  else ", ".join(sorted(action.get(CONTACTS_KEY, {}).keys()))),
             })  # fmt: skip
     except Exception:
         rig.remove_blocks(created)

@@ -1,6 +1,7 @@
 """Blender-side speed, medians of repeated runs in one process (bpy module, headless).
 
-    bake_reach, 250 frames end to end (operator: pose, path, closed-loop prediction, keyframes);
+    bake_reach, 250 frames end to end (operator: pose, path, closed-loop prediction, keyframes),
+    in an empty scene (the scene check has nothing to test);
     the same prediction in core alone, for the share Blender adds; the bake in the demo's
     workstation with and without the scene check (addon/clearance.py);
     importing the pyomeca box-lift C3D (580 frames, 51 markers): the file read alone, the

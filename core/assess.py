@@ -223,18 +223,6 @@ def frame_runs(mask: ArrayLike, first_frame: int = 1) -> str:
     )
 
 
-def parse_runs(text: str) -> list[int]:
-    """The frames of a :func:`frame_runs` text (``"3-7, 12"`` -> 3, 4, 5, 6, 7, 12)."""
-    out: list[int] = []
-    for run in (r.strip() for r in str(text).split(",") if r.strip()):
-        a, sep, b = run.partition("-")
-        try:
-            out.extend(range(int(a), int(b if sep else a) + 1))
-        except ValueError:
-            raise ErgoReachError(f"frames {text!r}: give runs like '3-7, 12'") from None
-    return out
-
-
 def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right") -> list[str]:
     """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
     ``first_frame``), and what to do about it; none when the arm stays outside."""
@@ -262,15 +250,17 @@ def describe_contact(
 ) -> str:
     """A line saying that the body ``parts`` (e.g. ``["right hand", "right forearm"]``) pass
     through the scene's object ``obstacle`` in the frames where ``frames`` (T,) is true,
-    numbered from ``first_frame``, and what to do about it; ``depth_m`` how deep the deepest
-    point of the body lies inside it (None when the object is not closed, so no inside is
-    known)."""
-    runs = frame_runs(frames, first_frame)
-    who = ", ".join(parts[:-1]) + f" and {parts[-1]}" if len(parts) > 1 else "".join(parts)
-    verb = "passes" if len(parts) == 1 else "pass"
-    deep = "" if depth_m is None else f" (up to {depth_m * 100:.1f} cm inside it)"
+    numbered from ``first_frame``, and what to do about it; ``depth_m`` how far the body
+    reaches into it (None when the object is not closed, so no inside is known)."""
+    mask = np.asarray(frames, dtype=bool)
+    runs = frame_runs(mask, first_frame)
+    names = list(parts) or ["body"]
+    who = ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
+    verb = "passes" if len(names) == 1 else "pass"
+    when = "frame" if mask.sum() == 1 else "frames"
+    deep = "" if depth_m is None else f" (reaching up to {depth_m * 100:.1f} cm into it)"
     return (
-        f"the {who} {verb} {CONTACT} {obstacle!r} in frames {runs}{deep}: the model does not see "
+        f"the {who} {verb} {CONTACT} {obstacle!r} in {when} {runs}{deep}: the model does not see "
         "the scene; move the target or the start, or bake along a curve that goes around it "
         "(Source: Curve)"
     )

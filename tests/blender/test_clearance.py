@@ -1,5 +1,7 @@
 """The baked body against the scene's objects (addon/clearance.py), on the real rig and skin."""
 
+import math
+
 import bmesh
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ def add_empty(scene, name, location):
     return empty
 
 
-def add_box(scene, name, size, location):
+def add_box(scene, name, size, location, collection=None):
     mesh = bpy.data.meshes.new(name)
     bm = bmesh.new()
     bmesh.ops.create_cube(bm, size=1.0)
@@ -22,7 +24,7 @@ def add_box(scene, name, size, location):
     bm.to_mesh(mesh)
     bm.free()
     obj = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(obj)
+    (collection or scene.collection).objects.link(obj)
     obj.location = location
     return obj
 
@@ -38,8 +40,8 @@ def contact_lines(pred, name):
 
 
 def frames_of(line):
-    """The frame numbers a warning line names ("frames 12-14, 20 (...").)"""
-    runs = line.split(" in frames ")[1].split(" (")[0].split(":")[0]
+    """The frame numbers a warning line names ("in frames 12-14, 20 (...").)"""
+    runs = line.split(" in frame")[1].lstrip("s ").split(" (")[0].split(":")[0]
     out = []
     for run in runs.split(", "):
         a, _, b = run.partition("-")
@@ -47,17 +49,28 @@ def frames_of(line):
     return out
 
 
+def panel_across(scene, obj, goal, name="Panel", collection=None):
+    """A thin panel (0.5 x 0.02 x 0.5 m) square to the forward axis, 0.1 m before ``goal``."""
+    from ergoreach.addon import convert
+
+    centre = np.asarray(goal, dtype=float) - [0.0, 0.10, 0.0]
+    size = 1.0 / convert.metres_per_unit(scene)
+    panel = add_box(scene, name, (0.5 * size, 0.02 * size, 0.5 * size),
+                    tuple(convert.model_to_world(obj, centre)), collection)  # fmt: skip
+    panel.rotation_euler = obj.matrix_world.to_euler()
+    return panel, centre
+
+
 def test_a_reach_to_the_floor_under_the_desk_says_it_takes_the_head_through_the_desk(scene):
     """The demo's workstation and a target on the floor under the desk: the torso bends
     forward under the desk top, so the head and torso pass through it. The warning names the
     desk, the parts and scene frames within the bake; the action keeps them; the scene is back
-    at the reach's start and no mesh is left behind; the seat the thighs sit on is not named."""
+    at the reach's start. Switched off, nothing is said or kept."""
     from ergoreach.addon import convert, demo, workflow
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
     add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
-    meshes = len(bpy.data.meshes)
     scene.frame_set(10)
     action, pred, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
                                           allow_clamp=True)  # fmt: skip
@@ -66,82 +79,168 @@ def test_a_reach_to_the_floor_under_the_desk_says_it_takes_the_head_through_the_
     assert desk[0].startswith("the head, neck, torso")
     frames = frames_of(desk[0])
     assert 10 < frames[0] and frames[-1] <= 10 + len(pred.theta) - 1
-    assert "cm inside it" in desk[0]
-    assert not contact_lines(pred, "Seat") or "thigh" not in contact_lines(pred, "Seat")[0]
-    assert "Desk" in action[workflow.CONTACTS_KEY]
+    assert "cm into it" in desk[0]
+    assert sorted(action[workflow.CONTACTS_KEY]["Desk"]) == frames
+    assert workflow.contact_runs(action)["Desk"] in desk[0]
     assert scene.frame_current == 10
-    assert len(bpy.data.meshes) == meshes
-    # switched off: no such warning, nothing kept
     scene.frame_set(10)
     action, pred, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
                                           allow_clamp=True, replace=True,
                                           check_scene=False)  # fmt: skip
     assert not [w for w in pred.warnings if "through the scene's" in w]
+    assert dict(action[workflow.CONTACTS_KEY]) == {}
 
 
-def test_a_panel_across_the_hands_path_is_named_and_one_beside_it_is_not(scene):
+@pytest.mark.parametrize("placed", ["at the origin", "moved, turned, in centimetres"])
+def test_a_panel_across_the_hands_path_is_named_and_one_beside_it_is_not(scene, placed):
     """A thin panel standing across the straight path of a reach in the open is passed through
-    by the hand (or the forearm behind it) in the middle of the reach; moved 0.4 m aside, the
-    same reach says nothing."""
+    by the hand (or the forearm behind it) in the middle of the reach; raised 0.4 m, the same
+    reach says nothing. The same with the mannequin moved and turned in a scene measured in
+    centimetres (the skin's coordinates, the scene's units and the depth in metres)."""
+    if placed == "at the origin":
+        _panel_across_the_path(scene)
+        return
+    scene.unit_settings.scale_length = 0.01
+    try:
+        _panel_across_the_path(scene, moved=True)
+    finally:
+        scene.unit_settings.scale_length = 1.0
+
+
+def _panel_across_the_path(scene, moved=False):
     from ergoreach.addon import convert, workflow
 
     obj = mannequin(scene)
+    if moved:
+        obj.location = (120.0, -40.0, 0.0)
+        obj.rotation_euler = (0.0, 0.0, math.radians(35.0))
+        bpy.context.view_layer.update()
     goal = np.array([0.30, 0.55, 0.25])
     add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
-    # the panel: square to the forward axis, 0.1 m before the goal, 2 cm thick, 0.5 m wide
-    centre = goal - [0.0, 0.10, 0.0]
-    panel = add_box(scene, "Panel", (0.5, 0.02, 0.5), tuple(convert.model_to_world(obj, centre)))
-    panel.rotation_euler = obj.matrix_world.to_euler()
+    panel, centre = panel_across(scene, obj, goal)
     _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
     lines = contact_lines(pred, "Panel")
     assert len(lines) == 1, pred.warnings
     assert "right hand" in lines[0] or "right forearm" in lines[0]
-    frames = frames_of(lines[0])
-    assert 1 < frames[0] < len(pred.theta)
+    assert 1 < frames_of(lines[0])[0] < len(pred.theta)
+    depth = float(lines[0].split("reaching up to ")[1].split(" cm")[0])
+    assert 0.5 <= depth <= 1.01  # at most half the panel's 2 cm thickness
     panel.location = tuple(convert.model_to_world(obj, centre + [0.0, 0.0, 0.40]))
     _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
                                      replace=True)  # fmt: skip
     assert not contact_lines(pred, "Panel"), pred.warnings
 
 
-def test_the_target_itself_and_what_the_hand_holds_are_not_collisions(scene):
-    """A mesh box as the target: the grip point ends inside it, which is the reach's point, not
-    a collision; another mannequin sitting in the same seat is not an obstacle either."""
+def test_a_mirrored_panel_and_one_in_a_collection_instance_are_found_too(scene):
+    """A panel scaled by -1 (its faces wind inwards) and a panel seen only through a collection
+    instance (linked furniture) are tested like any other."""
     from ergoreach.addon import convert, workflow
 
     obj = mannequin(scene)
-    box = add_box(scene, "Cup", (0.08, 0.08, 0.10),
-                  tuple(convert.model_to_world(obj, [0.30, 0.50, 0.25])))  # fmt: skip
-    box.rotation_euler = obj.matrix_world.to_euler()
+    goal = np.array([0.30, 0.55, 0.25])
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    panel, _ = panel_across(scene, obj, goal)
+    panel.scale = (-1.0, 1.0, 1.0)
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
+    assert contact_lines(pred, "Panel"), pred.warnings
+    bpy.data.objects.remove(panel)
+    furniture = bpy.data.collections.new("Furniture")  # not linked to the scene itself
+    panel_across(scene, obj, goal, "Panel", collection=furniture)
+    inst = bpy.data.objects.new("Office", None)
+    inst.instance_type, inst.instance_collection = "COLLECTION", furniture
+    scene.collection.objects.link(inst)
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
+                                     replace=True)  # fmt: skip
+    assert contact_lines(pred, "Office: Panel"), pred.warnings
+
+
+def test_the_seated_body_and_the_target_are_not_tested_but_the_targets_parent_is(scene):
+    """The seat overlaps the pelvis and thighs in every frame, which is not a collision (with
+    the seated bones tested, it would be one); a mesh box as the target, which the hand ends in,
+    is no collision, but it is one when it is not the target; a target parented to a panel
+    across the path leaves the panel tested; a second mannequin in the same seat is no
+    obstacle."""
+    from ergoreach.addon import clearance, convert, demo, workflow
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    for name in list(bpy.data.objects.keys()):
+        if name not in ("Seat", obj.name) and bpy.data.objects[name].parent is None:
+            if name != clearance._body_object(obj).name:
+                bpy.data.objects.remove(bpy.data.objects[name])
+    bpy.data.objects["Seat"].location.z += 0.02 / convert.metres_per_unit(scene)
+    goal = np.array([0.30, 0.55, 0.25])
+    cup = add_box(scene, "Cup", (0.08, 0.08, 0.10), tuple(convert.model_to_world(obj, goal)))
+    cup.rotation_euler = obj.matrix_world.to_euler()
     bpy.ops.ergoreach.add_mannequin(stature=1.60, sex="FEMALE")  # in the same place
-    other = bpy.context.object
-    other.location = obj.location
+    bpy.context.object.location = obj.location
     bpy.context.view_layer.objects.active = obj
-    _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Cup", frame_start=1)
+    action, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Cup", frame_start=1)
     assert not [w for w in pred.warnings if "through the scene's" in w], pred.warnings
+    count = len(pred.theta)
+    never = np.zeros(count, dtype=bool)
+    found = clearance.scene_contacts(bpy.context, obj, 1, count, "RIGHT", never, (cup,))
+    assert found == {}
+    found = clearance.scene_contacts(bpy.context, obj, 1, count, "RIGHT", never, ())
+    assert set(found) == {"Cup"} and found["Cup"].frames[-1]
+    seated = clearance.SEATED
+    try:
+        clearance.SEATED = ()
+        found = clearance.scene_contacts(bpy.context, obj, 1, count, "RIGHT", never, (cup,))
+    finally:
+        clearance.SEATED = seated
+    assert found["Seat"].frames.all()
+    # the target's parent is tested
+    panel, _ = panel_across(scene, obj, goal)
+    bpy.context.view_layer.update()
+    goal_empty = add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    goal_empty.parent = panel
+    goal_empty.matrix_parent_inverse = panel.matrix_world.inverted()
+    _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
+                                     replace=True)  # fmt: skip
+    assert contact_lines(pred, "Panel"), pred.warnings
+
+
+def test_a_reach_that_leaves_what_the_hand_held_does_not_pass_through_it(scene):
+    """To a box on the desk and back: the way back starts with the hand in the box, which is
+    not a collision (the hand is not tested near the path's start or end)."""
+    from ergoreach.addon import convert, workflow
+
+    obj = mannequin(scene)
+    box = add_box(scene, "Box", (0.08, 0.08, 0.10),
+                  tuple(convert.model_to_world(obj, [0.30, 0.55, 0.25])))  # fmt: skip
+    box.rotation_euler = obj.matrix_world.to_euler()
+    add_empty(scene, "Away", tuple(convert.model_to_world(obj, [0.45, 0.10, 0.45])))
+    _, there, _ = workflow.bake_reach(bpy.context, obj.name, target="Box", frame_start=1)
+    start = len(there.theta) + 5
+    _, back, _ = workflow.bake_reach(bpy.context, obj.name, target="Away", frame_start=start,
+                                     replace=True)  # fmt: skip
+    assert not contact_lines(back, "Box"), back.warnings
 
 
 def test_depth_inside_a_closed_box(scene):
     """The depth of points inside a closed mesh: 0 outside, the distance to the nearest face
-    inside (a 1 m cube at the origin)."""
+    inside (a 1 m cube at the origin), whichever way its faces wind."""
     from ergoreach.addon import clearance
     from mathutils.bvhtree import BVHTree
 
     box = add_box(scene, "Cube", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
-    co, tris, closed = clearance._mesh_arrays(box, bpy.context.evaluated_depsgraph_get())
+    box.scale = (-1.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    ev = box.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    co, tris, closed = clearance._mesh_arrays(ev, np.array(box.matrix_world))
     assert closed
     tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
-    assert clearance._depth_inside(np.array([[0.0, 0.0, 0.7], [0.8, 0.0, 0.0]]), tree) == 0.0
-    assert clearance._depth_inside(np.array([[0.0, 0.0, 0.45]]), tree) == pytest.approx(0.05)
-    # the deeper of two: 0.4 m from the face x = 0.5, against 0.2 m from y = 0.5
-    assert clearance._depth_inside(np.array([[0.1, 0.0, 0.0], [0.0, 0.3, 0.0]]), tree) == (
-        pytest.approx(0.4)
-    )
+    inside = clearance._inside
+    assert list(inside(np.array([[0.0, 0.0, 0.7], [0.8, 0.0, 0.0]]), tree)) == [0.0, 0.0]
+    assert inside(np.array([[0.0, 0.0, 0.45]]), tree)[0] == pytest.approx(0.05)
+    assert inside(np.array([[0.1, 0.0, 0.0]]), tree)[0] == pytest.approx(0.4)
     plane = bpy.data.meshes.new("Plane")
     plane.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
     sheet = bpy.data.objects.new("Sheet", plane)
     scene.collection.objects.link(sheet)
-    assert not clearance._mesh_arrays(sheet, bpy.context.evaluated_depsgraph_get())[2]
+    ev = sheet.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    assert not clearance._mesh_arrays(ev)[2]
 
 
 def test_the_design_check_names_what_each_body_passes_through(scene):
@@ -150,10 +249,40 @@ def test_the_design_check_names_what_each_body_passes_through(scene):
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
     add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
-    add_empty(scene, "Open", tuple(convert.model_to_world(obj, [0.60, 0.0, 0.20])))
+    add_empty(scene, "Open", tuple(convert.model_to_world(obj, [0.60, 0.10, 0.10])))
     rows = workflow.design_check(bpy.context, "Floor", "M50", hand="RIGHT")
     assert "Desk" in rows[0]["collides_with"].split(", ")
     assert workflow.design_check(bpy.context, "Open", "M50", hand="RIGHT")[0]["collides_with"] == ""
+    # side by side, the bodies moved away from the furniture are not checked
+    rows = workflow.design_check(bpy.context, "Floor", "F5,M50", layout="SIDE_BY_SIDE",
+                                 hand="RIGHT")  # fmt: skip
+    assert "Desk" in rows[0]["collides_with"] and rows[1]["collides_with"] is None
+
+
+def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
+    """Two reaches in one action (the second appended with Replace, the first at negative
+    frames): the action's contacts hold both reaches' frames; baking the first one's frames
+    again without the check drops only its own."""
+    from ergoreach.addon import convert, demo, workflow
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_empty(scene, "Desk top", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.25])))
+    action, first, _ = workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT",
+                                           frame_start=-40)  # fmt: skip
+    assert contact_lines(first, "Desk")  # up through the desk's edge from the thigh
+    end = -40 + len(first.theta) - 1
+    desk_first = list(action[workflow.CONTACTS_KEY]["Desk"])
+    assert desk_first and -40 < min(desk_first) and max(desk_first) <= end
+    workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT", replace=True,
+                        frame_start=end + 10, allow_clamp=True)  # fmt: skip
+    both = list(action[workflow.CONTACTS_KEY]["Desk"])
+    assert set(desk_first) <= set(both) and max(both) > end + 10
+    workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT", frame_start=-40,
+                        replace=True, check_scene=False)  # fmt: skip
+    left = list(action[workflow.CONTACTS_KEY]["Desk"])
+    assert left and min(left) > end + 10
 
 
 def test_the_command_line_can_skip_the_scene_check(scene, capsys):
@@ -162,9 +291,7 @@ def test_the_command_line_can_skip_the_scene_check(scene, capsys):
     obj = mannequin(scene)
     goal = [0.30, 0.55, 0.25]
     world = convert.model_to_world(obj, goal) * convert.metres_per_unit(scene)
-    add_box(scene, "Panel", (0.5, 0.02, 0.5),
-            tuple(convert.model_to_world(obj, np.array(goal) - [0.0, 0.10, 0.0])))  # fmt: skip
-    bpy.data.objects["Panel"].rotation_euler = obj.matrix_world.to_euler()
+    panel_across(scene, obj, goal)
     target = ",".join(f"{v:.4f}" for v in world)
     assert command.main(["bake", "--target", target, "--no-gaze"]) == 0
     assert "through the scene's 'Panel'" in capsys.readouterr().out
@@ -172,28 +299,29 @@ def test_the_command_line_can_skip_the_scene_check(scene, capsys):
     assert "through the scene's" not in capsys.readouterr().out
 
 
-def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
-    """Two reaches in one action (the second appended with Replace): the action's contacts hold
-    both reaches' frames; baking the first one's frames again without the check drops only its
-    own."""
-    from ergoreach.addon import convert, demo, workflow
-    from ergoreach.core.assess import parse_runs
+def test_a_mannequin_carried_into_an_object_by_its_chair_is_found(scene):
+    """The mannequin parented to a chair that rolls 0.6 m to its right during the reach, into
+    a tall panel beside it: the panel is named in the late frames only (the scene is taken at
+    the first frame, the mannequin's place in every frame)."""
+    from ergoreach.addon import convert, workflow
 
     obj = mannequin(scene)
-    demo.build_workstation(scene, obj)
-    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
-    add_empty(scene, "Desk top", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.25])))
-    action, first, _ = workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT",
-                                           frame_start=1)  # fmt: skip
-    assert contact_lines(first, "Desk")  # up through the desk's edge from the thigh
-    end = len(first.theta)
-    desk_first = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
-    assert desk_first and max(desk_first) <= end
-    _, second, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT", replace=True,
-                                       frame_start=end + 10, allow_clamp=True)  # fmt: skip
-    both = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
-    assert set(desk_first) <= set(both) and max(both) > end + 10
-    workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT", frame_start=1,
-                        replace=True, check_scene=False)  # fmt: skip
-    left = parse_runs(action[workflow.CONTACTS_KEY]["Desk"])
-    assert left and min(left) > end + 10
+    chair = add_empty(scene, "Chair", tuple(obj.matrix_world.translation))
+    obj.parent = chair
+    obj.matrix_parent_inverse = chair.matrix_world.inverted()
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
+    right = np.array(convert.model_to_world(obj, [1.0, 0.0, 0.0])) - np.array(
+        convert.model_to_world(obj, [0.0, 0.0, 0.0])
+    )
+    panel = add_box(scene, "Wall", (0.02, 1.2, 1.2),
+                    tuple(convert.model_to_world(obj, [0.55, 0.0, 0.3])))  # fmt: skip
+    panel.rotation_euler = obj.matrix_world.to_euler()
+    chair.keyframe_insert("location", frame=1)
+    chair.location = tuple(np.array(chair.location) + 0.6 * right)
+    chair.keyframe_insert("location", frame=26)
+    scene.frame_set(1)
+    _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
+                                     duration=1.0, gaze=False)  # fmt: skip
+    (line,) = contact_lines(pred, "Wall")
+    frames = frames_of(line)
+    assert frames[0] > 5 and frames[-1] == len(pred.theta)

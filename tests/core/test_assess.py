@@ -450,21 +450,11 @@ def test_frame_runs_and_the_scene_contact_line():
     assert frame_runs(np.zeros(5, dtype=bool)) == ""
     one = describe_contact("Desk", ["right hand"], mask, 0.0123, first_frame=20)
     assert one.startswith(f"the right hand passes {CONTACT} 'Desk' in frames 21-23, 26, 28-29 ")
-    assert "(up to 1.2 cm inside it)" in one
+    assert "(reaching up to 1.2 cm into it)" in one
     many = describe_contact("Shelf", ["head", "torso", "right forearm"], mask[:4])
     assert many.startswith("the head, torso and right forearm pass through the scene's 'Shelf' in "
                            "frames 2-4: ")  # fmt: skip
-    assert "cm inside" not in many  # an object that is not closed has no inside
-
-
-def test_parse_runs_reads_what_frame_runs_writes():
-    from core.assess import frame_runs, parse_runs
-    from core.errors import ErgoReachError
-
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        mask = rng.random(30) < 0.4
-        assert parse_runs(frame_runs(mask, 7)) == list(7 + np.flatnonzero(mask))
-    assert parse_runs("") == []
-    with pytest.raises(ErgoReachError, match="runs like"):
-        parse_runs("3-x")
+    assert "cm into" not in many  # an object that is not closed has no inside
+    single = describe_contact("Button", ["head"], np.array([0, 0, 1, 0], dtype=bool), None, 10)
+    assert " in frame 12: " in single
+    assert describe_contact("Box", [], mask).startswith("the body passes through")
