@@ -52,6 +52,9 @@ TOUCH_DEPTH_M = 0.005
 #: Objects farther than this share of stature from L5/S1 (their bounding box) are not tested:
 #: no reach of the linkage gets there (arm span and torso together stay within 0.75).
 NEAR_SHARE = 1.0
+#: An object no larger than this share of stature (a head's length) is also tested for lying
+#: wholly inside the skin.
+SMALL_SHARE = 0.12
 #: The kinds of object that have a surface to pass through.
 GEOMETRY = ("MESH", "CURVE", "SURFACE", "FONT", "META")
 
@@ -220,14 +223,22 @@ def _dominant_bones(body) -> np.ndarray:
 
 def _inside(points: np.ndarray, tree: BVHTree) -> np.ndarray:
     """How deep each of ``points`` lies inside a closed mesh whose triangles wind outwards (0
-    outside): a point is inside when it lies behind its nearest face."""
+    outside): see :func:`_behind`."""
     depth = np.zeros(len(points))
     for k, p in enumerate(points):
         v = Vector(p)
         loc, normal, _, dist = tree.find_nearest(v)
-        if loc is not None and (v - loc).dot(normal) < 0.0:
+        if _behind(v, loc, normal, dist):
             depth[k] = dist
     return depth
+
+
+def _behind(v, loc, normal, dist) -> bool:
+    """A point ``v`` whose nearest surface point is ``loc`` (on a face of ``normal``, ``dist``
+    away) is inside: it lies behind that face, along its normal (more than half of the way).
+    Merely behind its plane is not enough: where two faces meet, the nearest point of a point
+    outside can be reported on the other face, with the point a rounding error behind it."""
+    return loc is not None and dist > 0.0 and (v - loc).dot(normal) < -0.5 * dist
 
 
 def scene_contacts(
@@ -286,7 +297,7 @@ def scene_contacts(
             co = _vertices(ev)
             skip_p = seated_p | (hand_p & bool(touching[k]))
             rows = np.flatnonzero(~seated_v & ~(hand_v & bool(touching[k])))
-            skin = _Skin(tree, co[rows], rows, bones, polygons, skip_p)
+            skin = _Skin(tree, co[rows], rows, bones, polygons, skip_p, stature)
             for obs in things:
                 c = _test(skin, obs, metres)
                 if c is None:
@@ -318,6 +329,7 @@ class _Skin:
     bones: np.ndarray
     polygons: list
     skip: np.ndarray
+    stature: float  # m
 
     def __post_init__(self) -> None:
         self.lo = self.co.min(axis=0) if len(self.co) else np.full(3, np.inf)
@@ -342,13 +354,16 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
     deep = skin.rows[inbox[depth >= touch]]
     parts |= {str(b) for b in bones[deep] if b in PARTS}
     reach = float(depth.max()) if len(depth) else 0.0
-    # the object inside the skin (smaller than a body part: no skin vertex is inside it)
-    mine = obs.vertices[np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi), axis=1)]
+    # a small object (no larger than a head) may be inside the skin with no skin vertex in it
+    # (a button in the head); larger ones are not tested so (the skin's parts overlap, so
+    # behind the nearest face is not always inside)
+    small = float(np.max(obs.hi - obs.lo)) * metres <= SMALL_SHARE * skin.stature
+    within = small and np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi))
     held = []
-    for p in mine:
+    for p in obs.vertices if within else ():
         v = Vector(p)
         loc, normal, i, dist = skin.tree.find_nearest(v)
-        if loc is not None and not skin.skip[i] and (v - loc).dot(normal) < 0.0:
+        if loc is not None and not skin.skip[i] and _behind(v, loc, normal, dist):
             held.append(i)
             reach = max(reach, float(dist) * metres)
     parts |= {str(b) for i in held for b in bones[list(polygons[i])] if b in PARTS}

@@ -235,6 +235,26 @@ def test_depth_inside_a_closed_box(scene):
     assert list(inside(np.array([[0.0, 0.0, 0.7], [0.8, 0.0, 0.0]]), tree)) == [0.0, 0.0]
     assert inside(np.array([[0.0, 0.0, 0.45]]), tree)[0] == pytest.approx(0.05)
     assert inside(np.array([[0.1, 0.0, 0.0]]), tree)[0] == pytest.approx(0.4)
+    # a point outside, a rounding error behind a side face's plane, 0.1 m in front of a tilted
+    # slab (the demo's backrest in a skin's coordinates, as found): its nearest point is
+    # reported on the side face; it is not inside
+    corners = [(0.22, 0.14177434, 0.40813133), (0.21999999, 0.27118386, 0.89109421),
+               (0.22000001, 0.10313731, 0.41848409), (0.21999999, 0.23254683, 0.90144697),
+               (-0.21999999, 0.1417743, 0.40813133), (-0.22000001, 0.27118382, 0.89109421),
+               (-0.21999999, 0.10313727, 0.41848409), (-0.22, 0.23254679, 0.90144697)]  # fmt: skip
+    order = [4, 6, 5, 7, 0, 2, 1, 3]  # to the demo box's vertex order (x, y, z bits)
+    slab_mesh = bpy.data.meshes.new("Slab")
+    slab_mesh.from_pydata([corners[i] for i in order], [],
+                          [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
+                           (1, 5, 7, 3)])  # fmt: skip
+    slab = bpy.data.objects.new("Slab", slab_mesh)
+    scene.collection.objects.link(slab)
+    ev = slab.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    co, tris, closed = clearance._mesh_arrays(ev, np.eye(4))
+    tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
+    point = np.array([[0.21998563, 0.11497785, 0.85967648]])
+    assert closed and inside(point, tree)[0] == 0.0
+    assert inside(np.array([[0.0, 0.19, 0.65]]), tree)[0] > 0.01  # the slab's middle
     plane = bpy.data.meshes.new("Plane")
     plane.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
     sheet = bpy.data.objects.new("Sheet", plane)
