@@ -345,3 +345,62 @@ def test_a_mannequin_carried_into_an_object_by_its_chair_is_found(scene):
     (line,) = contact_lines(pred, "Wall")
     frames = frames_of(line)
     assert frames[0] > 5 and frames[-1] == len(pred.theta)
+
+
+@pytest.mark.parametrize(
+    "goal",
+    [
+        (0.30, 0.40, -0.40),
+        (0.25, 0.45, 0.25),
+        (-0.62, 0.35, 0.15),
+        (0.50, -0.15, 0.30),
+        (0.05, 0.78, 0.70),
+    ],  # fmt: skip
+)
+def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal):
+    """The demo's furniture is boxes: a skin vertex is inside one exactly when it lies within
+    its half sizes in the box's own frame. Over the hard reaches (floor under the desk, up
+    through the desk's edge, far left, behind through the backrest, to the shelf), the frames
+    the check reports for each box are those where a tested skin vertex lies at least 5 mm
+    inside it (to within 0.5 mm of that threshold, the trees being single precision)."""
+    from ergoreach.addon import clearance, convert, demo, workflow
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="AUTO", frame_start=1,
+                                          allow_clamp=True)  # fmt: skip
+    hand = action[convert.HAND_KEY]
+    reported = {k: set(v) for k, v in dict(action[workflow.CONTACTS_KEY]).items()}
+    body = clearance._body_object(obj)
+    bones = clearance._dominant_bones(body)
+    own = "hand.R" if hand == "RIGHT" else "hand.L"
+    size = obj.ergoreach.stature * convert.body_scale(obj)
+    reach = clearance.TOUCH_SHARE * size
+    touching = (np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach) | (
+        np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
+    )
+    big = [o for o in scene.objects if o.type == "MESH" and o.parent is None
+           and o.name not in ("Button", "Shelf item", "Desk item left", "Floor item right")
+           and not clearance._belongs_to_mannequin(o)]  # fmt: skip
+    exact: dict[str, set] = {}
+    near_threshold: dict[str, set] = {}
+    for k in range(len(pred.theta)):
+        scene.frame_set(1 + k)
+        ev = body.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        co = clearance._vertices(ev) @ np.array(body.matrix_world)[:3, :3].T
+        co += np.array(body.matrix_world)[:3, 3]
+        tested = ~np.isin(bones, clearance.SEATED) & ~((bones == own) & touching[k])
+        for box in big:
+            m = np.array(box.matrix_world)
+            local = (co[tested] - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
+            half = np.abs(np.array([v.co[:] for v in box.data.vertices])).max(axis=0)
+            depth = np.min(half - np.abs(local), axis=1).max() * convert.metres_per_unit(scene)
+            if depth >= clearance.TOUCH_DEPTH_M:
+                exact.setdefault(box.name, set()).add(1 + k)
+            if abs(depth - clearance.TOUCH_DEPTH_M) < 5e-4:
+                near_threshold.setdefault(box.name, set()).add(1 + k)
+    assert exact, "no reach went into the furniture: the test would test nothing"
+    for box in big:
+        got, want = reported.get(box.name, set()), exact.get(box.name, set())
+        assert got ^ want <= near_threshold.get(box.name, set()), (box.name, got, want)
