@@ -4,18 +4,25 @@ The paper's model sees no scene, and neither does the prediction: a reach from t
 the desk takes the hand up through the desk top, a reach to the floor under the desk takes the
 head through it. After a bake, :func:`scene_contacts` evaluates the mannequin's skin at every
 baked frame and tests it against the scene's other visible geometry (meshes, curves, text and
-collection instances, evaluated with their modifiers): the two surfaces crossing (BVH overlap,
-``mathutils.bvhtree``) and, for a closed object, the skin inside it or the object inside the
-skin.
+instances, evaluated with their modifiers; BVH trees, ``mathutils.bvhtree``).
 
-Not tested: the seated lower body (pelvis, thighs, shins, feet: the reach does not move it, and
-it sits on the seat), the target itself and its children, other mannequins and what belongs to
-them, objects farther than :data:`NEAR_SHARE` of stature from L5/S1, and the reaching hand in
-the frames where its grip point is within :data:`TOUCH_SHARE` of stature of the path's start or
-end (it holds, presses or touches what it reaches, or what it left). The skin less than
-:data:`TOUCH_DEPTH_M` inside a closed object is a touch, not a pass; an object that is not
-closed has no inside, so any crossing counts. The scene is taken as it stands at the reach's
-first frame (furniture that moves during the reach is not followed; a mannequin that moves is).
+* **An open object** (not a closed, consistently wound surface) has no inside: the skin
+  crossing its surface is a pass.
+* **A closed object**: the skin passes through it where a skin vertex lies inside it, or an
+  edge of the skin runs through it (in and out again), at least :data:`TOUCH_DEPTH_M` deep
+  (or a quarter of the object's thickness, for thin ones); or where the object, if no larger
+  than a head, lies inside the skin. Less is a touch. A closed object around the mannequin (a
+  room) is taken as open: only its walls count.
+* **Not tested**: the seated lower body (pelvis, thighs, shins, feet: the reach does not move
+  it, and it sits on the seat), the target itself and its children, other mannequins and
+  what belongs to them, objects farther than :data:`NEAR_SHARE` of stature from L5/S1, the
+  reaching hand where its grip point is within :data:`TOUCH_SHARE` of stature of the path's
+  end (it holds, presses or touches what it reaches), and near the path's start the objects
+  the hand is already in at the first frame (what it leaves).
+
+The scene's objects are taken where they stand when the mannequin is where it is in the first
+frame; a mannequin that moves (keyed, driven, constrained, or carried by a parent) is followed,
+and the objects are taken again at each frame it has moved.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ PARTS = {
     ids.HAND_L: "left hand",
 }
 #: The reaching hand is not checked where its grip point is this share of stature or less from
-#: the path's start or end (about a hand's length).
+#: the path's end (about a hand's length), nor near its start in what it starts in.
 TOUCH_SHARE = 0.1
 #: The skin this little inside a closed object (m) touches it rather than passing through.
 TOUCH_DEPTH_M = 0.005
@@ -53,7 +60,7 @@ TOUCH_DEPTH_M = 0.005
 #: no reach of the linkage gets there (arm span and torso together stay within 0.75).
 NEAR_SHARE = 1.0
 #: An object no larger than this share of stature (a head's length) is also tested for lying
-#: wholly inside the skin.
+#: wholly or partly inside the skin with no skin vertex in it (a button in the head).
 SMALL_SHARE = 0.12
 #: The kinds of object that have a surface to pass through.
 GEOMETRY = ("MESH", "CURVE", "SURFACE", "FONT", "META")
@@ -78,31 +85,38 @@ class _Obstacle:
     vertices: np.ndarray  # in the skin's coordinates
     lo: np.ndarray
     hi: np.ndarray
+    thickness: float  # its least extent in its own frame, in the skin's units
 
 
 def _mesh_arrays(ob, matrix=None) -> tuple[np.ndarray, np.ndarray, bool]:
     """An evaluated object's mesh: vertices (n, 3) (through ``matrix``, 4x4, if given),
-    triangles (m, 3) and whether it is closed (every edge shared by two faces). A closed mesh's
-    triangles wind outwards (a mirrored matrix or flipped normals are undone: its volume is
-    made positive)."""
+    triangles (m, 3) and whether it is closed: every edge of its triangles run once each way
+    (a closed surface, consistently wound). A closed mesh's triangles are made to wind
+    outwards (a mirrored matrix or flipped normals are undone: its volume is made positive).
+    An object with no surface (an empty curve) has none."""
     me = ob.to_mesh()
+    if me is None:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), False
     try:
         me.calc_loop_triangles()
         co = np.empty(len(me.vertices) * 3)
         me.vertices.foreach_get("co", co)
         tris = np.empty(len(me.loop_triangles) * 3, dtype=np.int64)
         me.loop_triangles.foreach_get("vertices", tris)
-        edges = np.empty(len(me.loops), dtype=np.int64)
-        me.loops.foreach_get("edge_index", edges)
-        closed = bool(len(me.edges)) and bool(
-            np.all(np.bincount(edges, minlength=len(me.edges)) == 2)
-        )
     finally:
         ob.to_mesh_clear()
     co, tris = co.reshape(-1, 3), tris.reshape(-1, 3)
     if matrix is not None:
         co = co @ matrix[:3, :3].T + matrix[:3, 3]
-    if closed and len(tris):
+    closed = False
+    if len(tris):
+        a = tris.ravel()
+        b = np.roll(tris, -1, axis=1).ravel()
+        n = len(co)
+        directed = a * n + b
+        unique, counts = np.unique(directed, return_counts=True)
+        closed = bool(np.all(counts == 1)) and bool(np.all(np.isin(b * n + a, unique)))
+    if closed:
         v = co[tris]
         if np.einsum("ij,ij->", v[:, 0], np.cross(v[:, 1], v[:, 2])) < 0.0:
             tris = tris[:, ::-1]
@@ -112,6 +126,8 @@ def _mesh_arrays(ob, matrix=None) -> tuple[np.ndarray, np.ndarray, bool]:
 def _vertices(ob) -> np.ndarray:
     """An evaluated object's vertices (n, 3), in its own coordinates."""
     me = ob.to_mesh()
+    if me is None:
+        return np.zeros((0, 3))
     try:
         co = np.empty(len(me.vertices) * 3)
         me.vertices.foreach_get("co", co)
@@ -121,13 +137,13 @@ def _vertices(ob) -> np.ndarray:
 
 
 def _with_children(ob) -> set:
-    """An object and all its children, by name."""
-    names, stack = set(), [ob]
+    """An object and all its children, as pointers."""
+    found, stack = set(), [ob]
     while stack:
         o = stack.pop()
-        names.add(o.name)
+        found.add(o.as_pointer())
         stack.extend(o.children)
-    return names
+    return found
 
 
 def _belongs_to_mannequin(ob) -> bool:
@@ -138,12 +154,14 @@ def _belongs_to_mannequin(ob) -> bool:
     return False
 
 
-def obstacles(context, frame, near, exclude=()) -> list[_Obstacle]:
+def obstacles(context, frame, near, exclude=(), inside_point=None) -> list[_Obstacle]:
     """The scene's visible geometry a body may pass through, as it stands now, in the
     coordinates of ``frame`` (a 4x4 from world): every evaluated object instance of a kind in
-    :data:`GEOMETRY` (a collection instance's objects named ``"instancer: object"``), without
-    mannequins and what belongs to them, the ``exclude`` objects and their children, and what
-    lies farther than ``near`` = (centre (3,), radius) in world units."""
+    :data:`GEOMETRY` (an instanced object named ``"instancer: object"``), without mannequins and
+    what belongs to them, the ``exclude`` objects and their children, and what lies farther
+    than ``near`` = (centre (3,), radius) in world units. A closed object that holds
+    ``inside_point`` (the mannequin's L5/S1, in ``frame``'s coordinates) is a room: taken as
+    open."""
     skip: set = set()
     for ob in exclude:
         if ob is not None:
@@ -157,7 +175,7 @@ def obstacles(context, frame, near, exclude=()) -> list[_Obstacle]:
             continue
         orig = ob.original
         owner = inst.parent.original if inst.is_instance and inst.parent is not None else None
-        if orig.name in skip or (owner is not None and owner.name in skip):
+        if orig.as_pointer() in skip or (owner is not None and owner.as_pointer() in skip):
             continue
         if _belongs_to_mannequin(orig) or (owner is not None and _belongs_to_mannequin(owner)):
             continue
@@ -170,45 +188,31 @@ def obstacles(context, frame, near, exclude=()) -> list[_Obstacle]:
         gap = np.maximum(np.maximum(co.min(axis=0) - centre, centre - co.max(axis=0)), 0.0)
         if np.linalg.norm(gap) > radius:
             continue
+        to_local = frame @ world
         local = co @ frame[:3, :3].T + frame[:3, 3]
         if np.linalg.det(frame[:3, :3]) < 0.0:
             tris = tris[:, ::-1]
+        own = np.array([tuple(c) for c in ob.bound_box])  # the object's own box
+        extent = np.ptp(own, axis=0) * np.linalg.norm(to_local[:3, :3], axis=0)
+        tree = BVHTree.FromPolygons(local.tolist(), tris.tolist())
+        if closed and inside_point is not None and _inside(np.array([inside_point]), tree)[0]:
+            closed = False  # a room around the mannequin: its walls count, not its inside
+        name = orig.name if owner is None or owner == orig else f"{owner.name}: {orig.name}"
         out.append(
             _Obstacle(
-                orig.name if owner is None else f"{owner.name}: {orig.name}",
-                BVHTree.FromPolygons(local.tolist(), tris.tolist()),
-                closed,
-                local,
-                local.min(axis=0),
-                local.max(axis=0),
-            )
+                name, tree, closed, local, local.min(axis=0), local.max(axis=0), float(extent.min())
+            )  # fmt: skip
         )
     return out
 
 
-#: An object's own animated properties that move it (and a mannequin with it).
-_PLACE = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
-          "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale",
-          "matrix_world")  # fmt: skip
-
-
-def _moves(mannequin) -> bool:
-    """Whether the mannequin or one of its parents has its place animated or driven."""
-    from . import convert
-
-    ob = mannequin
-    while ob is not None:
-        ad = ob.animation_data
-        if ad is not None:
-            curves = list(ad.drivers) + (convert.read_fcurves(ad.action) if ad.action else [])
-            if any(fc.data_path in _PLACE for fc in curves):
-                return True
-        ob = ob.parent
-    return False
-
-
 def _body_object(mannequin):
-    return next((c for c in mannequin.children if c.type == "MESH" and c.vertex_groups), None)
+    """The mannequin's skin: its child mesh deformed by it, with the rig's vertex groups."""
+    for c in mannequin.children:
+        if c.type == "MESH" and ids.SPINE in c.vertex_groups:
+            if any(m.type == "ARMATURE" and m.object == mannequin for m in c.modifiers):
+                return c
+    return None
 
 
 def _dominant_bones(body) -> np.ndarray:
@@ -228,28 +232,213 @@ def _inside(points: np.ndarray, tree: BVHTree) -> np.ndarray:
     for k, p in enumerate(points):
         v = Vector(p)
         loc, normal, _, dist = tree.find_nearest(v)
-        if _behind(v, loc, normal, dist):
+        if _behind(v, loc, normal, dist, tree):
             depth[k] = dist
     return depth
 
 
-def _behind(v, loc, normal, dist) -> bool:
-    """A point ``v`` whose nearest surface point is ``loc`` (on a face of ``normal``, ``dist``
-    away) is inside: it lies behind that face, along its normal (more than half of the way).
-    Merely behind its plane is not enough: where two faces meet, the nearest point of a point
-    outside can be reported on the other face, with the point a rounding error behind it."""
-    return loc is not None and dist > 0.0 and (v - loc).dot(normal) < -0.5 * dist
+def _behind(v, loc, normal, dist, tree) -> bool:
+    """Whether ``v``, whose nearest surface point is ``loc`` (``dist`` away, on a face of
+    ``normal``), is inside the closed mesh ``tree``. Behind that face along its normal is
+    inside. Where faces meet (the nearest point on an edge or a corner), the face reported may
+    be either one, and the point may lie a rounding error behind its plane from outside, or
+    well off its normal from inside an inward corner: there the rays out along three axes
+    decide, by how many times each crosses the surface (odd: inside)."""
+    if loc is None or dist <= 0.0:
+        return False
+    along = (v - loc).dot(normal)
+    if along <= -0.99 * dist:
+        return True
+    if along >= 0.0 and along >= 0.99 * dist:
+        return False
+    votes = 0
+    for direction in (Vector((1.0, 0.0, 0.0)), Vector((0.0, 1.0, 0.0)), Vector((0.0, 0.0, 1.0))):
+        votes += _crossings(tree, v, direction) % 2
+    return votes >= 2
+
+
+def _crossings(tree: BVHTree, origin, direction, limit: int = 64) -> int:
+    """How many times the ray from ``origin`` along ``direction`` crosses the surface."""
+    count, at = 0, origin
+    for _ in range(limit):
+        hit, _, _, _ = tree.ray_cast(at, direction)
+        if hit is None:
+            break
+        count += 1
+        at = hit + direction * 1e-7
+    return count
+
+
+def _through(edges: np.ndarray, tree: BVHTree) -> float:
+    """The longest stretch (half of it) of the skin's ``edges`` (m, 2, 3) that runs through a
+    closed object: in at one hit, out at the next, within the edge."""
+    best = 0.0
+    for a, b in edges:
+        va, vb = Vector(a), Vector(b)
+        span = (vb - va).length
+        if span <= 0.0:
+            continue
+        d = (vb - va) / span
+        first, _, _, t0 = tree.ray_cast(va, d, span)
+        if first is None:
+            continue
+        second, _, _, t1 = tree.ray_cast(first + d * 1e-7, d, span - t0)
+        if second is not None:
+            best = max(best, 0.5 * (t1 + 1e-7))
+    return best
+
+
+def _islands(body) -> list[np.ndarray]:
+    """The skin's parts: its connected pieces (each a closed tube: torso, head, each arm, ...),
+    as (polygon indices, vertex indices). The parts overlap where they meet, so the skin as a whole
+    has no clean inside; each part has."""
+    me = body.data
+    parent = np.arange(len(me.vertices))
+
+    def root(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = int(parent[a])
+        return a
+
+    for e in me.edges:
+        a, b = root(e.vertices[0]), root(e.vertices[1])
+        if a != b:
+            parent[a] = b
+    of_polygon = np.array([root(p.vertices[0]) for p in me.polygons])
+    of_vertex = np.array([root(v) for v in range(len(me.vertices))])
+    return [(np.flatnonzero(of_polygon == r), np.flatnonzero(of_vertex == r))
+            for r in np.unique(of_polygon)]  # fmt: skip
+
+
+@dataclass
+class _Skin:
+    """The tested skin in one frame: its tree (all of it), the vertices ``co`` (all), which
+    are tested, their bounds, each vertex's bone, the polygons and which are not tested, and
+    its parts (:func:`_islands`), whose own trees are built when needed."""
+
+    tree: BVHTree
+    co: np.ndarray
+    use: np.ndarray
+    bones: np.ndarray
+    polygons: list
+    skip: np.ndarray
+    stature: float  # m
+    islands: list = field(default_factory=list)
+    #: this frame's trees of the parts, shared by the frame's tests (built when first needed)
+    cache: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        tested = self.co[self.use]
+        self.lo = tested.min(axis=0) if len(tested) else np.full(3, np.inf)
+        self.hi = tested.max(axis=0) if len(tested) else np.full(3, -np.inf)
+
+    def parts_holding(self, points: np.ndarray):
+        """``(tree, polygon indices, points within its bounds)`` of each part with a tested
+        polygon whose bounds hold some of ``points``; a part's tree is built the first time
+        (once a frame, shared by the frame's tests)."""
+        if "bounds" not in self.cache:
+            self.cache["bounds"] = [
+                (self.co[verts].min(axis=0), self.co[verts].max(axis=0))
+                for _, verts in self.islands
+            ]
+        for k, ((polys, _), (lo, hi)) in enumerate(zip(self.islands, self.cache["bounds"])):
+            if self.skip[polys].all():
+                continue
+            inside = points[np.all((points >= lo) & (points <= hi), axis=1)]
+            if not len(inside):
+                continue
+            if k not in self.cache:
+                if "co" not in self.cache:
+                    self.cache["co"] = self.co.tolist()
+                faces = [self.polygons[i] for i in polys]
+                self.cache[k] = BVHTree.FromPolygons(self.cache["co"], faces)
+            yield self.cache[k], polys, inside
+
+    def parts(self, polygons) -> set:
+        return {str(b) for i in polygons for b in self.bones[list(self.polygons[i])] if b in PARTS}
+
+
+def _test(skin: _Skin, obs: _Obstacle, metres: float):
+    """Whether the skin passes through one obstacle in this frame: ``(parts, depth in m or
+    None)``, or None."""
+    crossing = sorted({i for i, _ in skin.tree.overlap(obs.tree) if not skin.skip[i]})
+    if not obs.closed:
+        return (skin.parts(crossing), None) if crossing else None
+    if not crossing and (np.any(obs.lo > skin.hi) or np.any(obs.hi < skin.lo)):
+        return None  # apart
+    touch = min(TOUCH_DEPTH_M, 0.25 * obs.thickness * metres)
+    # the skin's vertices inside the object
+    rows = np.flatnonzero(skin.use & np.all((skin.co >= obs.lo) & (skin.co <= obs.hi), axis=1))
+    depth = _inside(skin.co[rows], obs.tree) * metres if len(rows) else np.zeros(0)
+    deep = rows[depth >= touch]
+    parts = {str(b) for b in skin.bones[deep] if b in PARTS}
+    reach = float(depth.max()) if len(depth) else 0.0
+    # the skin's edges that run through it (a thin panel between two rings of the skin)
+    passing = []
+    for i in crossing:
+        ring = list(skin.polygons[i])
+        edges = skin.co[np.array([ring, ring[1:] + ring[:1]]).T]
+        half = _through(edges, obs.tree) * metres
+        if half >= touch:
+            passing.append(i)
+            reach = max(reach, half)
+    parts |= skin.parts(passing)
+    # a small object inside the skin, with no skin vertex in it (a button in the head): its
+    # vertices inside one of the skin's parts
+    held = []
+    if float(np.max(obs.hi - obs.lo)) * metres <= SMALL_SHARE * skin.stature:
+        near = obs.vertices[np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi), axis=1)]
+        for tree, polys, points in skin.parts_holding(near) if len(near) else ():
+            for p in points:
+                v = Vector(p)
+                loc, normal, j, dist = tree.find_nearest(v)
+                if loc is None or skin.skip[polys[j]] or float(dist) * metres < touch:
+                    continue
+                if _behind(v, loc, normal, dist, tree):
+                    held.append(int(polys[j]))
+                    reach = max(reach, float(dist) * metres)
+    parts |= skin.parts(held)
+    if len(deep) or passing or held:
+        return parts, reach
+    return None
+
+
+def _moves(mannequin) -> bool:
+    """Whether the mannequin or one of its parents may change place during the reach: its
+    place keyed (also in the NLA) or driven, a constraint, a parent bone or vertex, physics."""
+    from . import convert
+
+    place = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
+             "delta_location", "delta_rotation_euler", "delta_rotation_quaternion",
+             "delta_scale")  # fmt: skip
+    ob = mannequin
+    while ob is not None:
+        if len(ob.constraints) or ob.parent_type != "OBJECT" or ob.rigid_body is not None:
+            return True
+        ad = ob.animation_data
+        if ad is not None:
+            actions = [ad.action] + [s.action for t in ad.nla_tracks for s in t.strips]
+            curves = list(ad.drivers)
+            for action in actions:
+                if action is not None:
+                    curves += convert.read_fcurves(action)
+            if any(fc.data_path in place for fc in curves):
+                return True
+        ob = ob.parent
+    return False
 
 
 def scene_contacts(
-    context, mannequin, start: int, count: int, hand: str, touching, exclude=()
+    context, mannequin, start: int, count: int, hand: str, touching, exclude=(), leaving=None
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
-    (``'RIGHT'``/``'LEFT'``), ``touching`` (count,) whether its grip point is at the path's
-    start or end in each frame (its hand is not checked there). The scene is left at the frame
-    it was at. The skin's tree is built in its own coordinates each frame (fast); the scene's
-    objects are brought into them (again if the mannequin moves)."""
+    (``'RIGHT'``/``'LEFT'``); ``touching`` (count,) whether its grip point is at the path's
+    end in each frame (its hand is not tested there), ``leaving`` (count,) at its start (its
+    hand is not tested there in the objects it is in at the first frame). The scene is left at
+    the frame it was at, the skin's modifiers as they were. The skin's tree is built in its own
+    coordinates each frame; the scene's objects are brought into them."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -258,118 +447,89 @@ def scene_contacts(
     here = scene.frame_current
     if body is None or count < 1:
         return found
+    leaving = np.zeros(count, dtype=bool) if leaving is None else np.asarray(leaving, bool)
+    # The skin's own mesh is tested (a Subdivision Surface would change it): only its
+    # armature deforms it during the check.
+    muted = [m for m in body.modifiers if m.type != "ARMATURE" and m.show_viewport]
     wm = getattr(context, "window_manager", None)
     if wm is not None:
         wm.progress_begin(0, count)
     try:
+        for m in muted:
+            m.show_viewport = False
         stature = mannequin.ergoreach.stature * convert.body_scale(mannequin)
         units = 1.0 / convert.metres_per_unit(scene)
         scene.frame_set(start)
-        centre = np.array(convert.model_to_world(mannequin, np.zeros(3)))
-        near = (centre, NEAR_SHARE * stature * units)
         to_world = np.array(body.matrix_world)
-        things = obstacles(context, np.linalg.inv(to_world), near, exclude)
-        moves = _moves(mannequin)
-        if not things and not moves:
+        things = _obstacles_at(context, mannequin, to_world, stature * units, exclude)
+        if not things and not _moves(mannequin):
             return found  # nothing near, and nothing will come near
-        bones = np.array(_dominant_bones(body))
+        bones = _dominant_bones(body)
         polygons = [tuple(p.vertices) for p in body.data.polygons]
         seated_v = np.isin(bones, SEATED)
         hand_v = bones == (ids.HAND if hand == "RIGHT" else ids.HAND_L)
         seated_p = np.array([seated_v[list(p)].any() for p in polygons])
         hand_p = np.array([hand_v[list(p)].any() for p in polygons])
-        # metres per unit of the skin's own coordinates (a mannequin scales uniformly)
-        metres = abs(np.linalg.det(to_world[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
+        islands = _islands(body)
+        own = ids.HAND if hand == "RIGHT" else ids.HAND_L
+        started_in: set = set()  # the objects the reaching hand is in at the first frame
         for k in range(count):
-            scene.frame_set(start + k)
+            if k:
+                scene.frame_set(start + k)
             depsgraph = context.evaluated_depsgraph_get()
             m = np.array(body.matrix_world)
-            if moves and not np.allclose(m, to_world):
+            if not np.allclose(m, to_world):  # the mannequin moved: the scene in its new frame
                 to_world = m
-                centre = np.array(convert.model_to_world(mannequin, np.zeros(3)))
-                near = (centre, NEAR_SHARE * stature * units)
-                things = obstacles(context, np.linalg.inv(m), near, exclude)
+                things = _obstacles_at(context, mannequin, m, stature * units, exclude)
+            if things:
+                # metres per unit of the skin's own coordinates (a mannequin scales uniformly)
                 metres = abs(np.linalg.det(m[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
-            if not things:
-                continue
-            ev = body.evaluated_get(depsgraph)
-            tree = BVHTree.FromObject(body, depsgraph)
-            co = _vertices(ev)
-            skip_p = seated_p | (hand_p & bool(touching[k]))
-            rows = np.flatnonzero(~seated_v & ~(hand_v & bool(touching[k])))
-            skin = _Skin(tree, co[rows], rows, bones, polygons, skip_p, stature)
-            for obs in things:
-                c = _test(skin, obs, metres)
-                if c is None:
-                    continue
-                parts, depth = c
-                hit = found.setdefault(obs.name, Contact(np.zeros(count, dtype=bool)))
-                hit.frames[k] = True
-                hit.parts |= parts
-                if depth is not None:
-                    hit.depth_m = max(hit.depth_m or 0.0, depth)
+                co = _vertices(body.evaluated_get(depsgraph))
+                if len(co) != len(bones):
+                    raise RuntimeError(
+                        f"{body.name}'s evaluated mesh has {len(co)} vertices, its own "
+                        f"{len(bones)}: a modifier or shape keys that change its topology"
+                    )
+                tree = BVHTree.FromObject(body, depsgraph)
+                cache: dict = {}
+                # the skin with the reaching hand tested (False) and without it (True)
+                skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, polygons,
+                                     seated_p | (hand_p & free), stature, islands, cache)
+                         for free in (False, True)}  # fmt: skip
+                for obs in things:
+                    if k == 0:
+                        c = _test(skins[False], obs, metres)
+                        if c is not None and own in c[0]:
+                            started_in.add(obs.name)
+                    free = bool(touching[k] or (leaving[k] and obs.name in started_in))
+                    c = _test(skins[free], obs, metres)
+                    if c is None:
+                        continue
+                    parts, depth = c
+                    hit = found.setdefault(obs.name, Contact(np.zeros(count, dtype=bool)))
+                    hit.frames[k] = True
+                    hit.parts |= parts
+                    if depth is not None:
+                        hit.depth_m = max(hit.depth_m or 0.0, depth)
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
+        for m in muted:
+            m.show_viewport = True
         if wm is not None:
             wm.progress_end()
         scene.frame_set(here)
     return found
 
 
-@dataclass
-class _Skin:
-    """The tested skin in one frame: its tree (all of it), the tested vertices ``co`` (their
-    indices ``rows``) and their bounds, each vertex's bone, the polygons and which are not
-    tested."""
+def _obstacles_at(context, mannequin, to_world, reach_units, exclude) -> list[_Obstacle]:
+    """:func:`obstacles` in the coordinates of the skin at ``to_world``, near its L5/S1."""
+    from . import convert
 
-    tree: BVHTree
-    co: np.ndarray
-    rows: np.ndarray
-    bones: np.ndarray
-    polygons: list
-    skip: np.ndarray
-    stature: float  # m
-
-    def __post_init__(self) -> None:
-        self.lo = self.co.min(axis=0) if len(self.co) else np.full(3, np.inf)
-        self.hi = self.co.max(axis=0) if len(self.co) else np.full(3, -np.inf)
-
-
-def _test(skin: _Skin, obs: _Obstacle, metres: float):
-    """Whether the skin passes through one obstacle in this frame: ``(parts, depth in m or
-    None)``, or None."""
-    bones, polygons = skin.bones, skin.polygons
-    crossing = sorted({i for i, _ in skin.tree.overlap(obs.tree) if not skin.skip[i]})
-    parts = {str(b) for i in crossing for b in bones[list(polygons[i])] if b in PARTS}
-    if not obs.closed:
-        return (parts, None) if crossing else None
-    if not crossing and (np.any(obs.lo > skin.hi) or np.any(obs.hi < skin.lo)):
-        return None  # apart
-    # the skin inside the object, and how far it reaches in
-    inbox = np.flatnonzero(np.all((skin.co >= obs.lo) & (skin.co <= obs.hi), axis=1))
-    depth = _inside(skin.co[inbox], obs.tree) * metres if len(inbox) else np.zeros(0)
-    # a touch: less than TOUCH_DEPTH_M in, or a quarter of a thin object's least extent
-    touch = min(TOUCH_DEPTH_M, 0.25 * float(np.min(obs.hi - obs.lo)) * metres)
-    deep = skin.rows[inbox[depth >= touch]]
-    parts |= {str(b) for b in bones[deep] if b in PARTS}
-    reach = float(depth.max()) if len(depth) else 0.0
-    # a small object (no larger than a head) may be inside the skin with no skin vertex in it
-    # (a button in the head); larger ones are not tested so (the skin's parts overlap, so
-    # behind the nearest face is not always inside)
-    small = float(np.max(obs.hi - obs.lo)) * metres <= SMALL_SHARE * skin.stature
-    within = small and np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi))
-    held = []
-    for p in obs.vertices if within else ():
-        v = Vector(p)
-        loc, normal, i, dist = skin.tree.find_nearest(v)
-        if loc is not None and not skin.skip[i] and _behind(v, loc, normal, dist):
-            held.append(i)
-            reach = max(reach, float(dist) * metres)
-    parts |= {str(b) for i in held for b in bones[list(polygons[i])] if b in PARTS}
-    if len(deep) or held:
-        return parts, reach
-    return None
+    frame = np.linalg.inv(to_world)
+    origin = np.array(convert.model_to_world(mannequin, np.zeros(3)))
+    inside = frame[:3, :3] @ origin + frame[:3, 3]
+    return obstacles(context, frame, (origin, NEAR_SHARE * reach_units), exclude, inside)
 
 
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:

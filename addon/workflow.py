@@ -659,10 +659,11 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         "closed_loop": bool(opts.closed_loop),
         "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
-    found: dict = {}
+    found: dict | None = {}
     if opts.check_scene:
         pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
-    _keep_contacts(action, start, len(pred.theta), found)
+    if found is not None:  # a failed check leaves what was stored
+        _keep_contacts(action, start, len(pred.theta), found)
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
@@ -685,37 +686,41 @@ def _with_intrusion_warning(pred, linkage, stature: float, hand: str, start: int
 
 def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, size):
     """``(pred with a warning per object of the scene the baked body passes through, those
-    contacts)`` (:func:`clearance.scene_contacts`)."""
+    contacts)`` (:func:`clearance.scene_contacts`); ``(pred with a warning, None)`` when the
+    check failed."""
     import dataclasses
 
     aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
     reach = clearance.TOUCH_SHARE * size
-    touching = (np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach) | (
-        np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
-    )
+    touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach
+    leaving = np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
     try:
         found = clearance.scene_contacts(
-            context, obj, start, len(pred.theta), hand, touching, exclude=(aim,)
+            context, obj, start, len(pred.theta), hand, touching, (aim,), leaving
         )
     except Exception as err:  # the reach is baked: a failed check must not undo it
-        line = f"the scene check failed ({type(err).__name__}: {err}); the reach is baked unchecked"
-        return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), {}
+        line = f"{CHECK_FAILED} ({type(err).__name__}: {err}); the reach is baked unchecked"
+        return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None
     lines = clearance.describe(found, start)
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
 
 
 def _keep_contacts(action, start: int, count: int, found) -> None:
-    """The action's contacts (:data:`CONTACTS_KEY`: object name -> its frames) with the baked
-    frames ``start`` .. ``start + count - 1`` replaced by ``found`` (none when the check was
-    off): those of the action's other frames (earlier reaches appended to) are kept."""
-    frames: dict[str, set] = {}
-    for name, old in dict(action.get(CONTACTS_KEY, {})).items():
-        kept = {int(f) for f in old if not start <= int(f) < start + count}
-        if kept:
-            frames[name] = kept
+    """The action's contacts (:data:`CONTACTS_KEY`: a list of ``{"name", "frames"}``, as object
+    names may be longer than a property's key) with the baked frames ``start`` .. ``start +
+    count - 1`` replaced by ``found`` (none when the check was off): those of the action's
+    other frames (earlier reaches appended to) are kept."""
+    frames = {name: {f for f in fs if not start <= f < start + count}
+              for name, fs in contacts(action).items()}  # fmt: skip
     for name, c in found.items():
         frames.setdefault(name, set()).update(int(start + f) for f in np.flatnonzero(c.frames))
-    action[CONTACTS_KEY] = {name: sorted(fs) for name, fs in frames.items()}
+    action[CONTACTS_KEY] = [{"name": n, "frames": sorted(fs)} for n, fs in frames.items() if fs]
+
+
+def contacts(action) -> dict[str, list[int]]:
+    """The action's contacts: object name -> the frames the body passes through it."""
+    stored = action.get(CONTACTS_KEY, [])
+    return {str(item["name"]): [int(f) for f in item["frames"]] for item in stored}
 
 
 def contact_runs(action) -> dict[str, str]:
@@ -723,8 +728,8 @@ def contact_runs(action) -> dict[str, str]:
     from ..core.assess import frame_runs
 
     out = {}
-    for name, frames in dict(action.get(CONTACTS_KEY, {})).items():
-        fs = np.array([int(f) for f in frames], dtype=int)
+    for name, frames in contacts(action).items():
+        fs = np.array(frames, dtype=int)
         if len(fs):
             mask = np.zeros(fs.max() - fs.min() + 1, dtype=bool)
             mask[fs - fs.min()] = True
@@ -903,8 +908,10 @@ def saved_strategy(name: str):
 # --- assessment ------------------------------------------------------------------------------------
 
 ASSESSMENT_KEY = "ergoreach_assessment"
-#: Where a bake keeps the scene's objects its body passes through (name -> its frames).
+#: Where a bake keeps the scene's objects its body passes through (see :func:`contacts`).
 CONTACTS_KEY = "ergoreach_contacts"
+#: How a bake's warning starts when its scene check failed.
+CHECK_FAILED = "the scene check failed"
 
 
 def assess_action(context, obj, action=None):
@@ -996,7 +1003,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     the bake's warning that the arm passes through the torso, or ``""``; ``collides_with``: the
     scene's objects the body passes through, comma-separated, or ``""``; see
     :mod:`.clearance`; None for a body moved side by side, away from the furniture, which is
-    not checked). On any failure every mannequin made is removed."""
+    not checked, or when the check failed). On any failure every mannequin made is removed."""
     from ..core.assess import INTRUSION
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
@@ -1049,8 +1056,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
                 "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
-                "collides_with": (None if moved
-                                  else ", ".join(sorted(action.get(CONTACTS_KEY, {}).keys()))),
+                "collides_with": (None if moved or any(CHECK_FAILED in w for w in pred.warnings)
+                                  else ", ".join(sorted(contacts(action)))),
             })  # fmt: skip
     except Exception:
         rig.remove_blocks(created)

@@ -80,7 +80,7 @@ def test_a_reach_to_the_floor_under_the_desk_says_it_takes_the_head_through_the_
     frames = frames_of(desk[0])
     assert 10 < frames[0] and frames[-1] <= 10 + len(pred.theta) - 1
     assert "cm into it" in desk[0]
-    assert sorted(action[workflow.CONTACTS_KEY]["Desk"]) == frames
+    assert workflow.contacts(action)["Desk"] == frames
     assert workflow.contact_runs(action)["Desk"] in desk[0]
     assert scene.frame_current == 10
     scene.frame_set(10)
@@ -88,7 +88,7 @@ def test_a_reach_to_the_floor_under_the_desk_says_it_takes_the_head_through_the_
                                           allow_clamp=True, replace=True,
                                           check_scene=False)  # fmt: skip
     assert not [w for w in pred.warnings if "through the scene's" in w]
-    assert dict(action[workflow.CONTACTS_KEY]) == {}
+    assert workflow.contacts(action) == {}
 
 
 @pytest.mark.parametrize("placed", ["at the origin", "moved, turned, in centimetres"])
@@ -180,7 +180,7 @@ def test_the_seated_body_and_the_target_are_not_tested_but_the_targets_parent_is
     count = len(pred.theta)
     never = np.zeros(count, dtype=bool)
     found = clearance.scene_contacts(bpy.context, obj, 1, count, "RIGHT", never, (cup,))
-    assert found == {}
+    assert found == {}, found
     found = clearance.scene_contacts(bpy.context, obj, 1, count, "RIGHT", never, ())
     assert set(found) == {"Cup"} and found["Cup"].frames[-1]
     seated = clearance.SEATED
@@ -293,15 +293,15 @@ def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
                                            frame_start=-40)  # fmt: skip
     assert contact_lines(first, "Desk")  # up through the desk's edge from the thigh
     end = -40 + len(first.theta) - 1
-    desk_first = list(action[workflow.CONTACTS_KEY]["Desk"])
+    desk_first = workflow.contacts(action)["Desk"]
     assert desk_first and -40 < min(desk_first) and max(desk_first) <= end
     workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT", replace=True,
                         frame_start=end + 10, allow_clamp=True)  # fmt: skip
-    both = list(action[workflow.CONTACTS_KEY]["Desk"])
+    both = workflow.contacts(action)["Desk"]
     assert set(desk_first) <= set(both) and max(both) > end + 10
     workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT", frame_start=-40,
                         replace=True, check_scene=False)  # fmt: skip
-    left = list(action[workflow.CONTACTS_KEY]["Desk"])
+    left = workflow.contacts(action)["Desk"]
     assert left and min(left) > end + 10
 
 
@@ -362,7 +362,9 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
     its half sizes in the box's own frame. Over the hard reaches (floor under the desk, up
     through the desk's edge, far left, behind through the backrest, to the shelf), the frames
     the check reports for each box are those where a tested skin vertex lies at least 5 mm
-    inside it (to within 0.5 mm of that threshold, the trees being single precision)."""
+    inside it, or an edge of a tested skin polygon runs through it (both ends outside) with at
+    least 5 mm on either side of its middle (to within 0.5 mm of that threshold, the trees
+    being single precision)."""
     from ergoreach.addon import clearance, convert, demo, workflow
 
     obj = mannequin(scene)
@@ -371,31 +373,54 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="AUTO", frame_start=1,
                                           allow_clamp=True)  # fmt: skip
     hand = action[convert.HAND_KEY]
-    reported = {k: set(v) for k, v in dict(action[workflow.CONTACTS_KEY]).items()}
+    reported = {k: set(v) for k, v in workflow.contacts(action).items()}
     body = clearance._body_object(obj)
     bones = clearance._dominant_bones(body)
     own = "hand.R" if hand == "RIGHT" else "hand.L"
     size = obj.ergoreach.stature * convert.body_scale(obj)
     reach = clearance.TOUCH_SHARE * size
-    touching = (np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach) | (
-        np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
-    )
+    # (the hand starts on the thigh, in nothing: only the path's end excuses it)
+    touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach
     big = [o for o in scene.objects if o.type == "MESH" and o.parent is None
            and o.name not in ("Button", "Shelf item", "Desk item left", "Floor item right")
            and not clearance._belongs_to_mannequin(o)]  # fmt: skip
+    polygons = [tuple(p.vertices) for p in body.data.polygons]
+    seated = np.isin(bones, clearance.SEATED)
+    ends = [(p[i], p[(i + 1) % len(p)]) for p in polygons for i in range(len(p))]
+    edge_of = np.repeat(np.arange(len(polygons)), [len(p) for p in polygons])
+    seated_p = np.array([seated[list(p)].any() for p in polygons])
+    hand_p = np.array([(bones[list(p)] == own).any() for p in polygons])
+    ends = np.array(ends)
     exact: dict[str, set] = {}
     near_threshold: dict[str, set] = {}
+    metres = convert.metres_per_unit(scene)
     for k in range(len(pred.theta)):
         scene.frame_set(1 + k)
         ev = body.evaluated_get(bpy.context.evaluated_depsgraph_get())
         co = clearance._vertices(ev) @ np.array(body.matrix_world)[:3, :3].T
         co += np.array(body.matrix_world)[:3, 3]
-        tested = ~np.isin(bones, clearance.SEATED) & ~((bones == own) & touching[k])
+        tested = ~seated & ~((bones == own) & touching[k])
+        tested_edges = ends[~(seated_p | (hand_p & touching[k]))[edge_of]]
         for box in big:
             m = np.array(box.matrix_world)
-            local = (co[tested] - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
+            inv = np.linalg.inv(m[:3, :3])
+            local = (co - m[:3, 3]) @ inv.T
             half = np.abs(np.array([v.co[:] for v in box.data.vertices])).max(axis=0)
-            depth = np.min(half - np.abs(local), axis=1).max() * convert.metres_per_unit(scene)
+            inner = np.min(half - np.abs(local), axis=1)
+            depth = inner[tested].max() * metres
+            # edges through the box, both ends outside: the slab test on each
+            a, b = local[tested_edges[:, 0]], local[tested_edges[:, 1]]
+            out = (inner[tested_edges[:, 0]] < 0) & (inner[tested_edges[:, 1]] < 0)
+            d = b - a
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t0 = np.where(d != 0, (-half - a) / d, -np.inf)
+                t1 = np.where(d != 0, (half - a) / d, np.inf)
+            lo = np.max(np.minimum(t0, t1), axis=1).clip(0.0, 1.0)
+            hi = np.min(np.maximum(t0, t1), axis=1).clip(0.0, 1.0)
+            flat_out = np.any((d == 0) & (np.abs(a) > half), axis=1)
+            chord = np.where(out & ~flat_out & (hi > lo), hi - lo, 0.0)
+            chord = chord * np.linalg.norm((b - a) @ m[:3, :3].T, axis=1) * metres
+            depth = max(depth, 0.5 * float(chord.max(initial=0.0)))
             if depth >= clearance.TOUCH_DEPTH_M:
                 exact.setdefault(box.name, set()).add(1 + k)
             if abs(depth - clearance.TOUCH_DEPTH_M) < 5e-4:
@@ -404,3 +429,157 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
     for box in big:
         got, want = reported.get(box.name, set()), exact.get(box.name, set())
         assert got ^ want <= near_threshold.get(box.name, set()), (box.name, got, want)
+
+
+def test_a_thin_panel_turned_across_the_path_is_found(scene):
+    """A 6 mm panel turned 45 deg about the vertical, across the path: no skin vertex lies a
+    quarter of its thickness inside it in most frames, but the skin's edges run through it."""
+    from ergoreach.addon import convert, workflow
+
+    obj = mannequin(scene)
+    goal = np.array([0.30, 0.55, 0.25])
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    panel, _ = panel_across(scene, obj, goal)
+    panel.scale = (1.0, 0.3, 1.0)  # 6 mm
+    panel.rotation_euler.z += math.radians(45.0)
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
+    (line,) = contact_lines(pred, "Panel")
+    assert len(frames_of(line)) >= 3
+
+
+def test_a_bead_inside_the_head_is_found(scene):
+    """A 2 cm cube inside the head: no skin vertex is inside it, it is inside the skin."""
+    from ergoreach.addon import convert, workflow
+
+    obj = mannequin(scene)
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    bone = ev.pose.bones["head"]
+    middle = obj.matrix_world @ ((bone.head + bone.tail) / 2)
+    size = 0.02 / convert.metres_per_unit(scene)
+    add_box(scene, "Bead", (size, size, size), tuple(middle))
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.30, 0.55, 0.25])))
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
+                                     gaze=False)  # fmt: skip
+    (line,) = contact_lines(pred, "Bead")
+    assert line.startswith("the head passes through") and frames_of(line)[0] == 1
+
+
+def test_what_a_scene_may_hold_does_not_stop_the_check(scene):
+    """An empty curve, an object with a 70-character name, a room (a closed box around the
+    mannequin, its normals in or out), a box with one face flipped (not consistently wound:
+    taken as open) and a Subdivision Surface on the skin: the check runs, finds the panel in
+    the path (under its long name), not the room, and leaves the skin's modifier on."""
+    from ergoreach.addon import clearance, convert, workflow
+
+    obj = mannequin(scene)
+    body = clearance._body_object(obj)
+    sub = body.modifiers.new("Smooth", "SUBSURF")
+    curve = bpy.data.objects.new("Nothing", bpy.data.curves.new("Nothing", "CURVE"))
+    scene.collection.objects.link(curve)
+    goal = np.array([0.30, 0.55, 0.25])
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    long_name = "Panel " + "x" * 56  # Blender's names stop at 63 bytes
+    panel, _ = panel_across(scene, obj, goal, name=long_name)
+    room = add_box(scene, "Room", (6.0, 6.0, 4.0), tuple(convert.model_to_world(obj, [0, 0, 0.5])))
+    room.scale = (-1.0, 1.0, 1.0)  # normals inwards
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
+    assert not [w for w in pred.warnings if workflow.CHECK_FAILED in w], pred.warnings
+    assert contact_lines(pred, panel.name)
+    assert not contact_lines(pred, "Room")
+    assert sub.show_viewport
+    # one face flipped: two faces per edge, but not wound the same way
+    flipped = bpy.data.meshes.new("Flipped")
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=1.0)
+    bm.faces.ensure_lookup_table()
+    bm.faces[0].normal_flip()
+    bm.to_mesh(flipped)
+    bm.free()
+    odd = bpy.data.objects.new("Odd", flipped)
+    scene.collection.objects.link(odd)
+    ev = odd.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    assert clearance._mesh_arrays(ev)[2] is False
+    ev = room.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    assert clearance._mesh_arrays(ev)[2] is True
+
+
+def test_inside_an_inward_corner_of_an_l_shaped_block(scene):
+    """Points inside an L-shaped block near its inward edge, where the nearest face may be
+    either wall of the corner: inside by the rays' crossings."""
+    from ergoreach.addon import clearance
+    from mathutils.bvhtree import BVHTree
+
+    mesh = bpy.data.meshes.new("L")
+    bm = bmesh.new()
+    outline = [(0, 0), (1, 0), (1, 0.4), (0.4, 0.4), (0.4, 1), (0, 1)]
+    bottom = [bm.verts.new((x, y, 0.0)) for x, y in outline]
+    face = bm.faces.new(bottom)
+    bmesh.ops.extrude_face_region(bm, geom=[face])
+    bm.verts.ensure_lookup_table()
+    for v in bm.verts[len(outline) :]:
+        v.co.z = 0.5
+    bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
+    bm.to_mesh(mesh)
+    bm.free()
+    block = bpy.data.objects.new("L", mesh)
+    scene.collection.objects.link(block)
+    ev = block.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    co, tris, closed = clearance._mesh_arrays(ev)
+    assert closed
+    tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
+    near_corner = np.array([[0.4 - d, 0.4 - d, 0.25] for d in (0.01, 0.03, 0.05, 0.08)])
+    assert np.all(clearance._inside(near_corner, tree) > 0.0)
+    assert np.all(clearance._inside(np.array([[0.45, 0.45, 0.25], [0.7, 0.7, 0.25]]), tree) == 0)
+
+
+def test_a_mannequin_moved_by_a_constraint_is_followed(scene):
+    """The chair's motion given to the mannequin by a Child Of constraint instead of parenting:
+    the wall beside it is found in the late frames all the same."""
+    from ergoreach.addon import clearance, convert, workflow
+
+    obj = mannequin(scene)
+    chair = add_empty(scene, "Chair", tuple(obj.matrix_world.translation))
+    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
+    right = np.array(convert.model_to_world(obj, [1.0, 0.0, 0.0])) - np.array(
+        convert.model_to_world(obj, [0.0, 0.0, 0.0])
+    )
+    wall = add_box(scene, "Wall", (0.02, 1.2, 1.2),
+                   tuple(convert.model_to_world(obj, [0.55, 0.0, 0.3])))  # fmt: skip
+    wall.rotation_euler = obj.matrix_world.to_euler()
+    child_of = obj.constraints.new("CHILD_OF")
+    child_of.target = chair
+    child_of.inverse_matrix = chair.matrix_world.inverted()
+    chair.keyframe_insert("location", frame=1)
+    chair.location = tuple(np.array(chair.location) + 0.6 * right)
+    chair.keyframe_insert("location", frame=26)
+    scene.frame_set(1)
+    assert clearance._moves(obj)
+    _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
+                                     duration=1.0, gaze=False)  # fmt: skip
+    (line,) = contact_lines(pred, "Wall")
+    assert frames_of(line)[0] > 5
+
+
+def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
+    """A check that fails (here made to) leaves the reach baked with a warning; the action's
+    stored contacts stay, and the Design Check gives None, not a clear result."""
+    from ergoreach.addon import clearance, convert, demo, workflow
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    action, _, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
+                                       allow_clamp=True, frame_start=1)  # fmt: skip
+    before = workflow.contacts(action)
+    assert "Desk" in before
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("made to fail")
+
+    monkeypatch.setattr(clearance, "scene_contacts", broken)
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
+                                     allow_clamp=True, frame_start=1, replace=True)  # fmt: skip
+    assert any(w.startswith(workflow.CHECK_FAILED) and "made to fail" in w for w in pred.warnings)
+    assert workflow.contacts(action) == before
+    rows = workflow.design_check(bpy.context, "Floor", "M50", hand="RIGHT")
+    assert rows[0]["collides_with"] is None
