@@ -166,6 +166,10 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
             box.label(text=f"Worst: {s['worst_joint']} ({s['worst_zone']})", icon="ERROR")
         for name, runs in (workflow.contact_runs(current) if current is not None else {}).items():
             box.label(text=f"Passes through {name}: frames {runs}", icon="ERROR")
+        unchecked = workflow.unchecked_runs(current) if current is not None else ""
+        if unchecked:
+            box.label(text=f"Scene not checked (the check failed): frames {unchecked}",
+                      icon="QUESTION")  # fmt: skip
         layout.prop(obj.ergoreach, "show_zones")
         row = layout.row(align=True)
         row.operator(ids.ASSESS_ACTION, icon="CHECKMARK")

@@ -85,7 +85,6 @@ class _Obstacle:
     vertices: np.ndarray  # in the skin's coordinates
     lo: np.ndarray
     hi: np.ndarray
-    thickness: float  # its least extent in its own frame, in the skin's units
 
 
 def _mesh_arrays(ob, matrix=None) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -188,21 +187,14 @@ def obstacles(context, frame, near, exclude=(), inside_point=None) -> list[_Obst
         gap = np.maximum(np.maximum(co.min(axis=0) - centre, centre - co.max(axis=0)), 0.0)
         if np.linalg.norm(gap) > radius:
             continue
-        to_local = frame @ world
         local = co @ frame[:3, :3].T + frame[:3, 3]
         if np.linalg.det(frame[:3, :3]) < 0.0:
             tris = tris[:, ::-1]
-        own = np.array([tuple(c) for c in ob.bound_box])  # the object's own box
-        extent = np.ptp(own, axis=0) * np.linalg.norm(to_local[:3, :3], axis=0)
         tree = BVHTree.FromPolygons(local.tolist(), tris.tolist())
-        if closed and inside_point is not None and _inside(np.array([inside_point]), tree)[0]:
+        if closed and inside_point is not None and _inside(np.array([inside_point]), tree)[0][0]:
             closed = False  # a room around the mannequin: its walls count, not its inside
         name = orig.name if owner is None or owner == orig else f"{owner.name}: {orig.name}"
-        out.append(
-            _Obstacle(
-                name, tree, closed, local, local.min(axis=0), local.max(axis=0), float(extent.min())
-            )  # fmt: skip
-        )
+        out.append(_Obstacle(name, tree, closed, local, local.min(axis=0), local.max(axis=0)))
     return out
 
 
@@ -225,16 +217,26 @@ def _dominant_bones(body) -> np.ndarray:
     return np.array(dominant)
 
 
-def _inside(points: np.ndarray, tree: BVHTree) -> np.ndarray:
+def _inside(points: np.ndarray, tree: BVHTree) -> tuple[np.ndarray, np.ndarray]:
     """How deep each of ``points`` lies inside a closed mesh whose triangles wind outwards (0
-    outside): see :func:`_behind`."""
-    depth = np.zeros(len(points))
+    outside: see :func:`_behind`), and how thick the mesh is there (through the point, along
+    the nearest face's normal; 0 outside)."""
+    depth, thick = np.zeros(len(points)), np.zeros(len(points))
     for k, p in enumerate(points):
         v = Vector(p)
         loc, normal, _, dist = tree.find_nearest(v)
         if _behind(v, loc, normal, dist, tree):
             depth[k] = dist
-    return depth
+            eps = _step(loc)
+            other, _, _, far = tree.ray_cast(loc - normal * eps, -normal)
+            thick[k] = far + eps if other is not None else dist
+    return depth, thick
+
+
+def _step(at) -> float:
+    """A step along a ray that leaves a surface at ``at`` for good in single precision (the
+    trees' own): several of its units in the last place."""
+    return 1e-5 * (1.0 + max(abs(c) for c in at))
 
 
 def _behind(v, loc, normal, dist, tree) -> bool:
@@ -257,7 +259,7 @@ def _behind(v, loc, normal, dist, tree) -> bool:
     return votes >= 2
 
 
-def _crossings(tree: BVHTree, origin, direction, limit: int = 64) -> int:
+def _crossings(tree: BVHTree, origin, direction, limit: int = 256) -> int:
     """How many times the ray from ``origin`` along ``direction`` crosses the surface."""
     count, at = 0, origin
     for _ in range(limit):
@@ -265,27 +267,29 @@ def _crossings(tree: BVHTree, origin, direction, limit: int = 64) -> int:
         if hit is None:
             break
         count += 1
-        at = hit + direction * 1e-7
+        at = hit + direction * _step(hit)
     return count
 
 
-def _through(edges: np.ndarray, tree: BVHTree) -> float:
-    """The longest stretch (half of it) of the skin's ``edges`` (m, 2, 3) that runs through a
-    closed object: in at one hit, out at the next, within the edge."""
-    best = 0.0
-    for a, b in edges:
-        va, vb = Vector(a), Vector(b)
-        span = (vb - va).length
-        if span <= 0.0:
-            continue
-        d = (vb - va) / span
-        first, _, _, t0 = tree.ray_cast(va, d, span)
-        if first is None:
-            continue
-        second, _, _, t1 = tree.ray_cast(first + d * 1e-7, d, span - t0)
-        if second is not None:
-            best = max(best, 0.5 * (t1 + 1e-7))
-    return best
+def _through(a, b, tree: BVHTree) -> tuple[float, float]:
+    """``(depth, thickness)`` (:func:`_inside`) at the middle of the stretch of the segment
+    ``a`` -> ``b`` (3,) inside a closed object, where the segment goes in and out again (both
+    ends outside); (0, 0) otherwise. The first hit from ``a`` must be an entry and the first
+    from ``b`` an exit (the faces wind outwards)."""
+    va, vb = Vector(a), Vector(b)
+    span = (vb - va).length
+    if span <= 0.0:
+        return 0.0, 0.0
+    d = (vb - va) / span
+    entry, n0, _, t0 = tree.ray_cast(va, d, span)
+    if entry is None or n0.dot(d) >= 0.0:
+        return 0.0, 0.0
+    leave, n1, _, t1 = tree.ray_cast(vb, -d, span)
+    if leave is None or n1.dot(d) <= 0.0 or t0 + t1 >= span:
+        return 0.0, 0.0
+    middle = np.array(va + d * (t0 + 0.5 * (span - t0 - t1)))
+    depth, thick = _inside(middle[None], tree)
+    return float(depth[0]), float(thick[0])
 
 
 def _islands(body) -> list[np.ndarray]:
@@ -367,22 +371,23 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
         return (skin.parts(crossing), None) if crossing else None
     if not crossing and (np.any(obs.lo > skin.hi) or np.any(obs.hi < skin.lo)):
         return None  # apart
-    touch = min(TOUCH_DEPTH_M, 0.25 * obs.thickness * metres)
-    # the skin's vertices inside the object
+    # the skin's vertices inside the object, 5 mm deep or a quarter of its thickness there
     rows = np.flatnonzero(skin.use & np.all((skin.co >= obs.lo) & (skin.co <= obs.hi), axis=1))
-    depth = _inside(skin.co[rows], obs.tree) * metres if len(rows) else np.zeros(0)
-    deep = rows[depth >= touch]
+    depth, thick = _inside(skin.co[rows], obs.tree) if len(rows) else (np.zeros(0), np.zeros(0))
+    depth, thick = depth * metres, thick * metres
+    deep = rows[(depth > 0.0) & (depth >= np.minimum(TOUCH_DEPTH_M, 0.25 * thick))]
     parts = {str(b) for b in skin.bones[deep] if b in PARTS}
     reach = float(depth.max()) if len(depth) else 0.0
     # the skin's edges that run through it (a thin panel between two rings of the skin)
     passing = []
     for i in crossing:
         ring = list(skin.polygons[i])
-        edges = skin.co[np.array([ring, ring[1:] + ring[:1]]).T]
-        half = _through(edges, obs.tree) * metres
-        if half >= touch:
-            passing.append(i)
-            reach = max(reach, half)
+        for a, b in zip(ring, ring[1:] + ring[:1]):
+            mid, across = (v * metres for v in _through(skin.co[a], skin.co[b], obs.tree))
+            if mid > 0.0 and mid >= min(TOUCH_DEPTH_M, 0.25 * across):
+                passing.append(i)
+                reach = max(reach, mid)
+                break
     parts |= skin.parts(passing)
     # a small object inside the skin, with no skin vertex in it (a button in the head): its
     # vertices inside one of the skin's parts
@@ -393,7 +398,7 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
             for p in points:
                 v = Vector(p)
                 loc, normal, j, dist = tree.find_nearest(v)
-                if loc is None or skin.skip[polys[j]] or float(dist) * metres < touch:
+                if loc is None or skin.skip[polys[j]] or float(dist) * metres < TOUCH_DEPTH_M:
                     continue
                 if _behind(v, loc, normal, dist, tree):
                     held.append(int(polys[j]))

@@ -662,8 +662,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     found: dict | None = {}
     if opts.check_scene:
         pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
-    if found is not None:  # a failed check leaves what was stored
-        _keep_contacts(action, start, len(pred.theta), found)
+    _keep_contacts(action, start, len(pred.theta), found)
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
@@ -705,36 +704,49 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
 
 
-def _keep_contacts(action, start: int, count: int, found) -> None:
+def _keep_contacts(action, start: int, count: int, found: dict | None) -> None:
     """The action's contacts (:data:`CONTACTS_KEY`: a list of ``{"name", "frames"}``, as object
     names may be longer than a property's key) with the baked frames ``start`` .. ``start +
-    count - 1`` replaced by ``found`` (none when the check was off): those of the action's
-    other frames (earlier reaches appended to) are kept."""
-    frames = {name: {f for f in fs if not start <= f < start + count}
-              for name, fs in contacts(action).items()}  # fmt: skip
-    for name, c in found.items():
+    count - 1`` replaced by ``found`` (none when the check was off; None when it failed: the
+    frames are then kept as not checked, :data:`UNCHECKED_KEY`): those of the action's other
+    frames (earlier reaches appended to) are kept."""
+    baked = range(start, start + count)
+    frames = {name: {f for f in fs if f not in baked} for name, fs in contacts(action).items()}
+    for name, c in (found or {}).items():
         frames.setdefault(name, set()).update(int(start + f) for f in np.flatnonzero(c.frames))
     action[CONTACTS_KEY] = [{"name": n, "frames": sorted(fs)} for n, fs in frames.items() if fs]
+    # the frames of a check that failed (None), which the panel lists as not checked
+    unchecked = {int(f) for f in action.get(UNCHECKED_KEY, []) if int(f) not in baked}
+    action[UNCHECKED_KEY] = sorted(unchecked | (set(baked) if found is None else set()))
 
 
 def contacts(action) -> dict[str, list[int]]:
     """The action's contacts: object name -> the frames the body passes through it."""
     stored = action.get(CONTACTS_KEY, [])
+    if hasattr(stored, "keys"):  # name -> frames, as a development version stored them
+        return {str(k): [int(f) for f in v] for k, v in stored.items()}
     return {str(item["name"]): [int(f) for f in item["frames"]] for item in stored}
 
 
 def contact_runs(action) -> dict[str, str]:
     """The action's contacts as frame runs (``{"Desk": "17-26"}``)."""
+    return {name: _runs(frames) for name, frames in contacts(action).items() if frames}
+
+
+def unchecked_runs(action) -> str:
+    """The frames of the action whose scene check failed, as runs (``""`` for none)."""
+    return _runs([int(f) for f in action.get(UNCHECKED_KEY, [])])
+
+
+def _runs(frames) -> str:
     from ..core.assess import frame_runs
 
-    out = {}
-    for name, frames in contacts(action).items():
-        fs = np.array(frames, dtype=int)
-        if len(fs):
-            mask = np.zeros(fs.max() - fs.min() + 1, dtype=bool)
-            mask[fs - fs.min()] = True
-            out[name] = frame_runs(mask, int(fs.min()))
-    return out
+    fs = np.array(sorted(frames), dtype=int)
+    if not len(fs):
+        return ""
+    mask = np.zeros(fs.max() - fs.min() + 1, dtype=bool)
+    mask[fs - fs.min()] = True
+    return frame_runs(mask, int(fs.min()))
 
 
 def _key_hand_of_older_frames(obj, action) -> None:
@@ -912,6 +924,8 @@ ASSESSMENT_KEY = "ergoreach_assessment"
 CONTACTS_KEY = "ergoreach_contacts"
 #: How a bake's warning starts when its scene check failed.
 CHECK_FAILED = "the scene check failed"
+#: The frames of an action whose scene check failed.
+UNCHECKED_KEY = "ergoreach_unchecked"
 
 
 def assess_action(context, obj, action=None):

@@ -231,7 +231,10 @@ def test_depth_inside_a_closed_box(scene):
     co, tris, closed = clearance._mesh_arrays(ev, np.array(box.matrix_world))
     assert closed
     tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
-    inside = clearance._inside
+
+    def inside(points, tree):
+        return clearance._inside(points, tree)[0]
+
     assert list(inside(np.array([[0.0, 0.0, 0.7], [0.8, 0.0, 0.0]]), tree)) == [0.0, 0.0]
     assert inside(np.array([[0.0, 0.0, 0.45]]), tree)[0] == pytest.approx(0.05)
     assert inside(np.array([[0.1, 0.0, 0.0]]), tree)[0] == pytest.approx(0.4)
@@ -347,6 +350,19 @@ def test_a_mannequin_carried_into_an_object_by_its_chair_is_found(scene):
     assert frames[0] > 5 and frames[-1] == len(pred.theta)
 
 
+def _over(points, half, metres):
+    """The most any of ``points`` (a box's own frame) lies inside the box of half sizes
+    ``half`` beyond the threshold there (5 mm, or a quarter of the box's thickness across its
+    nearest face), m; -inf when none is inside."""
+    from ergoreach.addon import clearance
+
+    room = half - np.abs(points)
+    axis = np.argmin(room, axis=1)
+    d = room[np.arange(len(points)), axis] * metres
+    need = np.minimum(clearance.TOUCH_DEPTH_M, 0.25 * 2 * half[axis] * metres)
+    return float(np.where(d > 0, d - need, -np.inf).max(initial=-np.inf))
+
+
 @pytest.mark.parametrize(
     "goal",
     [
@@ -362,9 +378,9 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
     its half sizes in the box's own frame. Over the hard reaches (floor under the desk, up
     through the desk's edge, far left, behind through the backrest, to the shelf), the frames
     the check reports for each box are those where a tested skin vertex lies at least 5 mm
-    inside it, or an edge of a tested skin polygon runs through it (both ends outside) with at
-    least 5 mm on either side of its middle (to within 0.5 mm of that threshold, the trees
-    being single precision)."""
+    inside it, or an edge of a tested skin polygon runs through it (both ends outside) with the
+    middle of its stretch inside at least 5 mm deep (to within 0.5 mm of that threshold, the
+    trees being single precision)."""
     from ergoreach.addon import clearance, convert, demo, workflow
 
     obj = mannequin(scene)
@@ -407,7 +423,7 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
             local = (co - m[:3, 3]) @ inv.T
             half = np.abs(np.array([v.co[:] for v in box.data.vertices])).max(axis=0)
             inner = np.min(half - np.abs(local), axis=1)
-            depth = inner[tested].max() * metres
+            depth = _over(local[tested], half, metres)
             # edges through the box, both ends outside: the slab test on each
             a, b = local[tested_edges[:, 0]], local[tested_edges[:, 1]]
             out = (inner[tested_edges[:, 0]] < 0) & (inner[tested_edges[:, 1]] < 0)
@@ -418,12 +434,13 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
             lo = np.max(np.minimum(t0, t1), axis=1).clip(0.0, 1.0)
             hi = np.min(np.maximum(t0, t1), axis=1).clip(0.0, 1.0)
             flat_out = np.any((d == 0) & (np.abs(a) > half), axis=1)
-            chord = np.where(out & ~flat_out & (hi > lo), hi - lo, 0.0)
-            chord = chord * np.linalg.norm((b - a) @ m[:3, :3].T, axis=1) * metres
-            depth = max(depth, 0.5 * float(chord.max(initial=0.0)))
-            if depth >= clearance.TOUCH_DEPTH_M:
+            through = out & ~flat_out & (hi > lo)
+            mid = a + (0.5 * (lo + hi))[:, None] * d
+            if through.any():
+                depth = max(depth, _over(mid[through], half, metres))
+            if depth >= 0.0:
                 exact.setdefault(box.name, set()).add(1 + k)
-            if abs(depth - clearance.TOUCH_DEPTH_M) < 5e-4:
+            if abs(depth) < 5e-4:
                 near_threshold.setdefault(box.name, set()).add(1 + k)
     assert exact, "no reach went into the furniture: the test would test nothing"
     for box in big:
@@ -503,21 +520,23 @@ def test_what_a_scene_may_hold_does_not_stop_the_check(scene):
     assert clearance._mesh_arrays(ev)[2] is True
 
 
-def test_inside_an_inward_corner_of_an_l_shaped_block(scene):
+@pytest.mark.parametrize("offset", [0.0, 0.9, 2.5])
+def test_inside_an_inward_corner_of_an_l_shaped_block(scene, offset):
     """Points inside an L-shaped block near its inward edge, where the nearest face may be
-    either wall of the corner: inside by the rays' crossings."""
+    either wall of the corner: inside by the rays' crossings, at coordinates near 0 and far
+    from it (the trees are single precision: a ray must step off each face it crosses)."""
     from ergoreach.addon import clearance
     from mathutils.bvhtree import BVHTree
 
     mesh = bpy.data.meshes.new("L")
     bm = bmesh.new()
     outline = [(0, 0), (1, 0), (1, 0.4), (0.4, 0.4), (0.4, 1), (0, 1)]
-    bottom = [bm.verts.new((x, y, 0.0)) for x, y in outline]
+    bottom = [bm.verts.new((x + offset, y + offset, offset)) for x, y in outline]
     face = bm.faces.new(bottom)
     bmesh.ops.extrude_face_region(bm, geom=[face])
     bm.verts.ensure_lookup_table()
     for v in bm.verts[len(outline) :]:
-        v.co.z = 0.5
+        v.co.z = offset + 0.9
     bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
     bm.to_mesh(mesh)
     bm.free()
@@ -527,9 +546,45 @@ def test_inside_an_inward_corner_of_an_l_shaped_block(scene):
     co, tris, closed = clearance._mesh_arrays(ev)
     assert closed
     tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
-    near_corner = np.array([[0.4 - d, 0.4 - d, 0.25] for d in (0.01, 0.03, 0.05, 0.08)])
-    assert np.all(clearance._inside(near_corner, tree) > 0.0)
-    assert np.all(clearance._inside(np.array([[0.45, 0.45, 0.25], [0.7, 0.7, 0.25]]), tree) == 0)
+    corner = [[0.4 - d, 0.4 - d, 0.45] for d in (0.01, 0.03, 0.05, 0.08)]
+    near_corner = np.array(corner) + offset
+    assert np.all(clearance._inside(near_corner, tree)[0] > 0.0)
+    outside = np.array([[0.45, 0.45, 0.45], [0.7, 0.7, 0.45]]) + offset
+    assert np.all(clearance._inside(outside, tree)[0] == 0)
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0, 0.0), (0.3, -0.5, 1.0), (1.2, -1.5, 1.3)])
+def test_an_edge_through_a_thin_slab_and_one_grazing_a_corner(scene, offset):
+    """Oblique segments through a 6 mm slab (as the skin's edges cross a thin panel) are found
+    going in and out, with the depth of their middle; a segment that only grazes the slab's
+    corner edge is not a pass; one that ends inside goes in without coming out. At coordinates
+    near 0 and far from it (single precision)."""
+    from ergoreach.addon import clearance
+    from mathutils.bvhtree import BVHTree
+
+    slab = add_box(scene, "Slab", (0.5, 0.006, 0.5), offset)
+    bpy.context.view_layer.update()
+    ev = slab.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    co, tris, _ = clearance._mesh_arrays(ev, np.array(slab.matrix_world))
+    tree = BVHTree.FromPolygons(co.tolist(), tris.tolist())
+    o = np.array(offset)
+    rng = np.random.default_rng(5)
+    found = 0
+    for _ in range(60):
+        x, z = rng.uniform(-0.2, 0.2, 2)
+        tilt = rng.uniform(-0.6, 0.6, 2)
+        a = o + [x, -0.02, z]
+        b = o + [x + 0.04 * tilt[0], 0.02, z + 0.04 * tilt[1]]
+        depth, thick = clearance._through(a, b, tree)
+        found += depth > 0.0
+        assert depth == pytest.approx(0.003, abs=2e-4) and thick == pytest.approx(0.006, abs=4e-4)
+    assert found == 60
+    # grazing the slab's top edge, 0.6 mm deep at most
+    a, b = o + [0.0, -0.02, 0.25 - 0.0006 + 0.0194], o + [0.0, 0.02, 0.25 - 0.0006 - 0.0206]
+    depth, _ = clearance._through(a, b, tree)
+    assert depth < clearance.TOUCH_DEPTH_M
+    # ending inside: in, not out
+    assert clearance._through(o + [0.0, -0.02, 0.0], o + [0.0, 0.001, 0.0], tree) == (0.0, 0.0)
 
 
 def test_a_mannequin_moved_by_a_constraint_is_followed(scene):
@@ -561,8 +616,9 @@ def test_a_mannequin_moved_by_a_constraint_is_followed(scene):
 
 
 def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
-    """A check that fails (here made to) leaves the reach baked with a warning; the action's
-    stored contacts stay, and the Design Check gives None, not a clear result."""
+    """A check that fails (here made to) leaves the reach baked with a warning; the action
+    drops the contacts of the motion it replaced and keeps its frames as not checked (until a
+    check of them succeeds); the Design Check gives None, not a clear result."""
     from ergoreach.addon import clearance, convert, demo, workflow
 
     obj = mannequin(scene)
@@ -580,6 +636,11 @@ def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
     _, pred, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
                                      allow_clamp=True, frame_start=1, replace=True)  # fmt: skip
     assert any(w.startswith(workflow.CHECK_FAILED) and "made to fail" in w for w in pred.warnings)
-    assert workflow.contacts(action) == before
+    assert workflow.contacts(action) == {}
+    assert workflow.unchecked_runs(action) == f"1-{len(pred.theta)}"
     rows = workflow.design_check(bpy.context, "Floor", "M50", hand="RIGHT")
     assert rows[0]["collides_with"] is None
+    monkeypatch.undo()
+    workflow.bake_reach(bpy.context, obj.name, target="Floor", hand="RIGHT", allow_clamp=True,
+                        frame_start=1, replace=True)  # fmt: skip
+    assert workflow.contacts(action) == before and workflow.unchecked_runs(action) == ""
