@@ -292,26 +292,21 @@ def _through(a, b, tree: BVHTree) -> tuple[float, float]:
     return float(depth[0]), float(thick[0])
 
 
-def _islands(body) -> list[np.ndarray]:
+def _islands(body, polygons: list) -> list[tuple[np.ndarray, np.ndarray]]:
     """The skin's parts: its connected pieces (each a closed tube: torso, head, each arm, ...),
-    as (polygon indices, vertex indices). The parts overlap where they meet, so the skin as a whole
-    has no clean inside; each part has."""
+    as (polygon indices, vertex indices); ``polygons`` the skin's polygons' vertices. The parts
+    overlap where they meet, so the skin as a whole has no clean inside; each part has."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     me = body.data
-    parent = np.arange(len(me.vertices))
-
-    def root(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = int(parent[a])
-        return a
-
-    for e in me.edges:
-        a, b = root(e.vertices[0]), root(e.vertices[1])
-        if a != b:
-            parent[a] = b
-    of_polygon = np.array([root(p.vertices[0]) for p in me.polygons])
-    of_vertex = np.array([root(v) for v in range(len(me.vertices))])
-    return [(np.flatnonzero(of_polygon == r), np.flatnonzero(of_vertex == r))
+    n = len(me.vertices)
+    edges = np.empty(len(me.edges) * 2, dtype=np.int64)
+    me.edges.foreach_get("vertices", edges)
+    a, b = edges.reshape(-1, 2).T
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)))
+    of_polygon = label[[p[0] for p in polygons]]
+    return [(np.flatnonzero(of_polygon == r), np.flatnonzero(label == r))
             for r in np.unique(of_polygon)]  # fmt: skip
 
 
@@ -466,17 +461,18 @@ def scene_contacts(
         units = 1.0 / convert.metres_per_unit(scene)
         scene.frame_set(start)
         to_world = np.array(body.matrix_world)
+        metres = _metres(to_world, scene)
         things = _obstacles_at(context, mannequin, to_world, stature * units, exclude)
         if not things and not _moves(mannequin):
             return found  # nothing near, and nothing will come near
         bones = _dominant_bones(body)
         polygons = [tuple(p.vertices) for p in body.data.polygons]
+        own = ids.HAND if hand == "RIGHT" else ids.HAND_L
         seated_v = np.isin(bones, SEATED)
-        hand_v = bones == (ids.HAND if hand == "RIGHT" else ids.HAND_L)
+        hand_v = bones == own
         seated_p = np.array([seated_v[list(p)].any() for p in polygons])
         hand_p = np.array([hand_v[list(p)].any() for p in polygons])
-        islands = _islands(body)
-        own = ids.HAND if hand == "RIGHT" else ids.HAND_L
+        islands = _islands(body, polygons)
         started_in: set = set()  # the objects the reaching hand is in at the first frame
         for k in range(count):
             if k:
@@ -484,11 +480,9 @@ def scene_contacts(
             depsgraph = context.evaluated_depsgraph_get()
             m = np.array(body.matrix_world)
             if not np.allclose(m, to_world):  # the mannequin moved: the scene in its new frame
-                to_world = m
+                to_world, metres = m, _metres(m, scene)
                 things = _obstacles_at(context, mannequin, m, stature * units, exclude)
             if things:
-                # metres per unit of the skin's own coordinates (a mannequin scales uniformly)
-                metres = abs(np.linalg.det(m[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
                 co = _vertices(body.evaluated_get(depsgraph))
                 if len(co) != len(bones):
                     raise RuntimeError(
@@ -525,6 +519,13 @@ def scene_contacts(
             wm.progress_end()
         scene.frame_set(here)
     return found
+
+
+def _metres(to_world: np.ndarray, scene) -> float:
+    """Metres per unit of the skin's own coordinates (a mannequin scales uniformly)."""
+    from . import convert
+
+    return abs(np.linalg.det(to_world[:3, :3])) ** (1 / 3) * convert.metres_per_unit(scene)
 
 
 def _obstacles_at(context, mannequin, to_world, reach_units, exclude) -> list[_Obstacle]:

@@ -322,27 +322,42 @@ def test_the_command_line_can_skip_the_scene_check(scene, capsys):
     assert "through the scene's" not in capsys.readouterr().out
 
 
-def test_a_mannequin_carried_into_an_object_by_its_chair_is_found(scene):
-    """The mannequin parented to a chair that rolls 0.6 m to its right during the reach, into
-    a tall panel beside it: the panel is named in the late frames only (the scene is taken at
-    the first frame, the mannequin's place in every frame)."""
-    from ergoreach.addon import convert, workflow
+def rolling_chair(scene, how):
+    """A mannequin on a chair (an empty) that rolls 0.6 m to its right over frames 1-26, into a
+    tall wall beside it, carrying it as its parent or by a Child Of constraint (``how``); a
+    target "Goal" ahead. The scene is at frame 1."""
+    from ergoreach.addon import convert
 
     obj = mannequin(scene)
     chair = add_empty(scene, "Chair", tuple(obj.matrix_world.translation))
-    obj.parent = chair
-    obj.matrix_parent_inverse = chair.matrix_world.inverted()
+    if how == "parent":
+        obj.parent = chair
+        obj.matrix_parent_inverse = chair.matrix_world.inverted()
+    else:
+        child_of = obj.constraints.new("CHILD_OF")
+        child_of.target = chair
+        child_of.inverse_matrix = chair.matrix_world.inverted()
     add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
     right = np.array(convert.model_to_world(obj, [1.0, 0.0, 0.0])) - np.array(
         convert.model_to_world(obj, [0.0, 0.0, 0.0])
     )
-    panel = add_box(scene, "Wall", (0.02, 1.2, 1.2),
-                    tuple(convert.model_to_world(obj, [0.55, 0.0, 0.3])))  # fmt: skip
-    panel.rotation_euler = obj.matrix_world.to_euler()
+    wall = add_box(scene, "Wall", (0.02, 1.2, 1.2),
+                   tuple(convert.model_to_world(obj, [0.55, 0.0, 0.3])))  # fmt: skip
+    wall.rotation_euler = obj.matrix_world.to_euler()
     chair.keyframe_insert("location", frame=1)
     chair.location = tuple(np.array(chair.location) + 0.6 * right)
     chair.keyframe_insert("location", frame=26)
     scene.frame_set(1)
+    return obj
+
+
+def test_a_mannequin_carried_into_an_object_by_its_chair_is_found(scene):
+    """The mannequin parented to a chair that rolls 0.6 m to its right during the reach, into
+    a tall panel beside it: the panel is named in the late frames only (the scene is taken at
+    the first frame, the mannequin's place in every frame)."""
+    from ergoreach.addon import workflow
+
+    obj = rolling_chair(scene, "parent")
     _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
                                      duration=1.0, gaze=False)  # fmt: skip
     (line,) = contact_lines(pred, "Wall")
@@ -590,24 +605,9 @@ def test_an_edge_through_a_thin_slab_and_one_grazing_a_corner(scene, offset):
 def test_a_mannequin_moved_by_a_constraint_is_followed(scene):
     """The chair's motion given to the mannequin by a Child Of constraint instead of parenting:
     the wall beside it is found in the late frames all the same."""
-    from ergoreach.addon import clearance, convert, workflow
+    from ergoreach.addon import clearance, workflow
 
-    obj = mannequin(scene)
-    chair = add_empty(scene, "Chair", tuple(obj.matrix_world.translation))
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
-    right = np.array(convert.model_to_world(obj, [1.0, 0.0, 0.0])) - np.array(
-        convert.model_to_world(obj, [0.0, 0.0, 0.0])
-    )
-    wall = add_box(scene, "Wall", (0.02, 1.2, 1.2),
-                   tuple(convert.model_to_world(obj, [0.55, 0.0, 0.3])))  # fmt: skip
-    wall.rotation_euler = obj.matrix_world.to_euler()
-    child_of = obj.constraints.new("CHILD_OF")
-    child_of.target = chair
-    child_of.inverse_matrix = chair.matrix_world.inverted()
-    chair.keyframe_insert("location", frame=1)
-    chair.location = tuple(np.array(chair.location) + 0.6 * right)
-    chair.keyframe_insert("location", frame=26)
-    scene.frame_set(1)
+    obj = rolling_chair(scene, "constraint")
     assert clearance._moves(obj)
     _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
                                      duration=1.0, gaze=False)  # fmt: skip
