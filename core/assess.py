@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import rula
-from .errors import ErgoReachError
+from .errors import ErgoReachError, shown
 from .kinematics import forward_kinematics
 from .linkage import Linkage
 
@@ -505,7 +505,7 @@ def assess(
     ``head``: the head's (pitch, yaw) (T, 2) rad relative to the torso, when known (a bake's
     gaze): RULA's neck is then scored from it."""
     if not (rate > 0 and math.isfinite(rate)):
-        raise ErgoReachError(f"rate must be a positive number of Hz, got {rate!r}")
+        raise ErgoReachError(f"rate must be a positive number of Hz, got {shown(rate)}")
     d = defaults or RulaDefaults()
     ang = body_angles(linkage, theta)
     neck = None

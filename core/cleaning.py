@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
-from .errors import MarkerError
+from .errors import MarkerError, shown
 
 DEFAULT_MAX_GAP = 10
 DEFAULT_CUTOFF_HZ = 6.0
@@ -129,7 +129,7 @@ def lowpass(
     if order < 2 or order % 2:
         raise MarkerError(f"filter order must be an even number >= 2 (zero-lag), got {order}")
     if not (cutoff > 0 and math.isfinite(cutoff)):
-        raise MarkerError(f"filter cutoff must be a positive number of Hz, got {cutoff!r}")
+        raise MarkerError(f"filter cutoff must be a positive number of Hz, got {shown(cutoff)}")
     corrected = cutoff / (2.0 ** (1.0 / 2.0) - 1.0) ** 0.25
     nyquist = rate / 2.0
     if corrected < MIN_CUTOFF_SHARE * nyquist:

@@ -6,6 +6,8 @@ and cancels the operator. Everything else is a bug and propagates.
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class ErgoReachError(ValueError):
     """Base class: bad input that the user can correct; the message says what and how."""
@@ -34,3 +36,12 @@ class TrialFormatError(ErgoReachError):
 
 class FitError(ErgoReachError):
     """Fitting options that do not make sense together."""
+
+
+def shown(value: Any) -> str:
+    """``repr(value)`` for a message, a NumPy scalar as the Python number it holds: NumPy 2
+    (Blender 5.1 and later) writes ``np.float64(-1.0)`` where NumPy 1 wrote ``-1.0``."""
+    item = getattr(value, "item", None)
+    if callable(item) and getattr(value, "shape", None) == ():
+        value = item()
+    return repr(value)

@@ -29,7 +29,7 @@ from scipy.optimize import differential_evolution, least_squares, minimize
 from scipy.stats import qmc
 
 from .criteria import CRITERIA, PAPER_THRESHOLDS, ReachProblem
-from .errors import FitError
+from .errors import FitError, shown
 from .kinematics import SEGMENT_NAMES, SEGMENT_OF_ANGLE
 from .predict import expand_weights
 from .sensitivity import (
@@ -78,7 +78,7 @@ class Scenario:
         for g, w in self.fixed.items():
             if g not in used or not (w > 0 and math.isfinite(w)):
                 raise FitError(
-                    f"fixed weight {g}={w!r}: need a group index in {used} and a positive weight"
+                    f"fixed weight {g}={shown(w)}: need a group index in {used} and a positive weight"
                 )
         if not self.free_groups:
             raise FitError("nothing to fit: every group is held or fixed")

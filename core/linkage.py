@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .errors import LinkageError
+from .errors import LinkageError, shown
 
 #: Plausible range for any link length, metres (children to the tallest adults, with margin).
 LENGTH_RANGE_M = (0.02, 1.2)
@@ -61,7 +61,7 @@ def stature_at_percentile(sex: str, percentile: float) -> float:
     if key not in ANSUR_II_STATURE_M:
         raise LinkageError(f"sex={sex!r} is not one of {', '.join(ANSUR_II_STATURE_M)}")
     if not (isinstance(percentile, (int, float)) and 1.0 <= percentile <= 99.0):
-        raise LinkageError(f"percentile={percentile!r} must be a number from 1 to 99")
+        raise LinkageError(f"percentile={shown(percentile)} must be a number from 1 to 99")
     mean, sd = ANSUR_II_STATURE_M[key]
     return float(mean + sd * norm.ppf(percentile / 100.0))
 
@@ -87,7 +87,7 @@ class Linkage:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise LinkageError(
-                    f"link length {name}={value!r} must be a finite number of metres"
+                    f"link length {name}={shown(value)} must be a finite number of metres"
                 )
             if not lo <= value <= hi:
                 raise LinkageError(
@@ -97,7 +97,7 @@ class Linkage:
         a_lo, a_hi = ALPHA_RANGE_RAD
         if not isinstance(self.alpha, (int, float)) or not a_lo <= self.alpha <= a_hi:
             raise LinkageError(
-                f"alpha={self.alpha!r} rad is outside {a_lo:.3f}-{a_hi:.3f} rad "
+                f"alpha={shown(self.alpha)} rad is outside {a_lo:.3f}-{a_hi:.3f} rad "
                 f"({math.degrees(a_lo):.0f}-{math.degrees(a_hi):.0f} deg; alpha is in radians)"
             )
 
@@ -114,7 +114,7 @@ class Linkage:
         lo, hi = STATURE_RANGE_M
         if not isinstance(stature, (int, float)) or not lo <= stature <= hi:
             raise LinkageError(
-                f"stature={stature!r} m is outside {lo}-{hi} m (stature is in metres)"
+                f"stature={shown(stature)} m is outside {lo}-{hi} m (stature is in metres)"
             )
         p = _PROPORTIONS[key]
         return cls(
@@ -150,7 +150,8 @@ class Linkage:
         return acromion + self.l3 + self.l4
 
     def as_dict(self) -> dict[str, float]:
-        return {"l1": self.l1, "l2": self.l2, "l3": self.l3, "l4": self.l4, "alpha": self.alpha}
+        """The link lengths (m) and alpha (rad) as plain Python floats."""
+        return {k: float(getattr(self, k)) for k in ("l1", "l2", "l3", "l4", "alpha")}
 
 
 # The grip point: where on the hand a target is reached. The hand is rigid with the forearm

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
-from .errors import ErgoReachError
+from .errors import ErgoReachError, shown
 from .kinematics import forward_kinematics
 from .linkage import Linkage
 
@@ -38,9 +38,11 @@ def check_frames(frames: float, what: str) -> None:
 def frame_count(duration: float, rate: float) -> int:
     """Frames for a movement of ``duration`` seconds sampled at ``rate`` Hz, both ends included."""
     if not (duration > 0 and math.isfinite(duration)):
-        raise ErgoReachError(f"duration must be a positive number of seconds, got {duration!r}")
+        raise ErgoReachError(
+            f"duration must be a positive number of seconds, got {shown(duration)}"
+        )
     if not (rate > 0 and math.isfinite(rate)):
-        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {rate!r}")
+        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {shown(rate)}")
     check_frames(duration * rate + 1, f"a {duration:g} s reach at {rate:g} Hz")
     return max(2, int(round(duration * rate)) + 1)
 
@@ -93,7 +95,7 @@ def resample_path(times: ArrayLike, path: ArrayLike, rate: float) -> tuple[NDArr
     if np.any(np.diff(t) <= 0):
         raise ErgoReachError("sample times must increase strictly")
     if not (rate > 0 and math.isfinite(rate)):
-        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {rate!r}")
+        raise ErgoReachError(f"frame rate must be a positive number of Hz, got {shown(rate)}")
     check_frames((t[-1] - t[0]) * rate + 1, f"resampling {t[-1] - t[0]:.4g} s to {rate:g} Hz")
     n = int(math.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
     new_t = t[0] + np.arange(n) / rate

@@ -14,6 +14,8 @@ inputs with defaults in :class:`core.assess.RulaDefaults`.
 
 from __future__ import annotations
 
+from .errors import shown
+
 # Table A: upper arm 1-6 x lower arm 1-3 (rows), wrist 1-4 x wrist twist 1-2 (columns).
 _TABLE_A = (
     # wrist 1    2       3       4   (each: twist 1, twist 2)
@@ -74,7 +76,7 @@ ACTION_TEXT = {
 def _check(name: str, value: int, hi: int) -> int:
     v = int(value)
     if not 1 <= v <= hi:
-        raise ValueError(f"RULA {name} score {value!r} is outside 1..{hi}")
+        raise ValueError(f"RULA {name} score {shown(value)} is outside 1..{hi}")
     return v
 
 
@@ -96,7 +98,7 @@ def table_c(score_c: int, score_d: int) -> int:
     score D (B + muscle + force; 7 and above read as 7)."""
     c, d = int(score_c), int(score_d)
     if c < 1 or d < 1:
-        raise ValueError(f"RULA scores C={score_c!r}, D={score_d!r} must be at least 1")
+        raise ValueError(f"RULA scores C={shown(score_c)}, D={shown(score_d)} must be at least 1")
     return _TABLE_C[min(c, 8) - 1][min(d, 7) - 1]
 
 

@@ -113,6 +113,10 @@ def load_strategies(path: str | Path) -> list[Strategy]:
         )
     out = []
     for i, s in enumerate(items):
+        if not isinstance(s, dict):
+            raise ErgoReachError(
+                f'{p.name}: strategy {i + 1} is not an object with "name" and "weights"'
+            )
         try:
             w = np.array([math.inf if v is None else float(v) for v in s["weights"]])
             if w.shape != (7,) or not np.all(w > 0) or np.any(np.isnan(w)):
@@ -122,6 +126,10 @@ def load_strategies(path: str | Path) -> list[Strategy]:
                 for k, v in dict(s.get("criteria", {})).items()
             }
             out.append(Strategy(str(s["name"]), w, str(s.get("source", "")), crit))
-        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+        except KeyError as exc:
+            raise ErgoReachError(
+                f'{p.name}: strategy {i + 1} is malformed (no "{exc.args[0]}")'
+            ) from None
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ErgoReachError(f"{p.name}: strategy {i + 1} is malformed ({exc})") from None
     return out

@@ -142,7 +142,7 @@ def test_pyomeca_box_lift_reach(shared_data):
     check_plausible(reach.reach.theta, "box lift")
     deg = np.degrees(reach.reach.theta)
     assert deg[:, 3].max() > 60  # the arm rises forward to the box
-    assert deg[:, 6].ptp() > 40  # and the elbow extends
+    assert np.ptp(deg[:, 6]) > 40  # and the elbow extends
     assert reach.times[0] == pytest.approx(first.start_time)
     with pytest.raises(MarkerError, match="14 frames"):
         prepare_trial(

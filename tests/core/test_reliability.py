@@ -63,10 +63,15 @@ def test_strategy_files_that_cannot_be_strategies(tmp_path):
     from core.strategies import load_strategies
 
     deep = tmp_path / "deep.json"
+    # 100000 deep: Python 3.13's parser takes 1000 (3.11's does not), neither takes this
     deep.write_text(
-        '{"format": "ergoreach-strategies", "strategies": ' + "[" * 1000 + "]" * 1000 + "}"
+        '{"format": "ergoreach-strategies", "strategies": ' + "[" * 100000 + "]" * 100000 + "}"
     )
     for text, words in [(None, "nested too deeply"),
+                        ('{"format": "ergoreach-strategies", "strategies": [[[1]]]}',
+                         'strategy 1 is not an object with "name" and "weights"'),
+                        ('{"format": "ergoreach-strategies", "strategies": [{"name": "a"}]}',
+                         'strategy 1 is malformed \\(no "weights"\\)'),
                         ('{"format": "ergoreach-strategies", "strategies": [{"name": "a", "weights": '
                          '[1,1,1,1,1,1,1], "criteria": {"C1": "abc"}}]}', "malformed"),
                         ('{"format": "ergoreach-strategies", "strategies": [{"name": "a", "weights": '
@@ -146,3 +151,17 @@ def test_review_finds_stay_fixed(tmp_path):
     assert table is None and np.isfinite(result.value)
     with pytest.raises(ErgoReachError, match="progress="):
         cross_examine(problem, callback=lambda *a: False)
+
+
+def test_messages_write_numpy_numbers_as_numbers():
+    """NumPy 2 (Blender 5.1 and later) writes a scalar's repr as ``np.float64(-1.0)``: the
+    messages say ``-1.0`` (this fails on NumPy 2 without core.errors.shown)."""
+    from core.errors import ErgoReachError
+    from core.paths import frame_count
+
+    for call, words in [(lambda: frame_count(np.float64(-1.0), 25), "got -1.0"),
+                        (lambda: frame_count(1.0, np.float32(0.0)), "got 0.0"),
+                        (lambda: Linkage.from_stature(np.float64(2.5)), "stature=2.5 m")]:  # fmt: skip
+        with pytest.raises(ErgoReachError) as info:
+            call()
+        assert words in str(info.value) and "np." not in str(info.value), str(info.value)

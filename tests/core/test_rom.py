@@ -374,7 +374,8 @@ def test_cli_rom_and_reach(tmp_path, capsys):
     one = tmp_path / "one.csv"
     assert main(["reach", "--target=0.3,0.4,0.2", "--out", str(one), "--limits", "off",
                  "--preset", "UD", "--sex", "female", "--stature", "1.6", "--grip", "palm"]) == 0  # fmt: skip
-    rows = list(csv.reader(one.open(newline="")))
+    with one.open(newline="") as fh:
+        rows = list(csv.reader(fh))
     female = Linkage.from_stature(1.6, "FEMALE")
     wrist = np.array([float(v) for v in rows[-1][-3:]])
     # the palm, not the wrist, is on the target: the wrist stops a palm offset short of it
