@@ -15,6 +15,9 @@ The question it answers: how far above the best C1 we know of does the default f
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
 
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 480] [--limit N] [--refs-only]
+    # the same problems fitted under Blender 5.x's NumPy 2:
+    PYTHONPATH=. .venv/bin/python bench/fit_corpus.py --refs-only --save-problems out/corpus.pkl
+    PYTHONPATH=. .venv-53/bin/python bench/fit_corpus.py --problems out/corpus.pkl
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import importlib.util
 import json
 import math
 import multiprocessing as mp
+import pickle
 import statistics
 import subprocess
 import sys
@@ -531,10 +535,24 @@ def main(argv: list[str] | None = None) -> None:
         "--fit-rev", default=None,
         help="evaluate fit_fast from core/fit.py at this git revision (default: the working tree)",
     )  # fmt: skip
+    ap.add_argument(
+        "--save-problems", type=Path, default=None,
+        help="also write the problems to this pickle (to fit the same data under another NumPy)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--problems", type=Path, default=None,
+        help="read the problems from a --save-problems pickle instead of building them: another "
+        "NumPy builds them a rounding apart, so their data hashes miss the cached references",
+    )  # fmt: skip
     args = ap.parse_args(argv)
 
     t = time.perf_counter()
-    problems = corpus(args.n, args.seed)
+    if args.problems is not None:
+        problems = pickle.loads(args.problems.read_bytes())
+    else:
+        problems = corpus(args.n, args.seed)
+    if args.save_problems is not None:
+        args.save_problems.write_bytes(pickle.dumps(problems))
     if args.limit is not None:
         problems = problems[: args.limit]
     frames = [p.frames for p in problems]
