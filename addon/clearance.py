@@ -69,12 +69,14 @@ GEOMETRY = ("MESH", "CURVE", "SURFACE", "FONT", "META")
 @dataclass
 class Contact:
     """One object the body passes through: per baked frame whether it does, the body parts
-    (keys of :data:`PARTS`) and how far (m) the skin reaches into it (None if it is not
-    closed)."""
+    (keys of :data:`PARTS`), how far (m) the skin reaches into it (None if it is not closed or
+    only lies inside the skin) and how deep (m) it lies inside the skin (a small object the
+    skin closes around; None if never)."""
 
     frames: np.ndarray
     parts: set = field(default_factory=set)
     depth_m: float | None = None
+    enclosed_m: float | None = None
 
 
 @dataclass
@@ -359,11 +361,12 @@ class _Skin:
 
 
 def _test(skin: _Skin, obs: _Obstacle, metres: float):
-    """Whether the skin passes through one obstacle in this frame: ``(parts, depth in m or
-    None)``, or None."""
+    """Whether the skin passes through one obstacle in this frame: ``(parts, how far in m the
+    skin reaches into it (0 where it only lies inside the skin, None if it is not closed), how
+    deep in m it lies inside the skin (0 if not))``, or None."""
     crossing = sorted({i for i, _ in skin.tree.overlap(obs.tree) if not skin.skip[i]})
     if not obs.closed:
-        return (skin.parts(crossing), None) if crossing else None
+        return (skin.parts(crossing), None, 0.0) if crossing else None
     if not crossing and (np.any(obs.lo > skin.hi) or np.any(obs.hi < skin.lo)):
         return None  # apart
     # the skin's vertices inside the object, 5 mm deep or a quarter of its thickness there
@@ -386,7 +389,7 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
     parts |= skin.parts(passing)
     # a small object inside the skin, with no skin vertex in it (a button in the head): its
     # vertices inside one of the skin's parts
-    held = []
+    held, enclosed = [], 0.0
     if float(np.max(obs.hi - obs.lo)) * metres <= SMALL_SHARE * skin.stature:
         near = obs.vertices[np.all((obs.vertices >= skin.lo) & (obs.vertices <= skin.hi), axis=1)]
         for tree, polys, points in skin.parts_holding(near) if len(near) else ():
@@ -397,10 +400,10 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
                     continue
                 if _behind(v, loc, normal, dist, tree):
                     held.append(int(polys[j]))
-                    reach = max(reach, float(dist) * metres)
+                    enclosed = max(enclosed, float(dist) * metres)
     parts |= skin.parts(held)
     if len(deep) or passing or held:
-        return parts, reach
+        return parts, (reach if len(deep) or passing else 0.0), enclosed
     return None
 
 
@@ -504,12 +507,14 @@ def scene_contacts(
                     c = _test(skins[free], obs, metres)
                     if c is None:
                         continue
-                    parts, depth = c
+                    parts, depth, enclosed = c
                     hit = found.setdefault(obs.name, Contact(np.zeros(count, dtype=bool)))
                     hit.frames[k] = True
                     hit.parts |= parts
-                    if depth is not None:
+                    if depth:
                         hit.depth_m = max(hit.depth_m or 0.0, depth)
+                    if enclosed:
+                        hit.enclosed_m = max(hit.enclosed_m or 0.0, enclosed)
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
@@ -550,6 +555,7 @@ def describe(found: dict[str, Contact], first_frame: int) -> list[str]:
             c.frames,
             c.depth_m,
             first_frame,
+            c.enclosed_m,
         )
         for name, c in found.items()
     ]

@@ -247,18 +247,26 @@ def describe_contact(
     frames: ArrayLike,
     depth_m: float | None = None,
     first_frame: int = 1,
+    enclosed_m: float | None = None,
 ) -> str:
     """A line saying that the body ``parts`` (e.g. ``["right hand", "right forearm"]``) pass
     through the scene's object ``obstacle`` in the frames where ``frames`` (T,) is true,
     numbered from ``first_frame``, and what to do about it; ``depth_m`` how far the body
-    reaches into it (None when the object is not closed, so no inside is known)."""
+    reaches into it (None when the object is not closed, so no inside is known, or when it
+    only lies inside the body), ``enclosed_m`` how deep it lies inside the body (a small
+    object the body closes around)."""
     mask = np.asarray(frames, dtype=bool)
     runs = frame_runs(mask, first_frame)
     names = list(parts) or ["body"]
     who = ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
     verb = "passes" if len(names) == 1 else "pass"
     when = "frame" if mask.sum() == 1 else "frames"
-    deep = "" if depth_m is None else f" (reaching up to {depth_m * 100:.1f} cm into it)"
+    said = []
+    if depth_m is not None:
+        said.append(f"reaching up to {depth_m * 100:.1f} cm into it")
+    if enclosed_m is not None:
+        said.append(f"it lies up to {enclosed_m * 100:.1f} cm inside the body")
+    deep = f" ({'; '.join(said)})" if said else ""
     return (
         f"the {who} {verb} {CONTACT} {obstacle!r} in {when} {runs}{deep}: the model does not see "
         "the scene; move the target or the start, or bake along a curve that goes around it "

@@ -494,6 +494,10 @@ def test_a_bead_inside_the_head_is_found(scene):
                                      gaze=False)  # fmt: skip
     (line,) = contact_lines(pred, "Bead")
     assert line.startswith("the head passes through") and frames_of(line)[0] == 1
+    # the line says how deep the bead lies inside the head, not that the head reaches into it
+    assert "into it" not in line
+    deep = float(line.split("it lies up to ")[1].split(" cm inside the body")[0])
+    assert 3.0 < deep < 15.0, line
 
 
 def test_what_a_scene_may_hold_does_not_stop_the_check(scene):

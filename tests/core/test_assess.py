@@ -458,3 +458,8 @@ def test_frame_runs_and_the_scene_contact_line():
     single = describe_contact("Button", ["head"], np.array([0, 0, 1, 0], dtype=bool), None, 10)
     assert " in frame 12: " in single
     assert describe_contact("Box", [], mask).startswith("the body passes through")
+    # a small object the body closes around: how deep it lies inside, not how far "into" it
+    held = describe_contact("Button", ["head"], mask, None, 1, enclosed_m=0.074)
+    assert "(it lies up to 7.4 cm inside the body)" in held and "into it" not in held
+    both = describe_contact("Button", ["head"], mask, 0.01, 1, enclosed_m=0.02)
+    assert "(reaching up to 1.0 cm into it; it lies up to 2.0 cm inside the body)" in both
