@@ -3,8 +3,12 @@
 #   .venv     Blender 5.0 (bpy 5.0.1) with the core's dependencies and the dev tools
 #   .venv-42  Blender 4.2 LTS (bpy 4.2.23, NumPy 1.24.3), the oldest supported Blender
 #   .venv-45  Blender 4.5 LTS (bpy 4.5.17), the middle one
+#   .venv-51  Blender 5.1 (bpy 5.1.2, NumPy 2.3.4), the first on Python 3.13
+#   .venv-53  Blender 5.3 (bpy 5.3.1, NumPy 2.3.4), the newest
 
 PYTHON ?= python3.11
+# Blender 5.1 and later run Python 3.13 (PYENV_VERSION picks it where pyenv provides it).
+PYTHON313 ?= PYENV_VERSION=3.13 python3.13
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -14,6 +18,12 @@ STAMP42 := $(VENV42)/.installed
 VENV45 := .venv-45
 PY45 := $(VENV45)/bin/python
 STAMP45 := $(VENV45)/.installed
+VENV51 := .venv-51
+PY51 := $(VENV51)/bin/python
+STAMP51 := $(VENV51)/.installed
+VENV53 := .venv-53
+PY53 := $(VENV53)/bin/python
+STAMP53 := $(VENV53)/.installed
 
 .PHONY: venv venv42 demo test test-core test-blender lint build bench clean
 
@@ -35,6 +45,18 @@ $(STAMP45): requirements-blender45.txt
 	$(PY45) -m pip install --quiet -r requirements-blender45.txt
 	touch $(STAMP45)
 
+$(STAMP51): requirements-blender51.txt
+	$(PYTHON313) -m venv $(VENV51)
+	$(PY51) -m pip install --quiet --upgrade pip
+	$(PY51) -m pip install --quiet -r requirements-blender51.txt
+	touch $(STAMP51)
+
+$(STAMP53): requirements-blender53.txt
+	$(PYTHON313) -m venv $(VENV53)
+	$(PY53) -m pip install --quiet --upgrade pip
+	$(PY53) -m pip install --quiet -r requirements-blender53.txt
+	touch $(STAMP53)
+
 venv: $(STAMP)
 
 venv42: $(STAMP42)
@@ -49,9 +71,12 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
-# Everything on Blender 5.0, then the add-on tests again on Blender 4.5 LTS and 4.2 LTS.
-test: lint $(STAMP42) $(STAMP45)
+# Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), then the add-on tests again on
+# Blender 5.1, 4.5 LTS and 4.2 LTS.
+test: lint $(STAMP42) $(STAMP45) $(STAMP51) $(STAMP53)
 	$(PY) -m pytest
+	$(PY53) -m pytest -p no:cacheprovider
+	$(PY51) -m pytest tests/blender -p no:cacheprovider
 	$(PY45) -m pytest tests/blender -p no:cacheprovider
 	$(PY42) -m pytest tests/blender -p no:cacheprovider
 
@@ -67,4 +92,4 @@ bench: $(STAMP)
 	$(PY) bench/bench_blender.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENV45) out dist build wheels .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV51) $(VENV53) out dist build wheels .pytest_cache .mypy_cache .ruff_cache

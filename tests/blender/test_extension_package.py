@@ -14,15 +14,27 @@ import pytest
 pytest.importorskip("bpy")
 
 ROOT = Path(__file__).resolve().parents[2]
+#: The zip for the Python line of the Blender under test: (its Blender range in the name, its
+#: SciPy wheel's tag, the manifest's version lines). Blender 4.2-5.0 run Python 3.11, 5.1+ 3.13.
+LINES = {
+    (3, 11): (
+        "4.2-5.0",
+        "cp311",
+        ('blender_version_min = "4.2.0"', 'blender_version_max = "5.1.0"'),
+    ),
+    (3, 13): ("5.1+", "cp313", ('blender_version_min = "5.1.0"',)),
+}
+LINE = LINES[sys.version_info[:2]]
 
 
 @pytest.fixture(scope="module")
 def built_zip():
     out = ROOT / "dist"
+    python = "{}.{}".format(*sys.version_info[:2])
     run = subprocess.run([sys.executable, str(ROOT / ".ci" / "build_extension.py"), "--platform", "linux-x64",
-                          "--python", "3.11"], capture_output=True, text=True, timeout=900)  # fmt: skip
+                          "--python", python], capture_output=True, text=True, timeout=900)  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
-    zips = sorted(out.glob("ergoreach-*-blender-4.2-5.0-linux_x64.zip"))
+    zips = sorted(out.glob(f"ergoreach-*-blender-{LINE[0]}-linux_x64.zip"))
     assert zips, run.stdout
     return zips[-1]
 
@@ -32,19 +44,18 @@ def test_zip_ships_the_package_and_nothing_else(built_zip):
     assert "blender_manifest.toml" in names and "__init__.py" in names and "LICENSE" in names
     assert any(n.startswith("core/") for n in names) and any(n.startswith("addon/") for n in names)
     wheels = [n for n in names if n.startswith("wheels/")]
-    # one SciPy: the one Blender 4.2-5.0 (Python 3.11) installs; 5.1+ get a zip of their own
-    assert [w for w in wheels if "scipy" in w] == [
-        w for w in wheels if "scipy" in w and "cp311" in w
-    ]
-    assert len([w for w in wheels if "scipy" in w]) == 1
+    # one SciPy: the one this Blender line's Python installs; the other line has a zip of its own
+    scipy = [w for w in wheels if "scipy" in w]
+    assert len(scipy) == 1 and LINE[1] in scipy[0]
     assert any(w.startswith("wheels/c3d-") for w in wheels)
     for banned in ("tests/", ".ci/", "bench/", "docs/", "Makefile", "pyproject.toml", ".venv"):
         assert not any(n.startswith(banned) for n in names), banned
     manifest = zipfile.ZipFile(built_zip).read("blender_manifest.toml").decode()
-    assert 'platforms = ["linux-x64"]' in manifest and "./wheels/scipy-1.15.3-cp311" in manifest
     assert (
-        'blender_version_min = "4.2.0"' in manifest and 'blender_version_max = "5.1.0"' in manifest
+        'platforms = ["linux-x64"]' in manifest and f"./wheels/scipy-1.15.3-{LINE[1]}" in manifest
     )
+    assert all(line in manifest for line in LINE[2])
+    assert ("blender_version_max" in manifest) == (len(LINE[2]) == 2)
 
 
 def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
@@ -61,8 +72,11 @@ def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
         str(tmp_path) in probe["scipy_from"] and str(tmp_path) in probe["c3d_from"]
     )  # from the bundled wheels
     assert abs(probe["fit_shares"][0] - 40.0) < 0.5  # weights 2, 1, 1, 1
-    # The NumPy each Blender line ships (4.2 LTS: 1.24.3), with the bundled SciPy built for it.
-    # (4.5 LTS: its own NumPy is not known here; it runs with the venv's, 1.26.4)
-    shipped = {(4, 2): "1.24.3", (5, 0): "1.26.4"}.get(tuple(probe["blender"][:2]))
+    # The NumPy each Blender line ships (4.2 LTS: 1.24.3; 5.1 and later: 2.3.4, see
+    # requirements-blender51.txt), with the bundled SciPy built for it. (4.5 LTS: its own NumPy
+    # is not known here; it runs with the venv's, 1.26.4)
+    shipped = {(4, 2): "1.24.3", (5, 0): "1.26.4", (5, 1): "2.3.4", (5, 3): "2.3.4"}.get(
+        tuple(probe["blender"][:2])
+    )
     assert shipped is None or probe["numpy_version"] == shipped
     assert probe["scipy_version"] == "1.15.3"
