@@ -1,0 +1,47 @@
+"""The names the UI gives Blender exist in the Blender under test: icons are renamed and dropped
+between Blender lines (a panel that names a missing icon stops drawing, which no background
+test sees), and every operator id the panels, menus and command line call is registered."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+ADDON = Path(__file__).resolve().parents[2] / "addon"
+
+
+def _named(pattern: str) -> dict[str, str]:
+    """Each match of ``pattern`` in the add-on's sources -> the first file naming it."""
+    found: dict[str, str] = {}
+    for path in sorted(ADDON.glob("*.py")):
+        for name in re.findall(pattern, path.read_text(encoding="utf-8")):
+            found.setdefault(name, path.name)
+    return found
+
+
+def test_every_icon_the_ui_names_exists_in_this_blender():
+    icons = set(bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys())
+    used = _named(r'icon="([A-Z0-9_]+)"')
+    assert len(used) >= 15 and "NOT_AN_ICON" not in icons
+    missing = {name: where for name, where in used.items() if name not in icons}
+    assert not missing, f"icons missing from Blender {bpy.app.version_string}: {missing}"
+
+
+def test_every_operator_id_is_registered(ergoreach):
+    from ergoreach.addon import ids
+
+    op_ids = {v for k, v in vars(ids).items() if k.isupper() and isinstance(v, str)
+              and v.startswith("ergoreach.")}  # fmt: skip
+    # and the ids written out anywhere (Blender's own operators the UI calls, too)
+    op_ids |= set(_named(r'operator(?:_menu_enum)?\(\s*"([a-z0-9_]+\.[a-z0-9_]+)"'))
+    assert len(op_ids) >= 15
+    unknown = []
+    for op_id in sorted(op_ids):
+        module, name = op_id.split(".")
+        try:
+            getattr(getattr(bpy.ops, module), name).get_rna_type()
+        except (AttributeError, KeyError):
+            unknown.append(op_id)
+    assert not unknown, f"operators not registered in Blender {bpy.app.version_string}: {unknown}"
