@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 
 from ..core.criteria import ReachProblem
-from ..core.errors import ErgoReachError
+from ..core.errors import ErgoReachError, shown
 from ..core.linkage import Linkage
 from ..core.markers import LANDMARKS
 from ..core.readers import read_trial
@@ -391,6 +391,13 @@ def mannequin_linkage(obj) -> Linkage:
     return Linkage(p.l1 * k, p.l2 * k, p.l3 * k, p.l4 * k, p.alpha)
 
 
+def _listed(values) -> str:
+    """Typed-in values for a message, NumPy's numbers as numbers (see core.errors.shown)."""
+    if isinstance(values, (list, tuple)):
+        return "[" + ", ".join(shown(v) for v in values) + "]"
+    return shown(values)
+
+
 def resolve_weights(
     scene,
     weights: str = "PRESET",
@@ -426,7 +433,7 @@ def resolve_weights(
             if isinstance(exc, ErgoReachError):
                 raise
             raise ErgoReachError(
-                f"custom weights {custom!r}: give 4 segment or 7 per-angle positive numbers"
+                f"custom weights {_listed(custom)}: give 4 segment or 7 per-angle positive numbers"
             ) from None
     if weights in REACH_DEPENDENT:
         raise ErgoReachError(f"weights {weights!r} depend on the reach: give its start and target")

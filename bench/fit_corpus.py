@@ -552,6 +552,7 @@ def main(argv: list[str] | None = None) -> None:
     else:
         problems = corpus(args.n, args.seed)
     if args.save_problems is not None:
+        args.save_problems.parent.mkdir(parents=True, exist_ok=True)
         args.save_problems.write_bytes(pickle.dumps(problems))
     if args.limit is not None:
         problems = problems[: args.limit]

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import rula
-from .errors import ErgoReachError, shown
+from .errors import ErgoReachError, shown, whole_number
 from .kinematics import forward_kinematics
 from .linkage import Linkage
 
@@ -132,17 +132,23 @@ class RulaDefaults:
     def __post_init__(self) -> None:
         for name, hi in (("wrist", 4), ("wrist_twist", 2), ("neck", 6), ("legs", 2)):
             v = getattr(self, name)
-            if not isinstance(v, int) or not 1 <= v <= hi:
-                raise ErgoReachError(f"RULA default {name}={v!r} must be a whole score 1..{hi}")
+            if not whole_number(v) or not 1 <= v <= hi:
+                raise ErgoReachError(
+                    f"RULA default {name}={shown(v)} must be a whole score 1..{hi}"
+                )
+            object.__setattr__(self, name, int(v))
         for name in ("shoulder_raised", "arm_supported"):
             if not isinstance(getattr(self, name), bool):
                 raise ErgoReachError(
-                    f"RULA default {name}={getattr(self, name)!r} must be true or false"
+                    f"RULA default {name}={shown(getattr(self, name))} must be true or false"
                 )
         for name, hi in (("muscle_a", 1), ("muscle_b", 1), ("force_a", 3), ("force_b", 3)):
             v = getattr(self, name)
-            if not isinstance(v, int) or not 0 <= v <= hi:
-                raise ErgoReachError(f"RULA default {name}={v!r} must be a whole score 0..{hi}")
+            if not whole_number(v) or not 0 <= v <= hi:
+                raise ErgoReachError(
+                    f"RULA default {name}={shown(v)} must be a whole score 0..{hi}"
+                )
+            object.__setattr__(self, name, int(v))
 
     @classmethod
     def from_dict(cls, data: object) -> RulaDefaults:

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull
 
-from .errors import ErgoReachError
+from .errors import ErgoReachError, shown, whole_number
 from .kinematics import forward_kinematics, wrist_jacobian, wrist_position
 from .linkage import Linkage, grip_linkage
 from .rom import RangeOfMotion
@@ -156,8 +156,9 @@ def reach_envelope(
     """The reach envelope (see the module docstring); ``samples`` seeded postures."""
     if torso not in TORSO_MODES:
         raise ErgoReachError(f"torso {torso!r} is not one of {', '.join(TORSO_MODES)}")
-    if not isinstance(samples, int) or not 200 <= samples <= 2_000_000:
-        raise ErgoReachError(f"samples={samples!r}: use a whole number from 200 to 2000000")
+    if not whole_number(samples) or not 200 <= samples <= 2_000_000:
+        raise ErgoReachError(f"samples={shown(samples)}: use a whole number from 200 to 2000000")
+    samples = int(samples)
     gen = np.random.default_rng(rng)
     th = _sample(limits, torso, samples, gen)
     pts = wrist_position(grip_linkage(linkage, grip), th)

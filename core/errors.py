@@ -6,6 +6,7 @@ and cancels the operator. Everything else is a bug and propagates.
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 
@@ -39,9 +40,19 @@ class FitError(ErgoReachError):
 
 
 def shown(value: Any) -> str:
-    """``repr(value)`` for a message, a NumPy scalar as the Python number it holds: NumPy 2
+    """``repr(value)`` for a message, but a NumPy scalar as its number (its ``str``): NumPy 2
     (Blender 5.1 and later) writes ``np.float64(-1.0)`` where NumPy 1 wrote ``-1.0``."""
-    item = getattr(value, "item", None)
-    if callable(item) and getattr(value, "shape", None) == ():
-        value = item()
+    if getattr(value, "shape", None) == () and hasattr(value, "dtype"):
+        return str(value)
     return repr(value)
+
+
+def real_number(value: Any) -> bool:
+    """A real number, NumPy's included, but not a bool (``isinstance(x, float)`` refuses
+    ``np.float32`` and ``np.int64``)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def whole_number(value: Any) -> bool:
+    """A whole number, NumPy's included, but not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .errors import LinkageError, shown
+from .errors import LinkageError, real_number, shown
 
 #: Plausible range for any link length, metres (children to the tallest adults, with margin).
 LENGTH_RANGE_M = (0.02, 1.2)
@@ -60,10 +60,10 @@ def stature_at_percentile(sex: str, percentile: float) -> float:
     key = str(sex).upper()
     if key not in ANSUR_II_STATURE_M:
         raise LinkageError(f"sex={sex!r} is not one of {', '.join(ANSUR_II_STATURE_M)}")
-    if not (isinstance(percentile, (int, float)) and 1.0 <= percentile <= 99.0):
+    if not (real_number(percentile) and 1.0 <= percentile <= 99.0):
         raise LinkageError(f"percentile={shown(percentile)} must be a number from 1 to 99")
     mean, sd = ANSUR_II_STATURE_M[key]
-    return float(mean + sd * norm.ppf(percentile / 100.0))
+    return float(mean + sd * norm.ppf(float(percentile) / 100.0))
 
 
 #: Default clavicle angle: the acromion slightly above the suprasternale when upright.
@@ -83,9 +83,12 @@ class Linkage:
 
     def __post_init__(self) -> None:
         lo, hi = LENGTH_RANGE_M
+        for name in ("l1", "l2", "l3", "l4", "alpha"):  # NumPy's numbers kept as Python's
+            if real_number(getattr(self, name)):
+                object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("l1", "l2", "l3", "l4"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
+            if not real_number(value) or not math.isfinite(value):
                 raise LinkageError(
                     f"link length {name}={shown(value)} must be a finite number of metres"
                 )
@@ -95,7 +98,7 @@ class Linkage:
                     "(lengths are in metres: did you pass millimetres?)"
                 )
         a_lo, a_hi = ALPHA_RANGE_RAD
-        if not isinstance(self.alpha, (int, float)) or not a_lo <= self.alpha <= a_hi:
+        if not real_number(self.alpha) or not a_lo <= self.alpha <= a_hi:
             raise LinkageError(
                 f"alpha={shown(self.alpha)} rad is outside {a_lo:.3f}-{a_hi:.3f} rad "
                 f"({math.degrees(a_lo):.0f}-{math.degrees(a_hi):.0f} deg; alpha is in radians)"
@@ -112,7 +115,7 @@ class Linkage:
         if key not in _PROPORTIONS:
             raise LinkageError(f"sex={sex!r} is not one of {', '.join(SEXES)}")
         lo, hi = STATURE_RANGE_M
-        if not isinstance(stature, (int, float)) or not lo <= stature <= hi:
+        if not real_number(stature) or not lo <= stature <= hi:
             raise LinkageError(
                 f"stature={shown(stature)} m is outside {lo}-{hi} m (stature is in metres)"
             )

@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import shown
 from .kinematics import forward_kinematics, link_frames, wrist_jacobian
 from .linkage import Linkage, grip_linkage
 from .rom import RangeOfMotion
@@ -119,7 +120,7 @@ def gaze_angles(
     th = np.atleast_2d(np.asarray(theta, dtype=float))
     tgt = np.broadcast_to(np.asarray(target, dtype=float), (len(th), 3))
     if not (math.isfinite(float(rate)) and float(rate) > 0.0):
-        raise ValueError(f"rate must be a positive number of frames per second, got {rate!r}")
+        raise ValueError(f"rate must be a positive number of frames per second, got {shown(rate)}")
     if not np.all(np.isfinite(tgt)):
         raise ValueError("the gaze target must be finite in every frame")
     r01 = link_frames(th)[:, 0]  # the torso's axes

@@ -73,8 +73,9 @@ def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
     )  # from the bundled wheels
     assert abs(probe["fit_shares"][0] - 40.0) < 0.5  # weights 2, 1, 1, 1
     # The NumPy each Blender line ships (4.2 LTS: 1.24.3; 5.1 and later: 2.3.4, see
-    # requirements-blender51.txt), with the bundled SciPy built for it. (4.5 LTS: its own NumPy
-    # is not known here; it runs with the venv's, 1.26.4)
+    # requirements-blender51.txt), with the bundled SciPy built for it. The bpy module uses the
+    # venv's NumPy, so this guards the pins of requirements-blender*.txt. (4.5 LTS: its own
+    # NumPy is not known here; it runs with the venv's, 1.26.4)
     shipped = {(4, 2): "1.24.3", (5, 0): "1.26.4", (5, 1): "2.3.4", (5, 3): "2.3.4"}.get(
         tuple(probe["blender"][:2])
     )

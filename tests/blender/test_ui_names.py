@@ -1,6 +1,7 @@
 """The names the UI gives Blender exist in the Blender under test: icons are renamed and dropped
 between Blender lines (a panel that names a missing icon stops drawing, which no background
-test sees), and every operator id the panels, menus and command line call is registered."""
+test sees), and every operator the add-on names (its own, and Blender's that it calls) is
+registered."""
 
 import re
 from pathlib import Path
@@ -34,9 +35,11 @@ def test_every_operator_id_is_registered(ergoreach):
 
     op_ids = {v for k, v in vars(ids).items() if k.isupper() and isinstance(v, str)
               and v.startswith("ergoreach.")}  # fmt: skip
-    # and the ids written out anywhere (Blender's own operators the UI calls, too)
-    op_ids |= set(_named(r'operator(?:_menu_enum)?\(\s*"([a-z0-9_]+\.[a-z0-9_]+)"'))
-    assert len(op_ids) >= 15
+    # and Blender's own operators the add-on calls (its exporters, file and render operators)
+    blenders = set(_named(r"bpy\.ops\.([a-z0-9_]+\.[a-z0-9_]+)\("))
+    assert {"export_anim.bvh", "wm.save_as_mainfile", "render.render"} <= blenders
+    op_ids |= blenders
+    assert len(op_ids) >= 25
     unknown = []
     for op_id in sorted(op_ids):
         module, name = op_id.split(".")

@@ -156,12 +156,28 @@ def test_review_finds_stay_fixed(tmp_path):
 def test_messages_write_numpy_numbers_as_numbers():
     """NumPy 2 (Blender 5.1 and later) writes a scalar's repr as ``np.float64(-1.0)``: the
     messages say ``-1.0`` (this fails on NumPy 2 without core.errors.shown)."""
+    from core.assess import RulaDefaults
+    from core.envelope import reach_envelope
     from core.errors import ErgoReachError
+    from core.linkage import stature_at_percentile
     from core.paths import frame_count
+    from core.rom import default_rom
 
+    L = Linkage.from_stature(1.75)
     for call, words in [(lambda: frame_count(np.float64(-1.0), 25), "got -1.0"),
                         (lambda: frame_count(1.0, np.float32(0.0)), "got 0.0"),
-                        (lambda: Linkage.from_stature(np.float64(2.5)), "stature=2.5 m")]:  # fmt: skip
+                        (lambda: Linkage.from_stature(np.float64(2.5)), "stature=2.5 m"),
+                        (lambda: Linkage.from_stature(np.float32(2.5)), "stature=2.5 m"),
+                        (lambda: RulaDefaults(wrist=np.int64(9)), "wrist=9 must"),
+                        (lambda: reach_envelope(L, default_rom(), samples=np.int64(5)),
+                         "samples=5: use")]:  # fmt: skip
         with pytest.raises(ErgoReachError) as info:
             call()
         assert words in str(info.value) and "np." not in str(info.value), str(info.value)
+    # NumPy's numbers are numbers: taken, and kept as Python's
+    assert Linkage.from_stature(np.float32(1.75)).l1 == pytest.approx(L.l1, rel=1e-6)
+    assert type(Linkage(*(np.float32(v) for v in (0.5, 0.2, 0.3, 0.27))).l1) is float
+    assert stature_at_percentile("FEMALE", np.int64(50)) == stature_at_percentile("FEMALE", 50)
+    assert type(RulaDefaults(wrist=np.int64(2)).wrist) is int
+    with pytest.raises(ErgoReachError, match="wrist=True must be a whole score"):
+        RulaDefaults(wrist=True)

@@ -215,10 +215,8 @@ def test_side_auto_takes_the_arm_that_moves():
     assert prepare_trial(mirrored, side="auto", max_gap=30).landmarks.side == "left"
 
 
-dask = pytest.importorskip("distributed", reason="Dask is an optional dependency")
-
-
 def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, study):
+    pytest.importorskip("distributed", reason="Dask is an optional dependency")
     from distributed import LocalCluster
 
     from core.batch import run_batch
