@@ -4,6 +4,7 @@
 #   .venv-42  Blender 4.2 LTS (bpy 4.2.23, NumPy 1.24.3), the oldest supported Blender
 #   .venv-45  Blender 4.5 LTS (bpy 4.5.17), the middle one
 #   .venv-51  Blender 5.1 (bpy 5.1.2, NumPy 2.3.4), the first on Python 3.13
+#   .venv-52  Blender 5.2 (bpy 5.2.4, NumPy 2.3.4)
 #   .venv-53  Blender 5.3 (bpy 5.3.1, NumPy 2.3.4), the newest
 
 PYTHON ?= python3.11
@@ -21,6 +22,9 @@ STAMP45 := $(VENV45)/.installed
 VENV51 := .venv-51
 PY51 := $(VENV51)/bin/python
 STAMP51 := $(VENV51)/.installed
+VENV52 := .venv-52
+PY52 := $(VENV52)/bin/python
+STAMP52 := $(VENV52)/.installed
 VENV53 := .venv-53
 PY53 := $(VENV53)/bin/python
 STAMP53 := $(VENV53)/.installed
@@ -51,6 +55,12 @@ $(STAMP51): requirements-blender51.txt
 	$(PY51) -m pip install --quiet -r requirements-blender51.txt
 	touch $(STAMP51)
 
+$(STAMP52): requirements-blender52.txt
+	$(PYTHON313) -m venv $(VENV52)
+	$(PY52) -m pip install --quiet --upgrade pip
+	$(PY52) -m pip install --quiet -r requirements-blender52.txt
+	touch $(STAMP52)
+
 $(STAMP53): requirements-blender53.txt
 	$(PYTHON313) -m venv $(VENV53)
 	$(PY53) -m pip install --quiet --upgrade pip
@@ -72,10 +82,11 @@ lint: $(STAMP)
 	$(PY) -m mypy
 
 # Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), then the add-on tests again on
-# Blender 5.1, 4.5 LTS and 4.2 LTS.
-test: lint $(STAMP42) $(STAMP45) $(STAMP51) $(STAMP53)
+# Blender 5.2, 5.1, 4.5 LTS and 4.2 LTS.
+test: lint $(STAMP42) $(STAMP45) $(STAMP51) $(STAMP52) $(STAMP53)
 	$(PY) -m pytest
 	$(PY53) -m pytest -p no:cacheprovider
+	$(PY52) -m pytest tests/blender -p no:cacheprovider
 	$(PY51) -m pytest tests/blender -p no:cacheprovider
 	$(PY45) -m pytest tests/blender -p no:cacheprovider
 	$(PY42) -m pytest tests/blender -p no:cacheprovider
@@ -92,4 +103,4 @@ bench: $(STAMP)
 	$(PY) bench/bench_blender.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV51) $(VENV53) out dist build wheels .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV51) $(VENV52) $(VENV53) out dist build wheels .pytest_cache .mypy_cache .ruff_cache

@@ -76,8 +76,12 @@ def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
     # requirements-blender51.txt), with the bundled SciPy built for it. The bpy module uses the
     # venv's NumPy, so this guards the pins of requirements-blender*.txt. (4.5 LTS: its own
     # NumPy is not known here; it runs with the venv's, 1.26.4)
-    shipped = {(4, 2): "1.24.3", (5, 0): "1.26.4", (5, 1): "2.3.4", (5, 3): "2.3.4"}.get(
-        tuple(probe["blender"][:2])
-    )
+    shipped = {
+        (4, 2): "1.24.3",
+        (5, 0): "1.26.4",
+        (5, 1): "2.3.4",
+        (5, 2): "2.3.4",
+        (5, 3): "2.3.4",
+    }.get(tuple(probe["blender"][:2]))
     assert shipped is None or probe["numpy_version"] == shipped
     assert probe["scipy_version"] == "1.15.3"
