@@ -31,6 +31,9 @@ PLATFORMS = {
 #: each with the one SciPy its Blender installs (``blender_version_min`` / ``_max``, the max
 #: excluded): half the size of a zip that carries both.
 PYTHON_LINES = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}
+#: Blender 5.0 and later are built for Apple silicon only (download.blender.org has no macOS x64
+#: build of 5.x): the 5.1+ line has no Intel Mac zip.
+LINE_PLATFORMS = {"3.13": ("linux-x64", "windows-x64", "macos-arm64")}
 #: SciPy 1.15.3: the newest release that supports NumPy 1.24.3 (Blender 4.2 LTS); 1.16+ need 1.25.2+.
 PLATFORM_WHEELS = ("scipy==1.15.3",)
 PURE_WHEELS = ("c3d==0.6.0",)
@@ -169,9 +172,15 @@ def main() -> None:
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     for python in args.python or list(PYTHON_LINES):
-        listed = stage(platforms, wheel_dir, stage_dir, python)
+        line = [p for p in platforms if p in LINE_PLATFORMS.get(python, PLATFORMS)]
+        if not line:
+            print(
+                f"no Blender of Python {python} ({line_label(python)}) runs on {', '.join(platforms)}: no zip"
+            )
+            continue
+        listed = stage(line, wheel_dir, stage_dir, python)
         print(
-            f"staged {stage_dir} with {len(listed)} wheels for {', '.join(platforms)}, Python {python}"
+            f"staged {stage_dir} with {len(listed)} wheels for {', '.join(line)}, Python {python}"
         )
         subprocess.run([sys.executable, str(tool), "validate", str(stage_dir)], check=True)
         tmp = ROOT / "build" / "zips"
