@@ -51,7 +51,28 @@ result["enabled"] = "bl_ext.user_default.ergoreach" in {
 result["op"] = sorted(bpy.ops.ergoreach.add_mannequin())
 obj = bpy.context.object
 result["mannequin"] = bool(obj and obj.ergoreach.is_mannequin)
+from pathlib import Path  # noqa: E402
+
+import bl_ext.user_default.ergoreach as installed  # noqa: E402
 from bl_ext.user_default.ergoreach import core  # noqa: E402
+
+# A user's first session with the installed copy: the bundled trial (read by the bundled c3d),
+# fitted, and a reach baked from it to an object.
+trial = Path(installed.__file__).parent / "assets" / "example_reach.c3d"
+result["import"] = sorted(bpy.ops.ergoreach.import_trial(filepath=str(trial)))
+result["fit"] = sorted(bpy.ops.ergoreach.fit_weights())
+target = bpy.data.objects.new("Target", None)
+bpy.context.scene.collection.objects.link(target)
+mannequin = next(o for o in bpy.data.objects if o.type == "ARMATURE" and o.ergoreach.is_mannequin)
+bpy.context.view_layer.objects.active = mannequin
+target.location = mannequin.matrix_world @ mannequin.pose.bones["hand.R"].head
+target.location.y -= 0.15
+target.location.z += 0.1
+result["bake"] = sorted(
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="Target", duration=0.8, weights="TRIAL")
+)
+action = mannequin.animation_data.action if mannequin.animation_data else None
+result["baked_action"] = action.name if action else None
 from bl_ext.user_default.ergoreach.core.fit import fit_fast  # noqa: E402
 from bl_ext.user_default.ergoreach.core.synthetic import synthetic_reach  # noqa: E402
 

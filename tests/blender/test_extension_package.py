@@ -1,6 +1,7 @@
-"""Build the Linux zip with Blender's extension tool, install it into a fresh Blender user
-folder in a separate process, enable it and run an operator. A file missing from the zip, an
-absolute import or an unbundled dependency fails here."""
+"""Build the Linux zip of the running Python line with Blender's extension tool, install it
+into a fresh Blender user folder in a separate process, enable it, and use it as a user's first
+session does (add a mannequin, import the bundled trial, fit, bake a reach). A file missing from
+the zip, an absolute import or an unbundled dependency fails here."""
 
 import json
 import os
@@ -68,6 +69,9 @@ def test_installs_into_a_fresh_blender_and_runs(built_zip, tmp_path):
     probe = json.loads(line[len("PROBE ") :])
     assert probe["scipy_before_install"] is False  # the venv's copy really is hidden
     assert probe["enabled"] and probe["op"] == ["FINISHED"] and probe["mannequin"]
+    # the bundled trial imported (c3d from the bundled wheel), fitted and a reach baked from it
+    assert probe["import"] == probe["fit"] == probe["bake"] == ["FINISHED"], probe
+    assert probe["baked_action"], probe
     assert (
         str(tmp_path) in probe["scipy_from"] and str(tmp_path) in probe["c3d_from"]
     )  # from the bundled wheels
