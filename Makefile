@@ -37,35 +37,13 @@ $(STAMP): requirements.txt requirements-dev.txt
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	touch $(STAMP)
 
-$(STAMP42): requirements-blender42.txt
-	$(PYTHON) -m venv $(VENV42)
-	$(PY42) -m pip install --quiet --upgrade pip
-	$(PY42) -m pip install --quiet -r requirements-blender42.txt
-	touch $(STAMP42)
-
-$(STAMP45): requirements-blender45.txt
-	$(PYTHON) -m venv $(VENV45)
-	$(PY45) -m pip install --quiet --upgrade pip
-	$(PY45) -m pip install --quiet -r requirements-blender45.txt
-	touch $(STAMP45)
-
-$(STAMP51): requirements-blender51.txt
-	$(PYTHON313) -m venv $(VENV51)
-	$(PY51) -m pip install --quiet --upgrade pip
-	$(PY51) -m pip install --quiet -r requirements-blender51.txt
-	touch $(STAMP51)
-
-$(STAMP52): requirements-blender52.txt
-	$(PYTHON313) -m venv $(VENV52)
-	$(PY52) -m pip install --quiet --upgrade pip
-	$(PY52) -m pip install --quiet -r requirements-blender52.txt
-	touch $(STAMP52)
-
-$(STAMP53): requirements-blender53.txt
-	$(PYTHON313) -m venv $(VENV53)
-	$(PY53) -m pip install --quiet --upgrade pip
-	$(PY53) -m pip install --quiet -r requirements-blender53.txt
-	touch $(STAMP53)
+# A Blender line's venv (.venv-42 ... .venv-53) from its requirements file, on the Python that
+# line runs: 3.11 for Blender 4.x, 3.13 for 5.1 and later.
+.venv-%/.installed: requirements-blender%.txt
+	$(if $(filter 4%,$*),$(PYTHON),$(PYTHON313)) -m venv .venv-$*
+	.venv-$*/bin/python -m pip install --quiet --upgrade pip
+	.venv-$*/bin/python -m pip install --quiet -r $<
+	touch $@
 
 venv: $(STAMP)
 
