@@ -4,7 +4,7 @@
 #   .venv-42  Blender 4.2 LTS (bpy 4.2.23, NumPy 1.24.3), the oldest supported Blender
 #   .venv-45  Blender 4.5 LTS (bpy 4.5.17), the middle one
 #   .venv-51  Blender 5.1 (bpy 5.1.2, NumPy 2.3.4), the first on Python 3.13
-#   .venv-52  Blender 5.2 (bpy 5.2.4, NumPy 2.3.4)
+#   .venv-52  Blender 5.2 LTS (bpy 5.2.4, NumPy 2.3.4)
 #   .venv-53  Blender 5.3 (bpy 5.3.1, NumPy 2.3.4), the newest
 
 PYTHON ?= python3.11
@@ -60,7 +60,7 @@ lint: $(STAMP)
 	$(PY) -m mypy
 
 # Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), then the add-on tests again on
-# Blender 5.2, 5.1, 4.5 LTS and 4.2 LTS.
+# Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS.
 test: lint $(STAMP42) $(STAMP45) $(STAMP51) $(STAMP52) $(STAMP53)
 	$(PY) -m pytest
 	$(PY53) -m pytest -p no:cacheprovider
