@@ -575,8 +575,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
 
     ``check_scene`` tests the baked body against the scene's other visible meshes
     (:func:`clearance.scene_contacts`): a warning names each object it passes through, with
-    the body parts and frames, and the action keeps them (``action["ergoreach_contacts"]``,
-    object name -> frames). The model does not see the scene, so nothing moves around it.
+    the body parts and frames, and the action keeps them (:func:`contacts`: object name ->
+    frames). The model does not see the scene, so nothing moves around it.
 
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
@@ -730,8 +730,6 @@ def _keep_contacts(action, start: int, count: int, found: dict | None) -> None:
 def contacts(action) -> dict[str, list[int]]:
     """The action's contacts: object name -> the frames the body passes through it."""
     stored = action.get(CONTACTS_KEY, [])
-    if hasattr(stored, "keys"):  # name -> frames, as a development version stored them
-        return {str(k): [int(f) for f in v] for k, v in stored.items()}
     return {str(item["name"]): [int(f) for f in item["frames"]] for item in stored}
 
 
