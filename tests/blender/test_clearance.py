@@ -8,12 +8,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-
-def add_empty(scene, name, location):
-    empty = bpy.data.objects.new(name, None)
-    scene.collection.objects.link(empty)
-    empty.location = location
-    return empty
+from test_workflow import add_target  # noqa: E402
 
 
 def add_box(scene, name, size, location, collection=None):
@@ -70,7 +65,7 @@ def test_a_reach_to_the_floor_under_the_desk_says_it_takes_the_head_through_the_
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
-    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_target(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
     scene.frame_set(10)
     action, pred, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
                                           allow_clamp=True)  # fmt: skip
@@ -116,7 +111,7 @@ def _panel_across_the_path(scene, moved=False):
         obj.rotation_euler = (0.0, 0.0, math.radians(35.0))
         bpy.context.view_layer.update()
     goal = np.array([0.30, 0.55, 0.25])
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     panel, centre = panel_across(scene, obj, goal)
     _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
     lines = contact_lines(pred, "Panel")
@@ -138,7 +133,7 @@ def test_a_mirrored_panel_and_one_in_a_collection_instance_are_found_too(scene):
 
     obj = mannequin(scene)
     goal = np.array([0.30, 0.55, 0.25])
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     panel, _ = panel_across(scene, obj, goal)
     panel.scale = (-1.0, 1.0, 1.0)
     _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
@@ -193,7 +188,7 @@ def test_the_seated_body_and_the_target_are_not_tested_but_the_targets_parent_is
     # the target's parent is tested
     panel, _ = panel_across(scene, obj, goal)
     bpy.context.view_layer.update()
-    goal_empty = add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    goal_empty = add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     goal_empty.parent = panel
     goal_empty.matrix_parent_inverse = panel.matrix_world.inverted()
     _, pred, _ = workflow.bake_reach(bpy.context, obj.name, target="Goal", frame_start=1,
@@ -210,7 +205,7 @@ def test_a_reach_that_leaves_what_the_hand_held_does_not_pass_through_it(scene):
     box = add_box(scene, "Box", (0.08, 0.08, 0.10),
                   tuple(convert.model_to_world(obj, [0.30, 0.55, 0.25])))  # fmt: skip
     box.rotation_euler = obj.matrix_world.to_euler()
-    add_empty(scene, "Away", tuple(convert.model_to_world(obj, [0.45, 0.10, 0.45])))
+    add_target(scene, "Away", tuple(convert.model_to_world(obj, [0.45, 0.10, 0.45])))
     _, there, _ = workflow.bake_reach(bpy.context, obj.name, target="Box", frame_start=1)
     start = len(there.theta) + 5
     _, back, _ = workflow.bake_reach(bpy.context, obj.name, target="Away", frame_start=start,
@@ -271,8 +266,8 @@ def test_the_design_check_names_what_each_body_passes_through(scene):
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
-    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
-    add_empty(scene, "Open", tuple(convert.model_to_world(obj, [0.60, 0.10, 0.10])))
+    add_target(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_target(scene, "Open", tuple(convert.model_to_world(obj, [0.60, 0.10, 0.10])))
     rows = workflow.design_check(bpy.context, "Floor", "M50", hand="RIGHT")
     assert "Desk" in rows[0]["collides_with"].split(", ")
     assert workflow.design_check(bpy.context, "Open", "M50", hand="RIGHT")[0]["collides_with"] == ""
@@ -290,8 +285,8 @@ def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
-    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
-    add_empty(scene, "Desk top", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.25])))
+    add_target(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_target(scene, "Desk top", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.25])))
     action, first, _ = workflow.bake_reach(bpy.context, target="Desk top", hand="RIGHT",
                                            frame_start=-40)  # fmt: skip
     assert contact_lines(first, "Desk")  # up through the desk's edge from the thigh
@@ -329,7 +324,7 @@ def rolling_chair(scene, how):
     from ergoreach.addon import convert
 
     obj = mannequin(scene)
-    chair = add_empty(scene, "Chair", tuple(obj.matrix_world.translation))
+    chair = add_target(scene, "Chair", tuple(obj.matrix_world.translation))
     if how == "parent":
         obj.parent = chair
         obj.matrix_parent_inverse = chair.matrix_world.inverted()
@@ -337,7 +332,7 @@ def rolling_chair(scene, how):
         child_of = obj.constraints.new("CHILD_OF")
         child_of.target = chair
         child_of.inverse_matrix = chair.matrix_world.inverted()
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, [0.25, 0.45, 0.30])))
     right = np.array(convert.model_to_world(obj, [1.0, 0.0, 0.0])) - np.array(
         convert.model_to_world(obj, [0.0, 0.0, 0.0])
     )
@@ -400,7 +395,7 @@ def test_the_check_agrees_with_an_exact_test_of_the_skin_in_each_box(scene, goal
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="AUTO", frame_start=1,
                                           allow_clamp=True)  # fmt: skip
     hand = action[convert.HAND_KEY]
@@ -470,7 +465,7 @@ def test_a_thin_panel_turned_across_the_path_is_found(scene):
 
     obj = mannequin(scene)
     goal = np.array([0.30, 0.55, 0.25])
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     panel, _ = panel_across(scene, obj, goal)
     panel.scale = (1.0, 0.3, 1.0)  # 6 mm
     panel.rotation_euler.z += math.radians(45.0)
@@ -489,7 +484,7 @@ def test_a_bead_inside_the_head_is_found(scene):
     middle = obj.matrix_world @ ((bone.head + bone.tail) / 2)
     size = 0.02 / convert.metres_per_unit(scene)
     add_box(scene, "Bead", (size, size, size), tuple(middle))
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, [0.30, 0.55, 0.25])))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, [0.30, 0.55, 0.25])))
     _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
                                      gaze=False)  # fmt: skip
     (line,) = contact_lines(pred, "Bead")
@@ -513,7 +508,7 @@ def test_what_a_scene_may_hold_does_not_stop_the_check(scene):
     curve = bpy.data.objects.new("Nothing", bpy.data.curves.new("Nothing", "CURVE"))
     scene.collection.objects.link(curve)
     goal = np.array([0.30, 0.55, 0.25])
-    add_empty(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     long_name = "Panel " + "x" * 56  # Blender's names stop at 63 bytes
     panel, _ = panel_across(scene, obj, goal, name=long_name)
     room = add_box(scene, "Room", (6.0, 6.0, 4.0), tuple(convert.model_to_world(obj, [0, 0, 0.5])))
@@ -627,7 +622,7 @@ def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
 
     obj = mannequin(scene)
     demo.build_workstation(scene, obj)
-    add_empty(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
+    add_target(scene, "Floor", tuple(convert.model_to_world(obj, [0.30, 0.40, -0.40])))
     action, _, _ = workflow.bake_reach(bpy.context, target="Floor", hand="RIGHT",
                                        allow_clamp=True, frame_start=1)  # fmt: skip
     before = workflow.contacts(action)

@@ -7,12 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-
-def add_target(scene, name, location):
-    empty = bpy.data.objects.new(name, None)
-    scene.collection.objects.link(empty)
-    empty.location = location
-    return empty
+from test_workflow import add_target  # noqa: E402
 
 
 def grip_world(obj, side, grip="palm"):
