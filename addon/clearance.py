@@ -452,17 +452,32 @@ def scene_contacts(
         return found
     leaving = np.zeros(count, dtype=bool) if leaving is None else np.asarray(leaving, bool)
     # The skin's own mesh is tested (a Subdivision Surface would change it): only its
-    # armature deforms it during the check.
-    muted = [m for m in body.modifiers if m.type != "ARMATURE" and m.show_viewport]
+    # armature deforms it during the check. A modifier whose visibility is keyframed (it may
+    # turn on during the reach) is hidden again after each frame change, one whose visibility
+    # is driven has its driver muted meanwhile.
+    muted = [m for m in body.modifiers if m.type != "ARMATURE"]
+    shown = [m.show_viewport for m in muted]
+    paths = {m.path_from_id("show_viewport") for m in muted}
+    ad = body.animation_data
+    drivers = [fc for fc in (ad.drivers if ad is not None else ()) if fc.data_path in paths]
+    drivers = [fc for fc in drivers if not fc.mute]
+
+    def hide_modifiers() -> None:
+        for m in muted:
+            if m.show_viewport:
+                m.show_viewport = False
+
     wm = getattr(context, "window_manager", None)
     if wm is not None:
         wm.progress_begin(0, count)
     try:
-        for m in muted:
-            m.show_viewport = False
+        for fc in drivers:
+            fc.mute = True
+        hide_modifiers()
         stature = mannequin.ergoreach.stature * convert.body_scale(mannequin)
         units = 1.0 / convert.metres_per_unit(scene)
         scene.frame_set(start)
+        hide_modifiers()
         to_world = np.array(body.matrix_world)
         metres = _metres(to_world, scene)
         things = _obstacles_at(context, mannequin, to_world, stature * units, exclude)
@@ -480,6 +495,7 @@ def scene_contacts(
         for k in range(count):
             if k:
                 scene.frame_set(start + k)
+                hide_modifiers()
             depsgraph = context.evaluated_depsgraph_get()
             m = np.array(body.matrix_world)
             if not np.allclose(m, to_world):  # the mannequin moved: the scene in its new frame
@@ -518,8 +534,10 @@ def scene_contacts(
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
-        for m in muted:
-            m.show_viewport = True
+        for m, was in zip(muted, shown):
+            m.show_viewport = was
+        for fc in drivers:
+            fc.mute = False
         if wm is not None:
             wm.progress_end()
         scene.frame_set(here)

@@ -534,6 +534,41 @@ def test_what_a_scene_may_hold_does_not_stop_the_check(scene):
     assert clearance._mesh_arrays(ev)[2] is True
 
 
+@pytest.mark.parametrize("how", ["keyed", "driven"])
+def test_a_skin_modifier_whose_visibility_is_animated_does_not_stop_the_check(scene, how):
+    """A Subdivision Surface on the skin whose viewport visibility is keyframed (off when the
+    bake starts, on from frame 10) or driven (on): the check still tests the armature's skin
+    alone, finds the panel, and leaves the modifier, its keys and its driver as they were."""
+    from ergoreach.addon import clearance, convert, workflow
+
+    obj = mannequin(scene)
+    body = clearance._body_object(obj)
+    sub = body.modifiers.new('Smooth "skin"', "SUBSURF")
+    if how == "keyed":
+        sub.show_viewport = False
+        sub.keyframe_insert("show_viewport", frame=1)
+        sub.show_viewport = True
+        sub.keyframe_insert("show_viewport", frame=10)
+        scene.frame_set(1)
+        assert not sub.show_viewport
+    else:
+        fc = sub.driver_add("show_viewport")
+        fc.driver.expression = "1"
+    goal = np.array([0.30, 0.55, 0.25])
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    panel, _ = panel_across(scene, obj, goal)
+    _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1)
+    assert not [w for w in pred.warnings if workflow.CHECK_FAILED in w], pred.warnings
+    assert contact_lines(pred, panel.name)
+    if how == "keyed":
+        assert scene.frame_current == 1 and not sub.show_viewport
+        scene.frame_set(12)
+        assert sub.show_viewport
+    else:
+        assert not body.animation_data.drivers[0].mute
+        assert sub.show_viewport
+
+
 @pytest.mark.parametrize("offset", [0.0, 0.9, 2.5])
 def test_inside_an_inward_corner_of_an_l_shaped_block(scene, offset):
     """Points inside an L-shaped block near its inward edge, where the nearest face may be
