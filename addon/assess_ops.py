@@ -7,8 +7,9 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from ..core.errors import ErgoReachError
 from . import convert, ids, rig, workflow
-from .bake_ops import GRIP_ITEMS, HAND_ITEMS
+from .bake_ops import GRIP_ITEMS
 from .panels import _MannequinSidebar
+from .properties import HAND_ITEMS
 from .reporting import NeedsMannequin, poll_object_mode, reports_errors
 
 #: Colour (RGBA) of each envelope: torso still, torso free.

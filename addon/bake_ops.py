@@ -15,6 +15,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core.errors import ErgoReachError
 from . import convert, ids, workflow
+from .properties import HAND_ITEMS
 from .reporting import poll_object_mode, reports_errors
 
 SOURCE_ITEMS = (
@@ -75,13 +76,6 @@ def _strategy_names(context):
         return [s.name for s in load_strategies(path)] if path.exists() else []
     except ErgoReachError:
         return []
-
-
-HAND_ITEMS = (
-    ("RIGHT", "Right", "The right hand reaches"),
-    ("LEFT", "Left", "The left hand reaches: the right-arm model mirrored, same limits"),
-    ("AUTO", "Auto", "The hand on the target's side (a trial's own side)"),
-)
 
 
 class ERGOREACH_OT_bake_reach(bpy.types.Operator):

@@ -18,6 +18,13 @@ from ..core.kinematics import ANGLE_NAMES
 from ..core.rom import default_rom
 from . import convert
 
+#: Which hand reaches: the choice of the bake operator, the sidebar and the Design Check.
+HAND_ITEMS = (
+    ("RIGHT", "Right", "The right hand reaches"),
+    ("LEFT", "Left", "The left hand reaches: the right-arm model mirrored, same limits"),
+    ("AUTO", "Auto", "The hand on the target's side (a trial's own side)"),
+)
+
 _ROM = default_rom()
 
 SEX_ITEMS = (
@@ -273,11 +280,7 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
 
     bake_hand: EnumProperty(
         name="Hand",
-        items=(
-            ("AUTO", "Auto", "The hand on the target's side"),
-            ("RIGHT", "Right", "The right hand reaches"),
-            ("LEFT", "Left", "The left hand reaches (the right-arm model mirrored)"),
-        ),
+        items=HAND_ITEMS,
         default="AUTO",
         description="The hand the sidebar's reaches use (the other rests on the thigh)",
     )
