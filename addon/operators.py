@@ -106,6 +106,8 @@ class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
             f"Added {obj.name}: l1 {linkage.l1:.3f}, l2 {linkage.l2:.3f}, "
             f"l3 {linkage.l3:.3f}, l4 {linkage.l4:.3f} m",
         )
+        for line in workflow.standing_in(context, obj):
+            self.report({"WARNING"}, line)
         return {"FINISHED"}
 
 

@@ -678,3 +678,28 @@ def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
     workflow.bake_reach(bpy.context, obj.name, target="Floor", hand="RIGHT", allow_clamp=True,
                         frame_start=1, replace=True)  # fmt: skip
     assert workflow.contacts(action) == before and workflow.unchecked_runs(action) == ""
+
+
+def test_a_mannequin_added_inside_an_object_says_so(scene):
+    """Blender's default Cube (2 m, at the origin) around a mannequin added at the origin: the
+    mannequin is told to stand in it, naming the parts; in the demo's workstation (seated on
+    its chair, at its desk) and in an empty scene, nothing is said."""
+    from ergoreach.addon import demo, workflow
+
+    obj = mannequin(scene)
+    assert workflow.standing_in(bpy.context, obj) == []
+    demo.build_workstation(scene, obj)
+    assert workflow.standing_in(bpy.context, obj) == []
+    for ob in list(scene.objects):
+        if ob.type == "MESH" and not ob.name.startswith(obj.name) and ob.parent is None:
+            bpy.data.objects.remove(ob)
+    bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, 0.0))
+    cube = bpy.context.object
+    lines = workflow.standing_in(bpy.context, obj)
+    assert len(lines) == 1 and f"{obj.name} stands in {cube.name!r}" in lines[0], lines
+    assert "torso" in lines[0] and "move or hide" in lines[0]
+    cube.location.x = 5.0
+    assert workflow.standing_in(bpy.context, obj) == []
+    cube.location.x = 0.0
+    # the operator adds the mannequin and warns, without failing
+    assert bpy.ops.ergoreach.add_mannequin(stature=1.6, sex="FEMALE") == {"FINISHED"}
