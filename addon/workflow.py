@@ -1036,7 +1036,9 @@ def parse_bodies(text: str) -> tuple[tuple[str, float], ...]:
 def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: str = "OVERLAID",
                  spacing: float = 1.0, **bake):  # fmt: skip
     """Bake the same reach to ``target`` for each body (sex, percentile): a mannequin per body,
-    seated where the active mannequin sits (or at the 3D cursor), all at the same place
+    seated where the active mannequin sits (or at the 3D cursor) as in one chair, each body's
+    back where the active one's is (a larger body's L5/S1 a little farther forward), all at the
+    same place
     (``'OVERLAID'``, the check itself) or ``spacing`` metres apart along the seat's x axis
     with a copy of the target each (``'SIDE_BY_SIDE'``, to look at). ``bake`` are Bake Reach
     options (a target out of reach is stopped short of, and said). Returns one row per body:
@@ -1059,6 +1061,10 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     base = (np.array(ref.matrix_world) if ref is not None
             else np.array(context.scene.cursor.matrix))  # fmt: skip
     scale = 1.0 / convert.metres_per_unit(context.scene)
+    if ref is not None:  # the active mannequin's forward (a unit vector) and true stature
+        ahead = np.subtract(*convert.model_to_world(ref, [[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
+        forward = ahead / np.linalg.norm(ahead)
+        ref_stature = ref.ergoreach.stature * convert.body_scale(ref)
     created: list = []
     rows = []
     try:
@@ -1068,11 +1074,16 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
             shift = base[:3, 0] / np.linalg.norm(base[:3, 0]) * spacing * scale * i
             if layout == "OVERLAID":
                 shift = shift * 0.0
+            # Seated in the same chair: each body's back where the active mannequin's is (the
+            # back lies a share of stature behind L5/S1), not its L5/S1 where the other's is.
+            seat = 0.0
+            if ref is not None:
+                seat = forward * rig.RADIUS[ids.SPINE] * (stature - ref_stature) * scale
             label = f"{sex[0]}{pct:g}"
             obj = rig.build_mannequin(context, Linkage.from_stature(stature, sex), stature, sex,
                                       ref.ergoreach.seat_height if ref else 0.45,
                                       name=_unique(bpy.data.objects, f"Check {label}"),
-                                      location=tuple(base[:3, 3] + shift))  # fmt: skip
+                                      location=tuple(base[:3, 3] + seat + shift))  # fmt: skip
             created.extend(rig.mannequin_blocks(obj))
             obj.rotation_euler = _matrix_euler(base)
             aim = goal.name

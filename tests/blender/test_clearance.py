@@ -277,6 +277,37 @@ def test_the_design_check_names_what_each_body_passes_through(scene):
     assert "Desk" in rows[0]["collides_with"] and rows[1]["collides_with"] is None
 
 
+def test_the_design_check_seats_every_body_against_the_same_backrest(scene):
+    """The Design Check's bodies sit as in the active mannequin's chair: each skin's back (its
+    rearmost torso point, at rest) within 3 mm of the active one's, their L5/S1 apart along
+    the seat's forward axis only; a reach forward and down then takes none of them (F5, M50,
+    M95) through the demo's backrest, which M95 leaned through when seated by its L5/S1."""
+    from ergoreach.addon import clearance, convert, demo, ids, workflow
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    add_target(scene, "Low", tuple(convert.model_to_world(obj, [0.60, 0.00, 0.20])))
+
+    def back(o):  # the rearmost torso point of the rest pose, along the active one's forward
+        body = clearance._body_object(o)
+        spine = body.vertex_groups[ids.SPINE].index
+        rows = [v.index for v in body.data.vertices
+                if any(g.group == spine and g.weight > 0.5 for g in v.groups)]  # fmt: skip
+        co = np.array([tuple(body.matrix_world @ body.data.vertices[i].co) for i in rows])
+        return float(np.min(convert.world_to_model(obj, co)[:, 1]))
+
+    rows = workflow.design_check(bpy.context, "Low", "F5,M50,M95", hand="RIGHT")
+    assert all("Backrest" not in r["collides_with"] for r in rows), rows
+    for r in rows:
+        other = bpy.data.objects[r["mannequin"]]
+        assert abs(back(other) - back(obj)) < 0.003, r["body"]
+        offset = convert.world_to_model(obj, np.array(other.matrix_world.translation))
+        assert abs(offset[0]) < 1e-6
+    big = bpy.data.objects[rows[2]["mannequin"]]
+    ahead = convert.world_to_model(obj, np.array(big.matrix_world.translation))
+    assert ahead[1] > convert.world_to_model(obj, np.array(obj.matrix_world.translation))[1] + 0.005
+
+
 def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
     """Two reaches in one action (the second appended with Replace, the first at negative
     frames): the action's contacts hold both reaches' frames; baking the first one's frames

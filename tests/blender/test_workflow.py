@@ -809,7 +809,7 @@ def test_bake_with_auto_and_strategy_model_weights(scene, tmp_path):
 
 
 def test_design_check_bakes_each_body_and_reports_reach_and_score(scene):
-    from ergoreach.addon import convert, workflow
+    from ergoreach.addon import convert, ids, rig, workflow
     from ergoreach.core.linkage import stature_at_percentile
 
     bpy.ops.ergoreach.add_mannequin()
@@ -833,9 +833,12 @@ def test_design_check_bakes_each_body_and_reports_reach_and_score(scene):
     assert rows[2]["reached"] and all(r["rula_max"] >= 1 for r in rows)
     assert all(r["through_torso"] == "" for r in rows)  # the arm stays out of the torso
     assert bpy.context.view_layer.objects.active == ref  # the user's mannequin stays active
-    for r in rows:  # every checked body sits where the reference does
+    for r in rows:  # every checked body sits where the reference does, back to its back
         obj = bpy.data.objects[r["mannequin"]]
-        assert np.allclose(obj.matrix_world.translation, ref.matrix_world.translation)
+        at = convert.world_to_model(ref, np.array(obj.matrix_world.translation))
+        home = convert.world_to_model(ref, np.array(ref.matrix_world.translation))
+        ahead = rig.RADIUS[ids.SPINE] * (r["stature_m"] - ref.ergoreach.stature)
+        assert np.allclose(at - home, [0.0, ahead, 0.0], atol=1e-6)
     side = workflow.design_check(bpy.context, "Shelf", "F50,M50", layout="SIDE_BY_SIDE")
     a, b = (bpy.data.objects[r["mannequin"]] for r in side)
     assert np.linalg.norm(np.array(b.matrix_world.translation - a.matrix_world.translation)) > 0.9
