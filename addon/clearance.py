@@ -183,6 +183,11 @@ def obstacles(context, frame, near, exclude=(), inside_point=None) -> list[_Obst
         if owner is None and not orig.visible_get():
             continue
         world = np.array(inst.matrix_world)
+        # far by its bounding box (which holds it): not converted (a large scene's meshes)
+        box = np.array([tuple(c) for c in ob.bound_box]) @ world[:3, :3].T + world[:3, 3]
+        gap = np.maximum(np.maximum(box.min(axis=0) - centre, centre - box.max(axis=0)), 0.0)
+        if np.any(box != box[0]) and np.linalg.norm(gap) > radius:
+            continue
         co, tris, closed = _mesh_arrays(ob, world)
         if not len(tris):
             continue
@@ -433,7 +438,15 @@ def _moves(mannequin) -> bool:
 
 
 def scene_contacts(
-    context, mannequin, start: int, count: int, hand: str, touching, exclude=(), leaving=None
+    context,
+    mannequin,
+    start: int,
+    count: int,
+    hand: str,
+    touching,
+    exclude=(),
+    leaving=None,
+    still: bool = False,
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
@@ -441,7 +454,9 @@ def scene_contacts(
     end in each frame (its hand is not tested there), ``leaving`` (count,) at its start (its
     hand is not tested there in the objects it is in at the first frame). The scene is left at
     the frame it was at, the skin's modifiers as they were. The skin's tree is built in its own
-    coordinates each frame; the scene's objects are brought into them."""
+    coordinates each frame; the scene's objects are brought into them. ``still`` tests the
+    scene as it stands, in one frame (``count`` 1) without setting it: animation is not applied
+    again, so what was moved and not keyed stays where it is."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -457,10 +472,9 @@ def scene_contacts(
     # is driven has its driver muted meanwhile.
     muted = [m for m in body.modifiers if m.type != "ARMATURE"]
     shown = [m.show_viewport for m in muted]
-    paths = {m.path_from_id("show_viewport") for m in muted}
     ad = body.animation_data
-    drivers = [fc for fc in (ad.drivers if ad is not None else ()) if fc.data_path in paths]
-    drivers = [fc for fc in drivers if not fc.mute]
+    drivers = [fc for fc in (ad.drivers if ad is not None else ())
+               if not fc.mute and _drives_visibility(body, fc.data_path, muted)]  # fmt: skip
 
     def hide_modifiers() -> None:
         for m in muted:
@@ -476,7 +490,8 @@ def scene_contacts(
         hide_modifiers()
         stature = mannequin.ergoreach.stature * convert.body_scale(mannequin)
         units = 1.0 / convert.metres_per_unit(scene)
-        scene.frame_set(start)
+        if not still:
+            scene.frame_set(start)
         hide_modifiers()
         to_world = np.array(body.matrix_world)
         metres = _metres(to_world, scene)
@@ -493,7 +508,7 @@ def scene_contacts(
         islands = _islands(body, polygons)
         started_in: set = set()  # the objects the reaching hand is in at the first frame
         for k in range(count):
-            if k:
+            if k and not still:
                 scene.frame_set(start + k)
                 hide_modifiers()
             depsgraph = context.evaluated_depsgraph_get()
@@ -540,8 +555,22 @@ def scene_contacts(
             fc.mute = False
         if wm is not None:
             wm.progress_end()
-        scene.frame_set(here)
+        if not still:
+            scene.frame_set(here)
     return found
+
+
+def _drives_visibility(body, path: str, modifiers) -> bool:
+    """A driver's ``path`` is the viewport visibility of one of ``modifiers`` (by name or by
+    index: ``modifiers["Smooth"].show_viewport``, ``modifiers[1].show_viewport``)."""
+    owner, _, prop = path.rpartition(".")
+    if prop != "show_viewport" or not owner.startswith("modifiers["):
+        return False
+    try:
+        target = body.path_resolve(owner)
+    except ValueError:
+        return False
+    return any(target == m for m in modifiers)
 
 
 def _metres(to_world: np.ndarray, scene) -> float:

@@ -18,11 +18,13 @@ from ..core.kinematics import ANGLE_NAMES
 from ..core.rom import default_rom
 from . import convert
 
-#: Which hand reaches: the choice of the bake operator, the sidebar and the Design Check.
+#: Which hand reaches: the choice of the bake operator, the sidebar and the Design Check. The
+#: numbers are what a .blend stores of the sidebar's choice (its items were once Auto, Right,
+#: Left): a saved file keeps its hand.
 HAND_ITEMS = (
-    ("RIGHT", "Right", "The right hand reaches"),
-    ("LEFT", "Left", "The left hand reaches: the right-arm model mirrored, same limits"),
-    ("AUTO", "Auto", "The hand on the target's side (a trial's own side)"),
+    ("RIGHT", "Right", "The right hand reaches", 1),
+    ("LEFT", "Left", "The left hand reaches: the right-arm model mirrored, same limits", 2),
+    ("AUTO", "Auto", "The hand on the target's side (a trial's own side)", 0),
 )
 
 _ROM = default_rom()

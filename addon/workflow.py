@@ -712,13 +712,15 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
 
 
 def standing_in(context, mannequin) -> list[str]:
-    """A line per scene object the mannequin's skin passes through as it stands at the
-    current frame (the seat under it aside, as in the bake's check), naming the body parts:
-    e.g. the default scene's Cube around a mannequin added at the origin, which every bake
+    """A line per scene object the mannequin's skin passes through as it stands now (no frame
+    is set, so nothing moved and not keyed goes back; the seat under it aside, as in the bake's
+    check), naming the parts: e.g. the default scene's Cube around a mannequin added at the origin, which every bake
     would then report. ``[]`` when there is none or the check cannot run."""
     here = context.scene.frame_current
     try:
-        found = clearance.scene_contacts(context, mannequin, here, 1, "RIGHT", np.zeros(1, bool))
+        found = clearance.scene_contacts(
+            context, mannequin, here, 1, "RIGHT", np.zeros(1, bool), still=True
+        )
     except Exception:  # a hint, not a check: adding the mannequin must not fail for it
         return []
     order = list(clearance.PARTS)
@@ -727,7 +729,7 @@ def standing_in(context, mannequin) -> list[str]:
         parts = [clearance.PARTS[b] for b in sorted(c.parts, key=order.index)] or ["body"]
         who = ", ".join(parts[:-1]) + f" and {parts[-1]}" if len(parts) > 1 else parts[0]
         lines.append(
-            f"{mannequin.name} stands in {name!r} (its {who} "
+            f"{mannequin.name} overlaps {name!r} (its {who} "
             f"{'passes' if len(parts) == 1 else 'pass'} through it): move or hide one of them, "
             "or every reach baked here will report it"
         )

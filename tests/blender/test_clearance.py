@@ -565,7 +565,7 @@ def test_what_a_scene_may_hold_does_not_stop_the_check(scene):
     assert clearance._mesh_arrays(ev)[2] is True
 
 
-@pytest.mark.parametrize("how", ["keyed", "driven"])
+@pytest.mark.parametrize("how", ["keyed", "driven", "driven by index"])
 def test_a_skin_modifier_whose_visibility_is_animated_does_not_stop_the_check(scene, how):
     """A Subdivision Surface on the skin whose viewport visibility is keyframed (off when the
     bake starts, on from frame 10) or driven (on): the check still tests the armature's skin
@@ -582,9 +582,14 @@ def test_a_skin_modifier_whose_visibility_is_animated_does_not_stop_the_check(sc
         sub.keyframe_insert("show_viewport", frame=10)
         scene.frame_set(1)
         assert not sub.show_viewport
-    else:
+    elif how == "driven":
         fc = sub.driver_add("show_viewport")
         fc.driver.expression = "1"
+    else:  # a path by the modifier's index, as a script may write it
+        index = list(body.modifiers).index(sub)
+        fc = body.driver_add(f"modifiers[{index}].show_viewport")
+        fc.driver.expression = "1"
+        assert fc.data_path != sub.path_from_id("show_viewport")
     goal = np.array([0.30, 0.55, 0.25])
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
     panel, _ = panel_across(scene, obj, goal)
@@ -711,7 +716,7 @@ def test_a_failed_check_says_so_and_keeps_what_was_stored(scene, monkeypatch):
     assert workflow.contacts(action) == before and workflow.unchecked_runs(action) == ""
 
 
-def test_a_mannequin_added_inside_an_object_says_so(scene):
+def test_a_mannequin_added_inside_an_object_says_so(scene, capfd):
     """Blender's default Cube (2 m, at the origin) around a mannequin added at the origin: the
     mannequin is told to stand in it, naming the parts; in the demo's workstation (seated on
     its chair, at its desk) and in an empty scene, nothing is said."""
@@ -727,10 +732,35 @@ def test_a_mannequin_added_inside_an_object_says_so(scene):
     bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, 0.0))
     cube = bpy.context.object
     lines = workflow.standing_in(bpy.context, obj)
-    assert len(lines) == 1 and f"{obj.name} stands in {cube.name!r}" in lines[0], lines
+    assert len(lines) == 1 and f"{obj.name} overlaps {cube.name!r}" in lines[0], lines
     assert "torso" in lines[0] and "move or hide" in lines[0]
+    # keyed far away and moved back by hand, not keyed: the hint sees it where it stands and
+    # leaves it there (no frame is set, which would apply the keys again)
     cube.location.x = 5.0
+    cube.keyframe_insert("location", frame=scene.frame_current)
     assert workflow.standing_in(bpy.context, obj) == []
     cube.location.x = 0.0
+    assert len(workflow.standing_in(bpy.context, obj)) == 1 and cube.location.x == 0.0
     # the operator adds the mannequin and warns, without failing
+    capfd.readouterr()
     assert bpy.ops.ergoreach.add_mannequin(stature=1.6, sex="FEMALE") == {"FINISHED"}
+    said = capfd.readouterr()
+    assert f"overlaps {cube.name!r}" in said.out + said.err
+
+
+def test_far_objects_are_skipped_by_their_bounding_box(scene, monkeypatch):
+    """A mesh far from the mannequin is not converted for the check (its bounding box says it
+    is far): a large scene's meshes cost nothing; a near one still is."""
+    from ergoreach.addon import clearance, workflow
+
+    obj = mannequin(scene)
+    add_box(scene, "Far", (1.0, 1.0, 1.0), (40.0, 0.0, 0.0))
+    add_box(scene, "Near", (2.0, 2.0, 2.0), (0.0, 0.0, 0.0))
+    seen = []
+    real = clearance._mesh_arrays
+    monkeypatch.setattr(
+        clearance, "_mesh_arrays", lambda ob, *a: seen.append(ob.name) or real(ob, *a)
+    )
+    lines = workflow.standing_in(bpy.context, obj)
+    assert "Far" not in seen and "Near" in seen
+    assert len(lines) == 1 and "'Near'" in lines[0]

@@ -48,3 +48,10 @@ def test_every_operator_id_is_registered(ergoreach):
         except (AttributeError, KeyError):
             unknown.append(op_id)
     assert not unknown, f"operators not registered in Blender {bpy.app.version_string}: {unknown}"
+
+
+def test_the_sidebar_hand_keeps_the_numbers_saved_files_hold(ergoreach):
+    """A .blend stores the sidebar's Hand as a number; its items were Auto, Right, Left (0, 1,
+    2) before the bake operator's list was shared, so those stay the numbers."""
+    items = bpy.context.scene.ergoreach.bl_rna.properties["bake_hand"].enum_items
+    assert {i.identifier: i.value for i in items} == {"AUTO": 0, "RIGHT": 1, "LEFT": 2}
