@@ -1067,6 +1067,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
         ahead = np.subtract(*convert.model_to_world(ref, [[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
         forward = ahead / np.linalg.norm(ahead)
         ref_stature = ref.ergoreach.stature * convert.body_scale(ref)
+    # the active one's seat as it is in the scene (a mannequin scaled 0.9 sits 0.9 as high)
+    seat_height = ref.ergoreach.seat_height * convert.body_scale(ref) if ref is not None else 0.45
     created: list = []
     rows = []
     try:
@@ -1083,7 +1085,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 seat = forward * rig.RADIUS[ids.SPINE] * (stature - ref_stature) * scale
             label = f"{sex[0]}{pct:g}"
             obj = rig.build_mannequin(context, Linkage.from_stature(stature, sex), stature, sex,
-                                      ref.ergoreach.seat_height if ref else 0.45,
+                                      seat_height,
                                       name=_unique(bpy.data.objects, f"Check {label}"),
                                       location=tuple(base[:3, 3] + seat + shift))  # fmt: skip
             created.extend(rig.mannequin_blocks(obj))

@@ -308,6 +308,25 @@ def test_the_design_check_seats_every_body_against_the_same_backrest(scene):
     assert ahead[1] > convert.world_to_model(obj, np.array(obj.matrix_world.translation))[1] + 0.005
 
 
+def test_the_design_check_seats_its_bodies_on_a_scaled_mannequins_seat(scene):
+    """The active mannequin scaled 0.9 (a smaller body, on a seat 0.9 as high): the Design
+    Check's bodies sit on that seat, not on one of its unscaled height, backs aligned too."""
+    from ergoreach.addon import convert, workflow
+
+    obj = mannequin(scene)
+    obj.scale = (0.9, 0.9, 0.9)
+    bpy.context.view_layer.update()
+    add_target(scene, "Ahead", tuple(convert.model_to_world(obj, [0.30, 0.50, 0.20])))
+    rows = workflow.design_check(bpy.context, "Ahead", "F5,M95", hand="RIGHT")
+    for r in rows:
+        other = bpy.data.objects[r["mannequin"]]
+        assert other.ergoreach.seat_height == pytest.approx(0.9 * obj.ergoreach.seat_height)
+        # L5/S1 above the seat: the body's own (its pelvis height less its seat), in metres
+        z = convert.model_to_world(other, [0.0, 0.0, 0.0])[2]
+        own = other.ergoreach.pelvis_height - other.ergoreach.seat_height
+        assert z - 0.9 * obj.ergoreach.seat_height == pytest.approx(own, abs=1e-4)
+
+
 def test_an_action_keeps_the_contacts_of_each_reach_appended_to_it(scene):
     """Two reaches in one action (the second appended with Replace, the first at negative
     frames): the action's contacts hold both reaches' frames; baking the first one's frames
