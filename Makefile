@@ -13,21 +13,9 @@ PYTHON313 ?= PYENV_VERSION=3.13 python3.13
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-VENV42 := .venv-42
-PY42 := $(VENV42)/bin/python
-STAMP42 := $(VENV42)/.installed
-VENV45 := .venv-45
-PY45 := $(VENV45)/bin/python
-STAMP45 := $(VENV45)/.installed
-VENV51 := .venv-51
-PY51 := $(VENV51)/bin/python
-STAMP51 := $(VENV51)/.installed
-VENV52 := .venv-52
-PY52 := $(VENV52)/bin/python
-STAMP52 := $(VENV52)/.installed
-VENV53 := .venv-53
-PY53 := $(VENV53)/bin/python
-STAMP53 := $(VENV53)/.installed
+# The other Blender lines' venvs, .venv-<line> (their pattern rule is below).
+LINES := 42 45 51 52 53
+LINE_STAMPS := $(foreach v,$(LINES),.venv-$(v)/.installed)
 
 .PHONY: venv venv42 demo test test-core test-blender lint build bench clean
 
@@ -47,7 +35,7 @@ $(STAMP): requirements.txt requirements-dev.txt
 
 venv: $(STAMP)
 
-venv42: $(STAMP42)
+venv42: .venv-42/.installed
 
 # The demo scene: workstation, mannequin, the bundled trial imported and fitted, two reaches
 # baked, out/demo.blend saved and frames rendered with Cycles on the CPU (out/frame_*.png).
@@ -61,13 +49,13 @@ lint: $(STAMP)
 
 # Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), then the add-on tests again on
 # Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS.
-test: lint $(STAMP42) $(STAMP45) $(STAMP51) $(STAMP52) $(STAMP53)
+test: lint $(LINE_STAMPS)
 	$(PY) -m pytest
-	$(PY53) -m pytest -p no:cacheprovider
-	$(PY52) -m pytest tests/blender -p no:cacheprovider
-	$(PY51) -m pytest tests/blender -p no:cacheprovider
-	$(PY45) -m pytest tests/blender -p no:cacheprovider
-	$(PY42) -m pytest tests/blender -p no:cacheprovider
+	.venv-53/bin/python -m pytest -p no:cacheprovider
+	.venv-52/bin/python -m pytest tests/blender -p no:cacheprovider
+	.venv-51/bin/python -m pytest tests/blender -p no:cacheprovider
+	.venv-45/bin/python -m pytest tests/blender -p no:cacheprovider
+	.venv-42/bin/python -m pytest tests/blender -p no:cacheprovider
 
 # The release build: one zip per platform in dist/, wheels fetched into wheels/.
 build: $(STAMP)
@@ -81,4 +69,4 @@ bench: $(STAMP)
 	$(PY) bench/bench_blender.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV51) $(VENV52) $(VENV53) out dist build wheels .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(foreach v,$(LINES),.venv-$(v)) out dist build wheels .pytest_cache .mypy_cache .ruff_cache
