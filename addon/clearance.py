@@ -185,14 +185,10 @@ def obstacles(context, frame, near, exclude=(), inside_point=None) -> list[_Obst
         world = np.array(inst.matrix_world)
         # far by its bounding box (which holds it): not converted (a large scene's meshes)
         box = np.array([tuple(c) for c in ob.bound_box]) @ world[:3, :3].T + world[:3, 3]
-        gap = np.maximum(np.maximum(box.min(axis=0) - centre, centre - box.max(axis=0)), 0.0)
-        if np.any(box != box[0]) and np.linalg.norm(gap) > radius:
+        if np.any(box != box[0]) and _beyond(box, centre, radius):
             continue
         co, tris, closed = _mesh_arrays(ob, world)
-        if not len(tris):
-            continue
-        gap = np.maximum(np.maximum(co.min(axis=0) - centre, centre - co.max(axis=0)), 0.0)
-        if np.linalg.norm(gap) > radius:
+        if not len(tris) or _beyond(co, centre, radius):
             continue
         local = co @ frame[:3, :3].T + frame[:3, 3]
         if np.linalg.det(frame[:3, :3]) < 0.0:
@@ -203,6 +199,12 @@ def obstacles(context, frame, near, exclude=(), inside_point=None) -> list[_Obst
         name = orig.name if owner is None or owner == orig else f"{owner.name}: {orig.name}"
         out.append(_Obstacle(name, tree, closed, local, local.min(axis=0), local.max(axis=0)))
     return out
+
+
+def _beyond(points: np.ndarray, centre: np.ndarray, radius: float) -> bool:
+    """The box around ``points`` (n, 3) lies farther than ``radius`` from ``centre``."""
+    gap = np.maximum(np.maximum(points.min(axis=0) - centre, centre - points.max(axis=0)), 0.0)
+    return bool(np.linalg.norm(gap) > radius)
 
 
 def _body_object(mannequin):
@@ -487,7 +489,6 @@ def scene_contacts(
     try:
         for fc in drivers:
             fc.mute = True
-        hide_modifiers()
         stature = mannequin.ergoreach.stature * convert.body_scale(mannequin)
         units = 1.0 / convert.metres_per_unit(scene)
         if not still:
@@ -590,15 +591,20 @@ def _obstacles_at(context, mannequin, to_world, reach_units, exclude) -> list[_O
     return obstacles(context, frame, (origin, NEAR_SHARE * reach_units), exclude, inside)
 
 
+def part_names(contact: Contact) -> list[str]:
+    """A contact's body parts by name, from the head down (the order of :data:`PARTS`)."""
+    order = list(PARTS)
+    return [PARTS[b] for b in sorted(contact.parts, key=order.index)]
+
+
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:
     """A warning line per object of :func:`scene_contacts` (``core.assess.describe_contact``)."""
     from ..core.assess import describe_contact
 
-    order = list(PARTS)
     return [
         describe_contact(
             name,
-            [PARTS[b] for b in sorted(c.parts, key=order.index)],
+            part_names(c),
             c.frames,
             c.depth_m,
             first_frame,

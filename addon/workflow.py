@@ -714,8 +714,9 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
 def standing_in(context, mannequin) -> list[str]:
     """A line per scene object the mannequin's skin passes through as it stands now (no frame
     is set, so nothing moved and not keyed goes back; the seat under it aside, as in the bake's
-    check), naming the parts: e.g. the default scene's Cube around a mannequin added at the origin, which every bake
-    would then report. ``[]`` when there is none or the check cannot run."""
+    check), naming the parts: e.g. the default scene's Cube around a mannequin added at the
+    origin, which every bake would then report. ``[]`` when there is none or the check cannot
+    run."""
     here = context.scene.frame_current
     try:
         found = clearance.scene_contacts(
@@ -723,17 +724,13 @@ def standing_in(context, mannequin) -> list[str]:
         )
     except Exception:  # a hint, not a check: adding the mannequin must not fail for it
         return []
-    order = list(clearance.PARTS)
-    lines = []
-    for name, c in found.items():
-        parts = [clearance.PARTS[b] for b in sorted(c.parts, key=order.index)] or ["body"]
-        who = ", ".join(parts[:-1]) + f" and {parts[-1]}" if len(parts) > 1 else parts[0]
-        lines.append(
-            f"{mannequin.name} overlaps {name!r} (its {who} "
-            f"{'passes' if len(parts) == 1 else 'pass'} through it): move or hide one of them, "
-            "or every reach baked here will report it"
-        )
-    return lines
+    from ..core.assess import parts_pass
+
+    return [
+        f"{mannequin.name} overlaps {name!r} (its {parts_pass(clearance.part_names(c))} through "
+        "it): move or hide one of them, or every reach baked here will report it"
+        for name, c in found.items()
+    ]
 
 
 def _keep_contacts(action, start: int, count: int, found: dict | None) -> None:

@@ -247,6 +247,14 @@ def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right
 CONTACT = "through the scene's"
 
 
+def parts_pass(parts: Sequence[str]) -> str:
+    """``"torso passes"``, ``"torso and right hand pass"``, ``"head, neck and torso pass"``
+    (``"body passes"`` for none)."""
+    names = list(parts) or ["body"]
+    who = ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
+    return f"{who} {'passes' if len(names) == 1 else 'pass'}"
+
+
 def describe_contact(
     obstacle: str,
     parts: Sequence[str],
@@ -263,9 +271,6 @@ def describe_contact(
     object the body closes around)."""
     mask = np.asarray(frames, dtype=bool)
     runs = frame_runs(mask, first_frame)
-    names = list(parts) or ["body"]
-    who = ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
-    verb = "passes" if len(names) == 1 else "pass"
     when = "frame" if mask.sum() == 1 else "frames"
     said = []
     if depth_m is not None:
@@ -274,7 +279,7 @@ def describe_contact(
         said.append(f"it lies up to {enclosed_m * 100:.1f} cm inside the body")
     deep = f" ({'; '.join(said)})" if said else ""
     return (
-        f"the {who} {verb} {CONTACT} {obstacle!r} in {when} {runs}{deep}: the model does not see "
+        f"the {parts_pass(parts)} {CONTACT} {obstacle!r} in {when} {runs}{deep}: the model does not see "
         "the scene; move the target or the start, or bake along a curve that goes around it "
         "(Source: Curve)"
     )
