@@ -391,13 +391,6 @@ def mannequin_linkage(obj) -> Linkage:
     return Linkage(p.l1 * k, p.l2 * k, p.l3 * k, p.l4 * k, p.alpha)
 
 
-def _listed(values) -> str:
-    """Typed-in values for a message, NumPy's numbers as numbers (see core.errors.shown)."""
-    if isinstance(values, (list, tuple)):
-        return "[" + ", ".join(shown(v) for v in values) + "]"
-    return shown(values)
-
-
 def resolve_weights(
     scene,
     weights: str = "PRESET",
@@ -433,7 +426,7 @@ def resolve_weights(
             if isinstance(exc, ErgoReachError):
                 raise
             raise ErgoReachError(
-                f"custom weights {_listed(custom)}: give 4 segment or 7 per-angle positive numbers"
+                f"custom weights {shown(custom)}: give 4 segment or 7 per-angle positive numbers"
             ) from None
     if weights in REACH_DEPENDENT:
         raise ErgoReachError(f"weights {weights!r} depend on the reach: give its start and target")

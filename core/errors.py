@@ -40,10 +40,13 @@ class FitError(ErgoReachError):
 
 
 def shown(value: Any) -> str:
-    """``repr(value)`` for a message, but a NumPy scalar as its number (its ``str``): NumPy 2
-    (Blender 5.1 and later) writes ``np.float64(-1.0)`` where NumPy 1 wrote ``-1.0``."""
+    """``repr(value)`` for a message, but a NumPy scalar as its number (its ``str``), and a list
+    or tuple as a list of such: NumPy 2 (Blender 5.1 and later) writes ``np.float64(-1.0)``
+    where NumPy 1 wrote ``-1.0``."""
     if getattr(value, "shape", None) == () and hasattr(value, "dtype"):
         return str(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(shown(v) for v in value) + "]"
     return repr(value)
 
 
