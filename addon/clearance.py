@@ -20,6 +20,13 @@ instances, evaluated with their modifiers; BVH trees, ``mathutils.bvhtree``).
   end (it holds, presses or touches what it reaches), and near the path's start the objects
   the hand is already in at the first frame (what it leaves).
 
+**The body itself.** The model has no body either: a reach across the lap can take the forearm
+through the belly, one to the floor the hand through the thigh. The same check tests each arm
+against the body's other parts (torso, head, legs, the other arm; :func:`_own_tests`), each a
+closed piece of the skin, and reports the parts of the arm that lie more than
+:data:`OWN_PRESS_M` inside one (soft tissue gives a little); such contacts are kept as
+:data:`OWN` + the part's name (``'own torso'``).
+
 The scene's objects are taken where they stand when the mannequin is where it is in the first
 frame; a mannequin that moves (keyed, driven, constrained, or carried by a parent) is followed,
 and the objects are taken again at each frame it has moved.
@@ -64,6 +71,30 @@ NEAR_SHARE = 1.0
 SMALL_SHARE = 0.12
 #: The kinds of object that have a surface to pass through.
 GEOMETRY = ("MESH", "CURVE", "SURFACE", "FONT", "META")
+#: The skin's own parts the arms are tested against (:func:`_own_tests`): each of the skin's
+#: pieces (:func:`_islands`) by the bone most of its vertices follow, and its name.
+OWN_PARTS = {
+    "pelvis": "torso",
+    ids.SPINE: "torso",
+    ids.NECK: "head",
+    ids.HEAD: "head",
+    ids.UPPER_ARM: "right arm",
+    ids.HAND: "right hand",
+    ids.UPPER_ARM_L: "left arm",
+    ids.HAND_L: "left hand",
+    "thigh.R": "right thigh",
+    "thigh.L": "left thigh",
+    "shin.R": "right shin",
+    "shin.L": "left shin",
+    "foot.R": "right foot",
+    "foot.L": "left foot",
+}
+#: A contact of the body with itself is kept under this prefix and its part's name.
+OWN = "own "
+#: The skin this little inside its own body (m) presses on it rather than passing through:
+#: soft tissue gives (a hand resting on the thigh, a forearm against the belly), where the
+#: scene's objects are taken as hard (:data:`TOUCH_DEPTH_M`).
+OWN_PRESS_M = 0.015
 
 
 @dataclass
@@ -77,6 +108,8 @@ class Contact:
     parts: set = field(default_factory=set)
     depth_m: float | None = None
     enclosed_m: float | None = None
+    #: one of the body's own parts (its name after :data:`OWN`), not a scene object
+    own: bool = False
 
 
 @dataclass
@@ -414,6 +447,95 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
     return None
 
 
+@dataclass
+class _OwnTest:
+    """One part of the body the arms are tested against: its name, its vertices and its faces
+    on them (their own indices: its tree is built from its vertices alone), and the tested
+    vertex rows of the skin."""
+
+    name: str
+    verts: np.ndarray | slice  # a slice when they are consecutive (a view, not a copy)
+    faces: list
+    rows: np.ndarray
+    #: its tree and the vertices it was built on (kept while the part stays where it is: the
+    #: seated legs do not move during a reach)
+    tree: BVHTree | None = None
+    built_on: np.ndarray | None = None
+
+
+def _own_tests(islands: list, bones: np.ndarray, hand: str, polygons: list) -> list[_OwnTest]:
+    """What the arms are tested against on their own body, per part of :data:`OWN_PARTS`. Each arm's forearm and hand against
+    every part but its own arm and hand; its upper arm also but the torso, whose shoulder it
+    turns in (the two overlap there by design). The resting arm is not tested against the
+    reaching one (that contact is the reaching arm's)."""
+    sides = {"RIGHT": (ids.UPPER_ARM, ids.FOREARM, ids.HAND),
+             "LEFT": (ids.UPPER_ARM_L, ids.FOREARM_L, ids.HAND_L)}  # fmt: skip
+    out = []
+    for polys, verts in islands:
+        values, counts = np.unique(bones[verts], return_counts=True)
+        name = OWN_PARTS.get(str(values[np.argmax(counts)]))
+        if name is None:
+            continue
+        rows = []
+        for side, (upper, fore, own_hand) in sides.items():
+            if name in (OWN_PARTS[upper], OWN_PARTS[own_hand]):
+                continue  # its own arm
+            if side != hand and name.endswith((" arm", " hand")):
+                continue  # the reaching arm's contact
+            moving = (fore, own_hand) if name == "torso" else (upper, fore, own_hand)
+            rows.append(np.flatnonzero(np.isin(bones, moving)))
+        if rows:
+            at = dict(zip(verts.tolist(), range(len(verts))))
+            faces = [[at[v] for v in polygons[i]] for i in polys]
+            run = len(verts) and verts[-1] - verts[0] == len(verts) - 1
+            span = slice(int(verts[0]), int(verts[-1]) + 1) if run else verts
+            out.append(_OwnTest(name, span, faces, np.concatenate(rows)))
+    return out
+
+
+def _test_own(
+    co: np.ndarray,
+    bones: np.ndarray,
+    tests: list,
+    metres: float,
+    hand_v: np.ndarray,
+    spared=(),
+    arms: np.ndarray | None = None,
+) -> dict:
+    """This frame's contacts of the arms with their own body (:func:`_own_tests`; the skin's
+    vertices ``co`` and their bones): part name -> (the body parts that pass through it, how
+    deep in m). The reaching hand's vertices ``hand_v`` are not tested against the parts
+    named in ``spared``; ``arms`` all the tests' rows (their union), if known."""
+    hits: dict = {}
+    if not tests:
+        return hits
+    if arms is None:
+        arms = np.unique(np.concatenate([t.rows for t in tests]))
+    reach_lo, reach_hi = co[arms].min(axis=0), co[arms].max(axis=0)
+    for test in tests:
+        name, rows = test.name, test.rows
+        points = co[test.verts]
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        if np.any(lo > reach_hi) or np.any(hi < reach_lo):
+            continue  # no arm near this part
+        if name in spared:
+            rows = rows[~hand_v[rows]]
+        rows = rows[np.all((co[rows] >= lo) & (co[rows] <= hi), axis=1)]
+        if not len(rows):
+            continue
+        if test.built_on is None or not np.array_equal(points, test.built_on):
+            test.tree, test.built_on = BVHTree.FromPolygons(points.tolist(), test.faces), points
+        assert test.tree is not None
+        depth, thick = _inside(co[rows], test.tree)
+        depth, thick = depth * metres, thick * metres
+        deep = (depth > 0.0) & (depth >= np.minimum(OWN_PRESS_M, 0.25 * thick))
+        if deep.any():
+            parts, was = hits.get(name, (set(), 0.0))
+            parts |= {str(b) for b in bones[rows[deep]] if b in PARTS}
+            hits[name] = (parts, max(was, float(depth[deep].max())))
+    return hits
+
+
 def _moves(mannequin) -> bool:
     """Whether the mannequin or one of its parents may change place during the reach: its
     place keyed (also in the NLA) or driven, a constraint, a parent bone or vertex, physics."""
@@ -449,6 +571,7 @@ def scene_contacts(
     exclude=(),
     leaving=None,
     still: bool = False,
+    own: bool = True,
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
@@ -458,7 +581,12 @@ def scene_contacts(
     the frame it was at, the skin's modifiers as they were. The skin's tree is built in its own
     coordinates each frame; the scene's objects are brought into them. ``still`` tests the
     scene as it stands, in one frame (``count`` 1) without setting it: animation is not applied
-    again, so what was moved and not keyed stays where it is."""
+    again, so what was moved and not keyed stays where it is.
+
+    ``own`` also tests the arms against their own body (:func:`_own_tests`; the model has no
+    body, so a reach across the lap can take the forearm through the belly): such a contact
+    is kept as :data:`OWN` + the part's name (``'own torso'``), with ``Contact.own`` set. The
+    reaching hand is spared as it is for the scene's objects."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -497,17 +625,19 @@ def scene_contacts(
         to_world = np.array(body.matrix_world)
         metres = _metres(to_world, scene)
         things = _obstacles_at(context, mannequin, to_world, stature * units, exclude)
-        if not things and not _moves(mannequin):
+        if not things and not own and not _moves(mannequin):
             return found  # nothing near, and nothing will come near
         bones = _dominant_bones(body)
         polygons = [tuple(p.vertices) for p in body.data.polygons]
-        own = ids.HAND if hand == "RIGHT" else ids.HAND_L
+        hand_bone = ids.HAND if hand == "RIGHT" else ids.HAND_L
         seated_v = np.isin(bones, SEATED)
-        hand_v = bones == own
+        hand_v = bones == hand_bone
         seated_p = np.array([seated_v[list(p)].any() for p in polygons])
         hand_p = np.array([hand_v[list(p)].any() for p in polygons])
         islands = _islands(body, polygons)
-        started_in: set = set()  # the objects the reaching hand is in at the first frame
+        own_tests = _own_tests(islands, bones, hand, polygons) if own else []
+        arm_rows = np.unique(np.concatenate([t.rows for t in own_tests])) if own_tests else None
+        started_in: set = set()  # the objects (and own parts) the reaching hand is in at first
         for k in range(count):
             if k and not still:
                 scene.frame_set(start + k)
@@ -517,23 +647,24 @@ def scene_contacts(
             if not np.allclose(m, to_world):  # the mannequin moved: the scene in its new frame
                 to_world, metres = m, _metres(m, scene)
                 things = _obstacles_at(context, mannequin, m, stature * units, exclude)
-            if things:
+            if things or own_tests:
                 co = _vertices(body.evaluated_get(depsgraph))
                 if len(co) != len(bones):
                     raise RuntimeError(
                         f"{body.name}'s evaluated mesh has {len(co)} vertices, its own "
                         f"{len(bones)}: a modifier or shape keys that change its topology"
                     )
-                tree = BVHTree.FromObject(body, depsgraph)
                 cache: dict = {}
-                # the skin with the reaching hand tested (False) and without it (True)
-                skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, polygons,
-                                     seated_p | (hand_p & free), stature, islands, cache)
-                         for free in (False, True)}  # fmt: skip
+                skins = {}
+                if things:  # the skin with the reaching hand tested (False) and without (True)
+                    tree = BVHTree.FromObject(body, depsgraph)
+                    skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, polygons,
+                                         seated_p | (hand_p & free), stature, islands, cache)
+                             for free in (False, True)}  # fmt: skip
                 for obs in things:
                     if k == 0:
                         c = _test(skins[False], obs, metres)
-                        if c is not None and own in c[0]:
+                        if c is not None and hand_bone in c[0]:
                             started_in.add(obs.name)
                     free = bool(touching[k] or (leaving[k] and obs.name in started_in))
                     c = _test(skins[free], obs, metres)
@@ -547,6 +678,21 @@ def scene_contacts(
                         hit.depth_m = max(hit.depth_m or 0.0, depth)
                     if enclosed:
                         hit.enclosed_m = max(hit.enclosed_m or 0.0, enclosed)
+                if own_tests:
+                    if k == 0:
+                        hits = _test_own(co, bones, own_tests, metres, hand_v, (), arm_rows)
+                        started_in |= {OWN + n for n, (ps, _) in hits.items() if hand_bone in ps}
+                    # the parts the reaching hand is not tested against in this frame
+                    spared = {t.name for t in own_tests if touching[k] or (
+                        leaving[k] and OWN + t.name in started_in)}  # fmt: skip
+                    hits = _test_own(co, bones, own_tests, metres, hand_v, spared, arm_rows)
+                    for name, (parts, depth) in hits.items():
+                        hit = found.setdefault(
+                            OWN + name, Contact(np.zeros(count, dtype=bool), own=True)
+                        )
+                        hit.frames[k] = True
+                        hit.parts |= parts
+                        hit.depth_m = max(hit.depth_m or 0.0, depth)
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
@@ -597,18 +743,23 @@ def part_names(contact: Contact) -> list[str]:
     return [PARTS[b] for b in sorted(contact.parts, key=order.index)]
 
 
-def describe(found: dict[str, Contact], first_frame: int) -> list[str]:
-    """A warning line per object of :func:`scene_contacts` (``core.assess.describe_contact``)."""
-    from ..core.assess import describe_contact
+def describe(found: dict[str, Contact], first_frame: int, hand: str = "RIGHT") -> list[str]:
+    """A warning line per object of :func:`scene_contacts` (``core.assess.describe_contact``)
+    and per part of the body's own (``describe_own_contact``; ``hand`` reached)."""
+    from ..core.assess import describe_contact, describe_own_contact
 
+    resting = {ids.UPPER_ARM_L, ids.FOREARM_L, ids.HAND_L} if hand == "RIGHT" else {
+        ids.UPPER_ARM, ids.FOREARM, ids.HAND}  # fmt: skip
     return [
-        describe_contact(
-            name,
+        describe_own_contact(
+            name.removeprefix(OWN),
             part_names(c),
             c.frames,
-            c.depth_m,
+            c.depth_m or 0.0,
             first_frame,
-            c.enclosed_m,
+            resting=c.parts <= resting,
         )
+        if c.own
+        else describe_contact(name, part_names(c), c.frames, c.depth_m, first_frame, c.enclosed_m)
         for name, c in found.items()
     ]

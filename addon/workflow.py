@@ -622,7 +622,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     )
     check_frames(start, len(pred.theta))
     size = obj.ergoreach.stature * convert.body_scale(obj)  # the body's stature in metres
-    pred = _with_intrusion_warning(pred, L, size, hand, start)
+    intrusion = _intrusion_lines(pred, L, size, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
     if old is not None and convert.has_mirrored_left(obj):
         _key_hand_of_older_frames(obj, old)
@@ -662,6 +662,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     found: dict | None = {}
     if opts.check_scene:
         pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
+    if found is None or clearance.OWN + "torso" not in found:  # else the skin's check says it
+        pred = dataclass_replace(pred, warnings=tuple(pred.warnings) + intrusion)
     _keep_contacts(action, start, len(pred.theta), found)
     assess_action(context, obj, action)
     if hand == "LEFT":
@@ -669,18 +671,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     return action, pred, described
 
 
-def _with_intrusion_warning(pred, linkage, stature: float, hand: str, start: int):
-    """``pred`` with a warning added when its arm passes through the torso of a body of
-    ``stature`` (m) (:func:`core.assess.torso_intrusion`), naming the scene frames."""
-    import dataclasses
-
+def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tuple[str, ...]:
+    """A warning when the arm of ``pred`` passes through the torso's core in a body of
+    ``stature`` (m) (:func:`core.assess.torso_intrusion`), naming the scene frames: the check
+    of the model alone, for a bake whose skin is not checked against itself."""
     from ..core.assess import describe_intrusion, torso_intrusion
 
     depth = torso_intrusion(linkage, pred.theta, stature)
-    lines = describe_intrusion(depth, start, hand.lower())
-    if not lines:
-        return pred
-    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines))
+    return tuple(describe_intrusion(depth, start, hand.lower()))
 
 
 def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, size):
@@ -700,7 +698,7 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     except Exception as err:  # the reach is baked: a failed check must not undo it
         line = f"{CHECK_FAILED} ({type(err).__name__}: {err}); the reach is baked unchecked"
         return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None
-    lines = clearance.describe(found, start)
+    lines = clearance.describe(found, start, hand)
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
 
 
@@ -713,7 +711,7 @@ def standing_in(context, mannequin) -> list[str]:
     here = context.scene.frame_current
     try:
         found = clearance.scene_contacts(
-            context, mannequin, here, 1, "RIGHT", np.zeros(1, bool), still=True
+            context, mannequin, here, 1, "RIGHT", np.zeros(1, bool), still=True, own=False
         )
     except Exception:  # a hint, not a check: adding the mannequin must not fail for it
         return []

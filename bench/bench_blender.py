@@ -1,14 +1,14 @@
 """Blender-side speed, medians of repeated runs in one process (bpy module, headless).
 
     bake_reach, 250 frames end to end (operator: pose, path, closed-loop prediction, keyframes),
-    in an empty scene (the scene check has nothing to test);
+    in an empty scene, with the scene check (only the arms against the body) and without;
     the same prediction in core alone, for the share Blender adds; the bake in the demo's
     workstation with and without the scene check (addon/clearance.py);
     importing the pyomeca box-lift C3D (580 frames, 51 markers): the file read alone, the
     core preparation (landmarks, gaps, filter, segments, angles), and the whole operator.
 
-Targets: bake under 0.25 s (without the scene check, which evaluates the skin each frame),
-import under 1 s.
+Targets: bake under 0.25 s (without the scene check, which evaluates the skin each frame; in
+the empty scene it tests the arms against their own body), import under 1 s.
 """
 
 from __future__ import annotations
@@ -56,10 +56,10 @@ def main() -> None:
     target.location = (-0.25, -0.45, 1.05)
     duration = 249 / 25.0  # 250 frames
 
-    def bake(use_limits=True):
+    def bake(use_limits=True, check_scene=True):
         bpy.ops.ergoreach.bake_reach(
             source="TARGET", target="Target", duration=duration, frame_start=1,
-            use_limits=use_limits,
+            use_limits=use_limits, check_scene=check_scene,
         )  # fmt: skip
 
     L = workflow.mannequin_linkage(obj)
@@ -69,8 +69,11 @@ def main() -> None:
     def core_only():
         predict(L, th0, path, [10, 45, 25, 20], closed_loop=True)
 
+    # In the empty scene the check tests the arms against their own body only.
     rows = [("bake_reach, 250 frames (operator), limits", *timed(bake, 15)),
             ("bake_reach, 250 frames (operator), no limits", *timed(lambda: bake(False), 15)),
+            ("bake_reach, 250 frames (operator), no check",
+             *timed(lambda: bake(True, False), 15)),
             ("  closed-loop prediction (core), no limits", *timed(core_only, 15))]  # fmt: skip
     obj.ergoreach.use_limits = True
     # The same bake in the demo's workstation (12 boxes): the scene check evaluates the skin

@@ -214,7 +214,7 @@ def torso_intrusion(linkage: Linkage, theta: ArrayLike, stature: float) -> NDArr
 
 
 #: What :func:`describe_intrusion`'s line says, for those who look for it among warnings.
-INTRUSION = "passes through the torso"
+INTRUSION = "through the torso"
 
 
 def frame_runs(mask: ArrayLike, first_frame: int = 1) -> str:
@@ -233,11 +233,10 @@ def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right
     """A line naming the frames where :func:`torso_intrusion` is above 0 (frames numbered from
     ``first_frame``), and what to do about it; none when the arm stays outside."""
     d = np.asarray(depth, dtype=float)
-    frames = frame_runs(d > 0.0, first_frame)
-    if not frames:
+    if not np.any(d > 0.0):
         return []
     return [
-        f"the {arm} arm {INTRUSION} in frames {frames} (up to "
+        f"the {arm} arm passes {INTRUSION} in {_when(d > 0.0, first_frame)} (up to "
         f"{d.max() * 100:.1f} cm inside it; the model has no body to keep it out): move the "
         "target, or reach it with the other hand"
     ]
@@ -269,9 +268,6 @@ def describe_contact(
     reaches into it (None when the object is not closed, so no inside is known, or when it
     only lies inside the body), ``enclosed_m`` how deep it lies inside the body (a small
     object the body closes around)."""
-    mask = np.asarray(frames, dtype=bool)
-    runs = frame_runs(mask, first_frame)
-    when = "frame" if mask.sum() == 1 else "frames"
     said = []
     if depth_m is not None:
         said.append(f"reaching up to {depth_m * 100:.1f} cm into it")
@@ -279,9 +275,43 @@ def describe_contact(
         said.append(f"it lies up to {enclosed_m * 100:.1f} cm inside the body")
     deep = f" ({'; '.join(said)})" if said else ""
     return (
-        f"the {parts_pass(parts)} {CONTACT} {obstacle!r} in {when} {runs}{deep}: the model does not see "
-        "the scene; move the target or the start, or bake along a curve that goes around it "
-        "(Source: Curve)"
+        f"the {parts_pass(parts)} {CONTACT} {obstacle!r} in {_when(frames, first_frame)}{deep}: "
+        "the model does not see the scene; move the target or the start, or bake along a curve "
+        "that goes around it (Source: Curve)"
+    )
+
+
+def _when(frames: ArrayLike, first_frame: int) -> str:
+    """``"frame 4"`` or ``"frames 3-7, 12"`` for the frames where ``frames`` (T,) is true."""
+    mask = np.asarray(frames, dtype=bool)
+    return f"{'frame' if mask.sum() == 1 else 'frames'} {frame_runs(mask, first_frame)}"
+
+
+def describe_own_contact(
+    part: str,
+    parts: Sequence[str],
+    frames: ArrayLike,
+    depth_m: float,
+    first_frame: int = 1,
+    resting: bool = False,
+) -> str:
+    """A line saying that the body ``parts`` (e.g. ``["right forearm"]``) pass through the
+    body's own ``part`` (``"torso"``, ``"left thigh"``) ``depth_m`` deep in the frames where
+    ``frames`` (T,) is true, numbered from ``first_frame``, and what to do about it; ``resting``
+    when the parts are all of the arm that does not reach (its pose is the add-on's, not the
+    model's: :mod:`core.rest_arm`)."""
+    head = (
+        f"the {parts_pass(parts)} through the {part} in {_when(frames, first_frame)} (up to "
+        f"{depth_m * 100:.1f} cm inside it"
+    )
+    if resting:
+        return (
+            f"{head}): the resting arm keeps its fingertips on the leg as the torso leans and "
+            "does not see the leg itself; key that arm by hand where it shows"
+        )
+    return (
+        f"{head}; the model has no body to keep the arm out): move the target or the start, or "
+        "bake along a curve that keeps the arm clear of the body (Source: Curve)"
     )
 
 

@@ -382,8 +382,9 @@ def test_the_sidebar_angle_fields_pose_either_arm(scene):
 
 def test_a_bake_that_takes_the_arm_through_the_torso_says_so(scene):
     """A left-hand reach across the lap to the right hip takes the forearm into the torso (the
-    model has no body): the bake's warnings name the arm and the scene frames. A desk reach
-    says nothing of the kind."""
+    model has no body): the bake's warnings name the arm and the scene frames, from the skin's
+    check (its forearm) or, with the scene check off, from the model's test of the torso's
+    core (the arm). A desk reach says nothing of the kind."""
     from ergoreach.addon import convert, workflow
 
     scene.render.fps = 25
@@ -392,13 +393,16 @@ def test_a_bake_that_takes_the_arm_through_the_torso_says_so(scene):
     add_target(scene, "Lap", tuple(convert.model_to_world(obj, [0.35, 0.25, 0.0])))
     add_target(scene, "Desk", tuple(convert.model_to_world(obj, [0.30, 0.45, 0.20])))
     scene.frame_set(10)
-    _, pred, _ = workflow.bake_reach(bpy.context, target="Lap", hand="LEFT", duration=1.0)
-    lines = [w for w in pred.warnings if "passes through the torso" in w]
-    assert len(lines) == 1 and lines[0].startswith(
-        "the left arm passes through the torso in frames"
-    )
-    first = int(lines[0].split("frames ")[1].split("-")[0].split(" ")[0].rstrip(","))
-    assert 10 < first <= 10 + len(pred.theta) - 1  # scene frames, after the start
+    for check, who in ((True, "forearm"), (False, "arm")):
+        scene.frame_set(10)
+        _, pred, _ = workflow.bake_reach(bpy.context, target="Lap", hand="LEFT", duration=1.0,
+                                         check_scene=check, replace=True)  # fmt: skip
+        lines = [w for w in pred.warnings if "passes through the torso" in w]
+        assert len(lines) == 1 and lines[0].startswith(
+            f"the left {who} passes through the torso in frames"
+        )
+        first = int(lines[0].split("frames ")[1].split("-")[0].split(" ")[0].rstrip(","))
+        assert 10 < first <= 10 + len(pred.theta) - 1  # scene frames, after the start
     scene.frame_set(10)
     _, pred, _ = workflow.bake_reach(
         bpy.context, target="Desk", hand="RIGHT", duration=1.0, replace=True
@@ -406,5 +410,5 @@ def test_a_bake_that_takes_the_arm_through_the_torso_says_so(scene):
     assert not [w for w in pred.warnings if "torso" in w]
     # the Design Check says it per body
     rows = workflow.design_check(bpy.context, "Lap", "M50", hand="LEFT")
-    assert rows[0]["through_torso"].startswith("the left arm passes through the torso")
+    assert rows[0]["through_torso"].startswith("the left forearm passes through the torso")
     assert workflow.design_check(bpy.context, "Desk", "M50", hand="RIGHT")[0]["through_torso"] == ""

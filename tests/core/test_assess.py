@@ -463,3 +463,24 @@ def test_frame_runs_and_the_scene_contact_line():
     assert "(it lies up to 7.4 cm inside the body)" in held and "into it" not in held
     both = describe_contact("Button", ["head"], mask, 0.01, 1, enclosed_m=0.02)
     assert "(reaching up to 1.0 cm into it; it lies up to 2.0 cm inside the body)" in both
+
+
+def test_the_line_for_an_arm_in_its_own_body():
+    """The body's own part by name (no quotes: not a scene object), the parts, runs and depth;
+    the reaching arm's advice is the user's to follow, the resting arm's says it is the
+    add-on's pose; a forearm in the torso reads as the torso line the Design Check looks for."""
+    from core.assess import INTRUSION, describe_intrusion, describe_own_contact
+
+    mask = np.array([0, 1, 1, 1, 0, 0, 1], dtype=bool)
+    line = describe_own_contact("torso", ["right forearm"], mask, 0.0498, first_frame=10)
+    assert line.startswith("the right forearm passes through the torso in frames 11-13, 16 "
+                           "(up to 5.0 cm inside it; the model has no body to keep the arm out): ")  # fmt: skip
+    assert "Source: Curve" in line and INTRUSION in line
+    two = describe_own_contact("left thigh", ["right hand", "left hand"], mask[:2], 0.03)
+    assert two.startswith("the right hand and left hand pass through the left thigh in frame 2 ")
+    rest = describe_own_contact("left shin", ["left hand"], mask, 0.033, resting=True)
+    assert "the resting arm keeps its fingertips on the leg" in rest
+    assert "Source: Curve" not in rest and "the model has no body" not in rest
+    # the model's own test of the torso's core still says 'the ... arm passes through the torso'
+    core = describe_intrusion(np.array([0.0, 0.01, 0.0]), 1, "left")
+    assert core[0].startswith(f"the left arm passes {INTRUSION} in frame 2 (up to 1.0 cm ")

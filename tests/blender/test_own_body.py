@@ -1,0 +1,162 @@
+"""The baked arms against their own body (addon/clearance.py's own-body check), on the real
+rig and skin: the model has no body, so a reach across the lap takes the forearm through the
+belly; the bake must say so, and say nothing on ordinary reaches."""
+
+import collections
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from test_workflow import add_target  # noqa: E402
+
+#: Targets in the model frame (m from L5/S1; x right, y forward, z up) for a right hand.
+ACROSS = (-0.45, 0.30, 0.35)  # far to the left at chest height, from the thigh
+FLOOR = (0.20, 0.30, -0.45)  # the floor beside the right knee
+ORDINARY = {
+    "desk": (0.25, 0.45, 0.25),
+    "shelf": (0.30, 0.50, 0.60),
+    "right": (0.60, 0.10, 0.20),
+    "behind": (0.35, -0.30, 0.30),
+    "overhead": (0.20, 0.20, 1.00),
+    "mouth": (0.00, 0.15, 0.62),
+    "beside the resting hand": (0.17, 0.30, 0.00),
+}
+
+
+def bake(scene, goal, hand="RIGHT", sex="MALE", **options):
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex=sex)
+    obj = bpy.context.object
+    if hand == "LEFT":
+        goal = (-goal[0], goal[1], goal[2])
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand=hand,
+                                          allow_clamp=True, **options)  # fmt: skip
+    return obj, action, pred
+
+
+def own_lines(pred):
+    return [w for w in pred.warnings if "inside it" in w and "scene's" not in w]
+
+
+def depth_cm(line):
+    return float(line.split("(up to ")[1].split(" cm")[0])
+
+
+def deepest_by_parity(obj, frame, moving, part_bones):
+    """Independently of the check: the deepest vertex of the bones ``moving`` inside the
+    skin's piece whose vertices mostly follow one of ``part_bones``, by counting crossings of
+    a ray along +x (odd: inside) and its distance to that piece's surface (m)."""
+    from ergoreach.addon import clearance
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+
+    body = clearance._body_object(obj)
+    bones = clearance._dominant_bones(body)
+    polygons = [tuple(p.vertices) for p in body.data.polygons]
+    bpy.context.scene.frame_set(frame)
+    co = clearance._vertices(body.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+    best = 0.0
+    for polys, verts in clearance._islands(body, polygons):
+        if collections.Counter(bones[verts]).most_common(1)[0][0] not in part_bones:
+            continue
+        tree = BVHTree.FromPolygons(co.tolist(), [polygons[i] for i in polys])
+        for p in co[np.isin(bones, moving)]:
+            at, hits = Vector(p), 0
+            while True:
+                hit = tree.ray_cast(at, Vector((1.0, 0.0, 0.0)))[0]
+                if hit is None:
+                    break
+                hits += 1
+                at = hit + Vector((1e-5, 0.0, 0.0))
+            if hits % 2:
+                best = max(best, tree.find_nearest(Vector(p))[3])
+    return best
+
+
+@pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
+def test_a_reach_across_the_lap_says_the_forearm_passes_through_the_torso(scene, hand):
+    """From the thigh to far left at chest height the straight path sweeps the right forearm
+    through the belly (5 cm deep mid-reach). The bake names the forearm, the torso, the frames
+    and the depth; the action keeps them as 'own torso'; the model's own coarser test of the
+    torso's core says nothing more (one line); a ray-parity count of the skin agrees on the
+    depth. The left hand's mirrored reach says the same of the left forearm."""
+    from ergoreach.addon import ids, workflow
+    from ergoreach.core.assess import INTRUSION
+
+    obj, action, pred = bake(scene, ACROSS, hand)
+    side = hand.lower()
+    lines = own_lines(pred)
+    assert len(lines) == 1, pred.warnings
+    line = lines[0]
+    assert line.startswith(f"the {side} forearm passes through the torso in frames ")
+    assert "the model has no body to keep the arm out" in line and "Source: Curve" in line
+    assert 3.0 <= depth_cm(line) <= 8.0
+    assert [w for w in pred.warnings if INTRUSION in w] == [line]
+    frames = workflow.contacts(action)["own torso"]
+    assert frames and frames[0] > 1 and frames[-1] < len(pred.theta)  # mid-reach
+    assert workflow.contact_runs(action)["own torso"] in line
+    forearm = ids.FOREARM if hand == "RIGHT" else ids.FOREARM_L
+    deepest = max(frames, key=lambda f: deepest_by_parity(obj, f, [forearm], ["pelvis", "spine"]))
+    exact = deepest_by_parity(obj, deepest, [forearm], ["pelvis", "spine"])
+    assert exact * 100 == pytest.approx(depth_cm(line), abs=0.06)
+    # before and after the frames reported the forearm is outside (by the parity count too)
+    for f in (frames[0] - 1, frames[-1] + 1):
+        assert deepest_by_parity(obj, f, [forearm], ["pelvis", "spine"]) < 0.015
+
+
+@pytest.mark.parametrize("sex", ["MALE", "FEMALE"])
+def test_ordinary_reaches_do_not_touch_the_body(scene, sex):
+    """Reaches to a desk, a shelf, the right, behind, overhead, the mouth and next to the
+    resting hand: the arms stay clear of the body (or press it less than the soft tissue
+    gives), and the shoulder's ball, which overlaps the torso by design, is not reported."""
+    from conftest import clear_scene
+    from ergoreach.addon import workflow
+
+    for name, goal in ORDINARY.items():
+        clear_scene()
+        _, action, pred = bake(scene, goal, sex=sex)
+        assert own_lines(pred) == [], (name, pred.warnings)
+        assert not any(n.startswith("own ") for n in workflow.contacts(action)), name
+
+
+def test_a_reach_to_the_floor_names_the_hand_in_the_thigh_and_the_resting_hand(scene):
+    """To the floor beside the right knee the right hand goes down through the right thigh;
+    the torso bends so far that the resting left hand, sliding down the shin, sinks into the
+    left leg. Each is named, the resting arm's as the add-on's own pose (not the model's)."""
+    _, action, pred = bake(scene, FLOOR)
+    lines = own_lines(pred)
+    thigh = [w for w in lines if " through the right thigh " in w]
+    assert len(thigh) == 1 and "right hand" in thigh[0] and depth_cm(thigh[0]) > 3.0
+    assert "the model has no body" in thigh[0]
+    resting = [w for w in lines if w.startswith("the left hand passes through the left ")]
+    assert resting and all("the resting arm keeps its fingertips on the leg" in w for w in resting)
+
+
+def test_the_check_off_tests_nothing_and_the_core_test_still_speaks(scene):
+    """With the scene check off the skin is not tested against itself either; the model's own
+    test of the torso's core (a cylinder inside the torso) still runs, and on this reach says
+    nothing (the forearm does not reach the core)."""
+    from ergoreach.addon import workflow
+
+    _, action, pred = bake(scene, ACROSS, check_scene=False)
+    assert own_lines(pred) == []
+    assert workflow.contacts(action) == {}
+
+
+def test_the_design_check_reports_the_forearm_in_the_torso(scene):
+    """The Design Check's row says what passes through the torso (the skin's line) and lists
+    the contact among what the body passes through."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
+    rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT")
+    assert rows[0]["through_torso"].startswith("the right forearm passes through the torso")
+    assert "own torso" in rows[0]["collides_with"]
