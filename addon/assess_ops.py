@@ -167,6 +167,11 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
             box.label(text=f"Worst: {s['worst_joint']} ({s['worst_zone']})", icon="ERROR")
         for name, runs in (workflow.contact_runs(current) if current is not None else {}).items():
             box.label(text=f"Passes through {name}: frames {runs}", icon="ERROR")
+        own = (
+            workflow.contact_runs(current, workflow.OWN_CONTACTS_KEY) if current is not None else {}
+        )
+        for name, runs in own.items():
+            box.label(text=f"Arm through its own {name}: frames {runs}", icon="ERROR")
         unchecked = workflow.unchecked_runs(current) if current is not None else ""
         if unchecked:
             box.label(text=f"Scene not checked (the check failed): frames {unchecked}",
@@ -248,6 +253,10 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
             )
             if r["through_torso"]:
                 self.report({"WARNING"}, f"{r['body']}: {r['through_torso']}")
+            others = [p for p in (r["through_body"] or "").split(", ") if p and p != "torso"]
+            if others:
+                self.report({"WARNING"},
+                            f"{r['body']}: an arm passes through its own {', '.join(others)}")  # fmt: skip
             if r["collides_with"]:
                 self.report({"WARNING"}, f"{r['body']}: passes through {r['collides_with']}")
         return {"FINISHED"}

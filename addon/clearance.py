@@ -24,8 +24,8 @@ instances, evaluated with their modifiers; BVH trees, ``mathutils.bvhtree``).
 through the belly, one to the floor the hand through the thigh. The same check tests each arm
 against the body's other parts (torso, head, legs, the other arm; :func:`_own_tests`), each a
 closed piece of the skin, and reports the parts of the arm that lie more than
-:data:`OWN_PRESS_M` inside one (soft tissue gives a little); such contacts are kept as
-:data:`OWN` + the part's name (``'own torso'``).
+:data:`OWN_PRESS_M` inside one (soft tissue gives a little; or a quarter of its thickness
+there, for thin parts), the reaching arm's and the resting arm's apart (:func:`own_label`).
 
 The scene's objects are taken where they stand when the mannequin is where it is in the first
 frame; a mannequin that moves (keyed, driven, constrained, or carried by a parent) is followed,
@@ -89,8 +89,6 @@ OWN_PARTS = {
     "foot.R": "right foot",
     "foot.L": "left foot",
 }
-#: A contact of the body with itself is kept under this prefix and its part's name.
-OWN = "own "
 #: The skin this little inside its own body (m) presses on it rather than passing through:
 #: soft tissue gives (a hand resting on the thigh, a forearm against the belly), where the
 #: scene's objects are taken as hard (:data:`TOUCH_DEPTH_M`).
@@ -108,8 +106,6 @@ class Contact:
     parts: set = field(default_factory=set)
     depth_m: float | None = None
     enclosed_m: float | None = None
-    #: one of the body's own parts (its name after :data:`OWN`), not a scene object
-    own: bool = False
 
 
 @dataclass
@@ -450,13 +446,13 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
 @dataclass
 class _OwnTest:
     """One part of the body the arms are tested against: its name, its vertices and its faces
-    on them (their own indices: its tree is built from its vertices alone), and the tested
-    vertex rows of the skin."""
+    on them (their own indices: its tree is built from its vertices alone), and the skin's
+    vertex rows tested against it, of the reaching arm (False) and of the resting one (True)."""
 
     name: str
     verts: np.ndarray | slice  # a slice when they are consecutive (a view, not a copy)
     faces: list
-    rows: np.ndarray
+    rows: dict
     #: its tree and the vertices it was built on (kept while the part stays where it is: the
     #: seated legs do not move during a reach)
     tree: BVHTree | None = None
@@ -464,10 +460,11 @@ class _OwnTest:
 
 
 def _own_tests(islands: list, bones: np.ndarray, hand: str, polygons: list) -> list[_OwnTest]:
-    """What the arms are tested against on their own body, per part of :data:`OWN_PARTS`. Each arm's forearm and hand against
-    every part but its own arm and hand; its upper arm also but the torso, whose shoulder it
-    turns in (the two overlap there by design). The resting arm is not tested against the
-    reaching one (that contact is the reaching arm's)."""
+    """What the arms are tested against on their own body, per part of :data:`OWN_PARTS`.
+    Each arm's forearm and hand against every part but its own arm and hand; its upper arm
+    also, but not against the torso, whose shoulder it turns in (the two overlap there by
+    design). The resting arm is not tested against the reaching one (that contact is the
+    reaching arm's)."""
     sides = {"RIGHT": (ids.UPPER_ARM, ids.FOREARM, ids.HAND),
              "LEFT": (ids.UPPER_ARM_L, ids.FOREARM_L, ids.HAND_L)}  # fmt: skip
     out = []
@@ -476,20 +473,20 @@ def _own_tests(islands: list, bones: np.ndarray, hand: str, polygons: list) -> l
         name = OWN_PARTS.get(str(values[np.argmax(counts)]))
         if name is None:
             continue
-        rows = []
+        rows = {}
         for side, (upper, fore, own_hand) in sides.items():
             if name in (OWN_PARTS[upper], OWN_PARTS[own_hand]):
                 continue  # its own arm
             if side != hand and name.endswith((" arm", " hand")):
                 continue  # the reaching arm's contact
             moving = (fore, own_hand) if name == "torso" else (upper, fore, own_hand)
-            rows.append(np.flatnonzero(np.isin(bones, moving)))
+            rows[side != hand] = np.flatnonzero(np.isin(bones, moving))
         if rows:
             at = dict(zip(verts.tolist(), range(len(verts))))
             faces = [[at[v] for v in polygons[i]] for i in polys]
             run = len(verts) and verts[-1] - verts[0] == len(verts) - 1
             span = slice(int(verts[0]), int(verts[-1]) + 1) if run else verts
-            out.append(_OwnTest(name, span, faces, np.concatenate(rows)))
+            out.append(_OwnTest(name, span, faces, rows))
     return out
 
 
@@ -503,36 +500,37 @@ def _test_own(
     arms: np.ndarray | None = None,
 ) -> dict:
     """This frame's contacts of the arms with their own body (:func:`_own_tests`; the skin's
-    vertices ``co`` and their bones): part name -> (the body parts that pass through it, how
-    deep in m). The reaching hand's vertices ``hand_v`` are not tested against the parts
-    named in ``spared``; ``arms`` all the tests' rows (their union), if known."""
+    vertices ``co`` and their bones): ``(part name, resting arm)`` -> (the body parts that
+    pass through it, how deep in m). The reaching hand's vertices ``hand_v`` are not tested
+    against the parts named in ``spared``; ``arms`` all the tests' rows, if known."""
     hits: dict = {}
     if not tests:
         return hits
     if arms is None:
-        arms = np.unique(np.concatenate([t.rows for t in tests]))
+        arms = np.unique(np.concatenate([r for t in tests for r in t.rows.values()]))
     reach_lo, reach_hi = co[arms].min(axis=0), co[arms].max(axis=0)
     for test in tests:
-        name, rows = test.name, test.rows
         points = co[test.verts]
         lo, hi = points.min(axis=0), points.max(axis=0)
         if np.any(lo > reach_hi) or np.any(hi < reach_lo):
             continue  # no arm near this part
-        if name in spared:
-            rows = rows[~hand_v[rows]]
-        rows = rows[np.all((co[rows] >= lo) & (co[rows] <= hi), axis=1)]
-        if not len(rows):
-            continue
-        if test.built_on is None or not np.array_equal(points, test.built_on):
-            test.tree, test.built_on = BVHTree.FromPolygons(points.tolist(), test.faces), points
-        assert test.tree is not None
-        depth, thick = _inside(co[rows], test.tree)
-        depth, thick = depth * metres, thick * metres
-        deep = (depth > 0.0) & (depth >= np.minimum(OWN_PRESS_M, 0.25 * thick))
-        if deep.any():
-            parts, was = hits.get(name, (set(), 0.0))
-            parts |= {str(b) for b in bones[rows[deep]] if b in PARTS}
-            hits[name] = (parts, max(was, float(depth[deep].max())))
+        for resting, rows in test.rows.items():
+            if test.name in spared:
+                rows = rows[~hand_v[rows]]
+            rows = rows[np.all((co[rows] >= lo) & (co[rows] <= hi), axis=1)]
+            if not len(rows):
+                continue
+            if test.built_on is None or not np.array_equal(points, test.built_on):
+                test.tree = BVHTree.FromPolygons(points.tolist(), test.faces)
+                test.built_on = points
+            assert test.tree is not None
+            depth, thick = _inside(co[rows], test.tree)
+            depth, thick = depth * metres, thick * metres
+            deep = (depth > 0.0) & (depth >= np.minimum(OWN_PRESS_M, 0.25 * thick))
+            if deep.any():
+                parts, was = hits.get((test.name, resting), (set(), 0.0))
+                parts |= {str(b) for b in bones[rows[deep]] if b in PARTS}
+                hits[(test.name, resting)] = (parts, max(was, float(depth[deep].max())))
     return hits
 
 
@@ -571,7 +569,8 @@ def scene_contacts(
     exclude=(),
     leaving=None,
     still: bool = False,
-    own: bool = True,
+    own: dict | None = None,
+    objects: bool = True,
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
@@ -583,10 +582,11 @@ def scene_contacts(
     scene as it stands, in one frame (``count`` 1) without setting it: animation is not applied
     again, so what was moved and not keyed stays where it is.
 
-    ``own`` also tests the arms against their own body (:func:`_own_tests`; the model has no
-    body, so a reach across the lap can take the forearm through the belly): such a contact
-    is kept as :data:`OWN` + the part's name (``'own torso'``), with ``Contact.own`` set. The
-    reaching hand is spared as it is for the scene's objects."""
+    ``own``, a dict, also tests the arms against their own body (:func:`_own_tests`; the model
+    has no body, so a reach across the lap can take the forearm through the belly) and is
+    filled with those contacts: ``(part name, whether of the resting arm)`` -> Contact (the
+    reaching hand spared as for the scene's objects). ``objects=False`` tests no scene
+    object (only the body, with ``own``)."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -624,8 +624,10 @@ def scene_contacts(
         hide_modifiers()
         to_world = np.array(body.matrix_world)
         metres = _metres(to_world, scene)
-        things = _obstacles_at(context, mannequin, to_world, stature * units, exclude)
-        if not things and not own and not _moves(mannequin):
+        things = (
+            _obstacles_at(context, mannequin, to_world, stature * units, exclude) if objects else []
+        )
+        if not things and own is None and not _moves(mannequin):
             return found  # nothing near, and nothing will come near
         bones = _dominant_bones(body)
         polygons = [tuple(p.vertices) for p in body.data.polygons]
@@ -635,9 +637,11 @@ def scene_contacts(
         seated_p = np.array([seated_v[list(p)].any() for p in polygons])
         hand_p = np.array([hand_v[list(p)].any() for p in polygons])
         islands = _islands(body, polygons)
-        own_tests = _own_tests(islands, bones, hand, polygons) if own else []
-        arm_rows = np.unique(np.concatenate([t.rows for t in own_tests])) if own_tests else None
-        started_in: set = set()  # the objects (and own parts) the reaching hand is in at first
+        own_tests = _own_tests(islands, bones, hand, polygons) if own is not None else []
+        arm_rows = np.unique(np.concatenate([r for t in own_tests for r in t.rows.values()])
+                             ) if own_tests else None  # fmt: skip
+        started_in: set = set()  # the objects the reaching hand is in at the first frame
+        own_start: set = set()  # and the parts of its own body
         for k in range(count):
             if k and not still:
                 scene.frame_set(start + k)
@@ -646,7 +650,8 @@ def scene_contacts(
             m = np.array(body.matrix_world)
             if not np.allclose(m, to_world):  # the mannequin moved: the scene in its new frame
                 to_world, metres = m, _metres(m, scene)
-                things = _obstacles_at(context, mannequin, m, stature * units, exclude)
+                if objects:
+                    things = _obstacles_at(context, mannequin, m, stature * units, exclude)
             if things or own_tests:
                 co = _vertices(body.evaluated_get(depsgraph))
                 if len(co) != len(bones):
@@ -678,18 +683,16 @@ def scene_contacts(
                         hit.depth_m = max(hit.depth_m or 0.0, depth)
                     if enclosed:
                         hit.enclosed_m = max(hit.enclosed_m or 0.0, enclosed)
-                if own_tests:
+                if own is not None and own_tests:
                     if k == 0:
                         hits = _test_own(co, bones, own_tests, metres, hand_v, (), arm_rows)
-                        started_in |= {OWN + n for n, (ps, _) in hits.items() if hand_bone in ps}
+                        own_start |= {n for (n, _), (ps, _) in hits.items() if hand_bone in ps}
                     # the parts the reaching hand is not tested against in this frame
-                    spared = {t.name for t in own_tests if touching[k] or (
-                        leaving[k] and OWN + t.name in started_in)}  # fmt: skip
+                    spared = {t.name for t in own_tests
+                              if touching[k] or (leaving[k] and t.name in own_start)}  # fmt: skip
                     hits = _test_own(co, bones, own_tests, metres, hand_v, spared, arm_rows)
-                    for name, (parts, depth) in hits.items():
-                        hit = found.setdefault(
-                            OWN + name, Contact(np.zeros(count, dtype=bool), own=True)
-                        )
+                    for key, (parts, depth) in hits.items():
+                        hit = own.setdefault(key, Contact(np.zeros(count, dtype=bool)))
                         hit.frames[k] = True
                         hit.parts |= parts
                         hit.depth_m = max(hit.depth_m or 0.0, depth)
@@ -743,23 +746,28 @@ def part_names(contact: Contact) -> list[str]:
     return [PARTS[b] for b in sorted(contact.parts, key=order.index)]
 
 
-def describe(found: dict[str, Contact], first_frame: int, hand: str = "RIGHT") -> list[str]:
-    """A warning line per object of :func:`scene_contacts` (``core.assess.describe_contact``)
-    and per part of the body's own (``describe_own_contact``; ``hand`` reached)."""
-    from ..core.assess import describe_contact, describe_own_contact
+def describe(found: dict[str, Contact], first_frame: int) -> list[str]:
+    """A warning line per object of :func:`scene_contacts` (``core.assess.describe_contact``)."""
+    from ..core.assess import describe_contact
 
-    resting = {ids.UPPER_ARM_L, ids.FOREARM_L, ids.HAND_L} if hand == "RIGHT" else {
-        ids.UPPER_ARM, ids.FOREARM, ids.HAND}  # fmt: skip
     return [
-        describe_own_contact(
-            name.removeprefix(OWN),
-            part_names(c),
-            c.frames,
-            c.depth_m or 0.0,
-            first_frame,
-            resting=c.parts <= resting,
-        )
-        if c.own
-        else describe_contact(name, part_names(c), c.frames, c.depth_m, first_frame, c.enclosed_m)
+        describe_contact(name, part_names(c), c.frames, c.depth_m, first_frame, c.enclosed_m)
         for name, c in found.items()
+    ]
+
+
+def own_label(key: tuple[str, bool]) -> str:
+    """How an own contact of :func:`scene_contacts` is named: ``"torso"``, ``"left thigh
+    (resting arm)"``."""
+    part, resting = key
+    return f"{part} (resting arm)" if resting else part
+
+
+def describe_own(own: dict, first_frame: int) -> list[str]:
+    """A warning line per own contact of :func:`scene_contacts` (``describe_own_contact``)."""
+    from ..core.assess import describe_own_contact
+
+    return [
+        describe_own_contact(part, part_names(c), c.frames, c.depth_m or 0.0, first_frame, resting)
+        for (part, resting), c in own.items()
     ]

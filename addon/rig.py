@@ -219,16 +219,16 @@ def _lock(pb, free_euler=(), axis_angle=False, mode="ZXY") -> None:
     pb.lock_rotation_w = True
 
 
-def rest_angles(
-    linkage: Linkage, stature: float, seat_height: float, torso=None, limits=None
-) -> np.ndarray:
-    """Angles (T, 7) of a resting arm (its own model's signs) while the torso takes ``torso``
-    (T, 2) (theta1, theta2 in that arm's frame; default upright): fingertips on the thigh,
-    sliding toward the knee and down the shin as the torso leans forward."""
-    from ..core.rest_arm import resting_arm, resting_points
-    from ..core.rom import default_rom
+#: Over the knee the resting fingertips' track rounds the kneecap: up by this share of stature
+#: (and forward by half of it), then down the shin as far in front of it. The hand is rigid
+#: with the forearm, so with the fingertips on the shin and the wrist behind the knee its palm
+#: went through the knee (4.9 cm into the thigh on a reach to the floor).
+KNEE_ROUND = 0.02
 
-    t = np.zeros((1, 2)) if torso is None else np.asarray(torso, dtype=float)
+
+def rest_track(linkage: Linkage, stature: float, seat_height: float) -> np.ndarray:
+    """The resting fingertips' track (4, 3), a right arm's model frame: the rest point on the
+    thigh, above the knee, over the kneecap (:data:`KNEE_ROUND`) and down the shin."""
     h, bones = _layout(linkage, stature, seat_height)
     hip, knee, ankle = convert.armature_to_model(
         np.array([bones["thigh.R"][0], bones["thigh.R"][1], bones["shin.R"][1]]), h
@@ -238,8 +238,24 @@ def rest_angles(
     front = np.array([0.0, -shin[2], shin[1]])  # the shin's front, perpendicular to it
     x = REST_ON_THIGH[0] * stature
     knee_top = np.array([x, knee[1], knee[2] + lift])
-    down_shin = np.array([x, *(ankle[1:] + lift * front[1:])])
-    points = resting_points(linkage, t, rest_point(stature), knee_top, down_shin)
+    e = KNEE_ROUND * stature
+    over = knee_top + np.array([0.0, 0.5 * e, e])
+    down_shin = np.array([x, *(ankle[1:] + (lift + e) * front[1:])])
+    return np.array([rest_point(stature), knee_top, over, down_shin])
+
+
+def rest_angles(
+    linkage: Linkage, stature: float, seat_height: float, torso=None, limits=None
+) -> np.ndarray:
+    """Angles (T, 7) of a resting arm (its own model's signs) while the torso takes ``torso``
+    (T, 2) (theta1, theta2 in that arm's frame; default upright): fingertips on the thigh,
+    sliding toward the knee, over it and down the shin as the torso leans forward
+    (:func:`rest_track`)."""
+    from ..core.rest_arm import resting_arm, resting_points
+    from ..core.rom import default_rom
+
+    t = np.zeros((1, 2)) if torso is None else np.asarray(torso, dtype=float)
+    points = resting_points(linkage, t, *rest_track(linkage, stature, seat_height))
     return resting_arm(linkage, t, points, limits or default_rom())
 
 

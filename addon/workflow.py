@@ -512,6 +512,8 @@ class BakeOptions:
     hand: str = "RIGHT"
     gaze: bool = True
     check_scene: bool = True
+    #: test the arms against their own body (None: when the scene is checked)
+    check_body: bool | None = None
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -660,11 +662,18 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         "path": [float(v) for v in np.asarray(seen, dtype=float).ravel()],
     }
     found: dict | None = {}
-    if opts.check_scene:
-        pred, found = _with_contact_warnings(context, obj, opts, pred, hand, start, size)
-    if found is None or clearance.OWN + "torso" not in found:  # else the skin's check says it
+    own: dict | None = {}
+    body_too = opts.check_scene if opts.check_body is None else bool(opts.check_body)
+    if opts.check_scene or body_too:
+        pred, found, own = _with_contact_warnings(
+            context, obj, opts, pred, hand, start, size, body_too
+        )
+    if own is None or ("torso", False) not in own:  # else the skin's check says it
         pred = dataclass_replace(pred, warnings=tuple(pred.warnings) + intrusion)
     _keep_contacts(action, start, len(pred.theta), found)
+    _keep_contacts(action, start, len(pred.theta),
+                   None if own is None else {clearance.own_label(k): c for k, c in own.items()},
+                   OWN_CONTACTS_KEY)  # fmt: skip
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
@@ -681,10 +690,11 @@ def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tu
     return tuple(describe_intrusion(depth, start, hand.lower()))
 
 
-def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, size):
-    """``(pred with a warning per object of the scene the baked body passes through, those
-    contacts)`` (:func:`clearance.scene_contacts`); ``(pred with a warning, None)`` when the
-    check failed."""
+def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, size, body):
+    """``(pred with a warning per object of the scene the baked body passes through and, with
+    ``body``, per part of its own body an arm passes through, the scene's contacts, the
+    body's)`` (:func:`clearance.scene_contacts`; no scene object tested without
+    ``opts.check_scene``); ``(pred with a warning, None, None)`` when the check failed."""
     import dataclasses
 
     aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
@@ -692,14 +702,14 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach
     leaving = np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
     try:
-        found = clearance.scene_contacts(
-            context, obj, start, len(pred.theta), hand, touching, (aim,), leaving
-        )
+        own: dict | None = {} if body else None
+        found = clearance.scene_contacts(context, obj, start, len(pred.theta), hand, touching,
+                                         (aim,), leaving, own=own, objects=opts.check_scene)  # fmt: skip
     except Exception as err:  # the reach is baked: a failed check must not undo it
         line = f"{CHECK_FAILED} ({type(err).__name__}: {err}); the reach is baked unchecked"
-        return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None
-    lines = clearance.describe(found, start, hand)
-    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found
+        return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None, None
+    lines = clearance.describe(found, start) + clearance.describe_own(own or {}, start)
+    return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found, own
 
 
 def standing_in(context, mannequin) -> list[str]:
@@ -711,7 +721,7 @@ def standing_in(context, mannequin) -> list[str]:
     here = context.scene.frame_current
     try:
         found = clearance.scene_contacts(
-            context, mannequin, here, 1, "RIGHT", np.zeros(1, bool), still=True, own=False
+            context, mannequin, here, 1, "RIGHT", np.zeros(1, bool), still=True
         )
     except Exception:  # a hint, not a check: adding the mannequin must not fail for it
         return []
@@ -724,31 +734,44 @@ def standing_in(context, mannequin) -> list[str]:
     ]
 
 
-def _keep_contacts(action, start: int, count: int, found: dict | None) -> None:
-    """The action's contacts (:data:`CONTACTS_KEY`: a list of ``{"name", "frames"}``, as object
+def _keep_contacts(
+    action, start: int, count: int, found: dict | None, key: str | None = None
+) -> None:
+    """The action's contacts (``key``, :data:`CONTACTS_KEY` for the scene's objects or
+    :data:`OWN_CONTACTS_KEY` for the body's parts: a list of ``{"name", "frames"}``, as object
     names may be longer than a property's key) with the baked frames ``start`` .. ``start +
     count - 1`` replaced by ``found`` (none when the check was off; None when it failed: the
     frames are then kept as not checked, :data:`UNCHECKED_KEY`): those of the action's other
     frames (earlier reaches appended to) are kept."""
+    key = key or CONTACTS_KEY
     baked = range(start, start + count)
-    frames = {name: {f for f in fs if f not in baked} for name, fs in contacts(action).items()}
+    kept = contacts(action, key)
+    frames = {name: {f for f in fs if f not in baked} for name, fs in kept.items()}
     for name, c in (found or {}).items():
         frames.setdefault(name, set()).update(int(start + f) for f in np.flatnonzero(c.frames))
-    action[CONTACTS_KEY] = [{"name": n, "frames": sorted(fs)} for n, fs in frames.items() if fs]
+    action[key] = [{"name": n, "frames": sorted(fs)} for n, fs in frames.items() if fs]
     # the frames of a check that failed (None), which the panel lists as not checked
     unchecked = {int(f) for f in action.get(UNCHECKED_KEY, []) if int(f) not in baked}
     action[UNCHECKED_KEY] = sorted(unchecked | (set(baked) if found is None else set()))
 
 
-def contacts(action) -> dict[str, list[int]]:
-    """The action's contacts: object name -> the frames the body passes through it."""
-    stored = action.get(CONTACTS_KEY, [])
+def contacts(action, key: str | None = None) -> dict[str, list[int]]:
+    """The action's contacts: object name -> the frames the body passes through it (``key``
+    :data:`OWN_CONTACTS_KEY`: those of :func:`own_contacts`)."""
+    stored = action.get(key or CONTACTS_KEY, [])
     return {str(item["name"]): [int(f) for f in item["frames"]] for item in stored}
 
 
-def contact_runs(action) -> dict[str, str]:
-    """The action's contacts as frame runs (``{"Desk": "17-26"}``)."""
-    return {name: _runs(frames) for name, frames in contacts(action).items() if frames}
+def own_contacts(action) -> dict[str, list[int]]:
+    """The parts of the body an arm of the action passes through (``"torso"``, ``"left thigh
+    (resting arm)"``: :func:`clearance.own_label`) -> the frames."""
+    return contacts(action, OWN_CONTACTS_KEY)
+
+
+def contact_runs(action, key: str | None = None) -> dict[str, str]:
+    """The action's contacts as frame runs (``{"Desk": "17-26"}``; ``key`` as in
+    :func:`contacts`)."""
+    return {name: _runs(frames) for name, frames in contacts(action, key).items() if frames}
 
 
 def unchecked_runs(action) -> str:
@@ -940,6 +963,8 @@ def saved_strategy(name: str):
 ASSESSMENT_KEY = "ergoreach_assessment"
 #: Where a bake keeps the scene's objects its body passes through (see :func:`contacts`).
 CONTACTS_KEY = "ergoreach_contacts"
+#: Where a bake keeps the parts of its own body an arm passes through (see :func:`own_contacts`).
+OWN_CONTACTS_KEY = "ergoreach_own_contacts"
 #: How a bake's warning starts when its scene check failed.
 CHECK_FAILED = "the scene check failed"
 #: The frames of an action whose scene check failed.
@@ -1033,11 +1058,13 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     with a copy of the target each (``'SIDE_BY_SIDE'``, to look at). ``bake`` are Bake Reach
     options (a target out of reach is stopped short of, and said). Returns one row per body:
     ``{"body", "mannequin", "stature_m", "reached", "missing_mm", "rula_max",
-    "action_level_max", "worst_joint", "through_torso", "collides_with"}`` (``through_torso``:
-    the bake's warning that the arm passes through the torso, or ``""``; ``collides_with``: the
-    scene's objects the body passes through, comma-separated, or ``""``; see
-    :mod:`.clearance`; None for a body moved side by side, away from the furniture, which is
-    not checked, or when the check failed). On any failure every mannequin made is removed."""
+    "action_level_max", "worst_joint", "through_torso", "through_body", "collides_with"}``
+    (``through_torso``: the bake's warning that an arm passes through the torso, or ``""``;
+    ``through_body``: the parts of its own body its arms pass through (:func:`own_contacts`),
+    comma-separated, or ``""``, None when the check failed; ``collides_with``: the scene's
+    objects the body passes through, comma-separated, or ``""``; see :mod:`.clearance`; None
+    for a body moved side by side, away from the furniture, which is not checked against it,
+    or when the check failed). On any failure every mannequin made is removed."""
     from ..core.assess import INTRUSION
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
@@ -1086,12 +1113,15 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 copy.location = tuple(np.array(goal.matrix_world.translation) + shift)
                 aim = copy.name
             context.view_layer.update()
-            # a body moved away from the furniture (side by side) is not checked against it
+            # a body moved away from the furniture (side by side) is not checked against it,
+            # only against itself
             moved = bool(np.any(shift))
+            away = {"check_scene": False, "check_body": bake.get("check_scene", True)}
             action, pred, _ = bake_reach(context, obj.name, source="TARGET", target=aim,
                                          **{"allow_clamp": True, **bake,
-                                            **({"check_scene": False} if moved else {})})  # fmt: skip
+                                            **(away if moved else {})})  # fmt: skip
             created.append(action)
+            failed = any(CHECK_FAILED in w for w in pred.warnings)
             summary = dict(action.get(ASSESSMENT_KEY, {}))
             rows.append({
                 "body": label, "mannequin": obj.name, "stature_m": stature,
@@ -1101,7 +1131,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
                 "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
-                "collides_with": (None if moved or any(CHECK_FAILED in w for w in pred.warnings)
+                "through_body": (None if failed else ", ".join(sorted(own_contacts(action)))),
+                "collides_with": (None if moved or failed
                                   else ", ".join(sorted(contacts(action)))),
             })  # fmt: skip
     except Exception:

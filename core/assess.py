@@ -306,8 +306,8 @@ def describe_own_contact(
     )
     if resting:
         return (
-            f"{head}): the resting arm keeps its fingertips on the leg as the torso leans and "
-            "does not see the leg itself; key that arm by hand where it shows"
+            f"{head}): the resting arm is the add-on's pose (its fingertips kept on the leg as "
+            "the torso moves), which does not see the body; key that arm by hand where it shows"
         )
     return (
         f"{head}; the model has no body to keep the arm out): move the target or the start, or "

@@ -73,29 +73,28 @@ def resting_arm(
 
 
 def resting_points(
-    linkage: Linkage, torso: ArrayLike, point: ArrayLike, knee: ArrayLike, ankle: ArrayLike
+    linkage: Linkage, torso: ArrayLike, point: ArrayLike, *track: ArrayLike
 ) -> NDArray[np.float64]:
     """Where the resting fingertips lie (T, 3) as the torso takes ``torso`` (T, 2): on
-    ``point`` upright, slid forward by :data:`SLIDE_SHARE` of the shoulder's forward travel,
-    along the thigh's top
-    to above the ``knee`` and then down the shin toward the ``ankle`` (points on the leg's
-    front surface, this arm's model frame), as a hand on the thigh slides when one leans
-    forward."""
+    ``point`` upright, slid forward by :data:`SLIDE_SHARE` of the shoulder's forward travel
+    along the polyline from ``point`` through the points of ``track`` (this arm's model
+    frame: along the thigh's top to above the knee, over the knee and then down the shin
+    toward the ankle), as a hand on the thigh slides when one leans forward; no farther than
+    its last point."""
     tor = np.atleast_2d(np.asarray(torso, dtype=float))
     posture = np.zeros((len(tor), 7))
     posture[:, :2] = tor
     shoulder_y = forward_kinematics(linkage, posture)[:, 2, 1]
     ahead = SLIDE_SHARE * np.maximum(shoulder_y - forward_kinematics(linkage, np.zeros(7))[2, 1], 0)
-    p, k, a = (np.asarray(v, dtype=float) for v in (point, knee, ankle))
-    thigh = float(np.linalg.norm(k - p))
-    shin = float(np.linalg.norm(a - k))
-    on_thigh = np.minimum(ahead, thigh)
-    down = np.minimum(ahead - on_thigh, shin)
-    return (
-        p
-        + on_thigh[:, None] * (k - p) / max(thigh, 1e-9)
-        + down[:, None] * (a - k) / max(shin, 1e-9)
-    )
+    corners = np.array([point, *track], dtype=float)
+    out = np.broadcast_to(corners[0], (len(tor), 3)).copy()
+    left = ahead.copy()
+    for a, b in zip(corners[:-1], corners[1:]):
+        span = float(np.linalg.norm(b - a))
+        go = np.minimum(left, span)
+        out += go[:, None] * (b - a) / max(span, 1e-9)
+        left -= go
+    return out
 
 
 def gaze_angles(

@@ -105,18 +105,12 @@ def test_a_left_hand_reach_is_assessed_and_reported_as_the_left_arm(scene):
 
 
 def leg_line(obj, side):
-    """The resting hand's track in the model frame: the rest point, the top of the knee and a
-    point down the shin (core.rest_arm.resting_points' corners), for arm ``side``."""
+    """The resting hand's track in the model frame (rig.rest_track: the rest point, above the
+    knee, over the kneecap and down the shin), for arm ``side``."""
     from ergoreach.addon import convert, rig
 
     p = obj.ergoreach
-    h, bones = rig._layout(workflow_linkage(obj), p.stature, p.seat_height)
-    hip, knee, ankle = convert.armature_to_model(
-        np.array([bones["thigh.R"][0], bones["thigh.R"][1], bones["shin.R"][1]]), h
-    )
-    rest = rig.rest_point(p.stature)
-    lift = rest[2] - hip[2]
-    corners = [rest, np.array([rest[0], knee[1], knee[2] + lift]), np.array([rest[0], *ankle[1:]])]
+    corners = rig.rest_track(workflow_linkage(obj), p.stature, p.seat_height)
     return [c if side == "R" else convert.mirror_points(c) for c in corners]
 
 

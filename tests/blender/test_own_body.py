@@ -40,7 +40,15 @@ def bake(scene, goal, hand="RIGHT", sex="MALE", **options):
 
 
 def own_lines(pred):
-    return [w for w in pred.warnings if "inside it" in w and "scene's" not in w]
+    """The bake's lines about its own body (the skin's check; not the torso core's line)."""
+    return [w for w in pred.warnings
+            if "inside it" in w and "scene's" not in w and " arm passes " not in w]  # fmt: skip
+
+
+def no_failed_check(pred):
+    from ergoreach.addon.workflow import CHECK_FAILED
+
+    assert not [w for w in pred.warnings if CHECK_FAILED in w], pred.warnings
 
 
 def depth_cm(line):
@@ -82,9 +90,9 @@ def deepest_by_parity(obj, frame, moving, part_bones):
 def test_a_reach_across_the_lap_says_the_forearm_passes_through_the_torso(scene, hand):
     """From the thigh to far left at chest height the straight path sweeps the right forearm
     through the belly (5 cm deep mid-reach). The bake names the forearm, the torso, the frames
-    and the depth; the action keeps them as 'own torso'; the model's own coarser test of the
-    torso's core says nothing more (one line); a ray-parity count of the skin agrees on the
-    depth. The left hand's mirrored reach says the same of the left forearm."""
+    and the depth; the action keeps them (own_contacts 'torso'); the model's own coarser test
+    of the torso's core says nothing more (one line); a ray-parity count of the skin agrees on
+    the depth. The left hand's mirrored reach says the same of the left forearm."""
     from ergoreach.addon import ids, workflow
     from ergoreach.core.assess import INTRUSION
 
@@ -97,9 +105,10 @@ def test_a_reach_across_the_lap_says_the_forearm_passes_through_the_torso(scene,
     assert "the model has no body to keep the arm out" in line and "Source: Curve" in line
     assert 3.0 <= depth_cm(line) <= 8.0
     assert [w for w in pred.warnings if INTRUSION in w] == [line]
-    frames = workflow.contacts(action)["own torso"]
+    assert workflow.contacts(action) == {}  # no scene object
+    frames = workflow.own_contacts(action)["torso"]
     assert frames and frames[0] > 1 and frames[-1] < len(pred.theta)  # mid-reach
-    assert workflow.contact_runs(action)["own torso"] in line
+    assert workflow.contact_runs(action, workflow.OWN_CONTACTS_KEY)["torso"] in line
     forearm = ids.FOREARM if hand == "RIGHT" else ids.FOREARM_L
     deepest = max(frames, key=lambda f: deepest_by_parity(obj, f, [forearm], ["pelvis", "spine"]))
     exact = deepest_by_parity(obj, deepest, [forearm], ["pelvis", "spine"])
@@ -120,43 +129,107 @@ def test_ordinary_reaches_do_not_touch_the_body(scene, sex):
     for name, goal in ORDINARY.items():
         clear_scene()
         _, action, pred = bake(scene, goal, sex=sex)
+        no_failed_check(pred)
         assert own_lines(pred) == [], (name, pred.warnings)
-        assert not any(n.startswith("own ") for n in workflow.contacts(action)), name
+        assert workflow.own_contacts(action) == {}, name
 
 
-def test_a_reach_to_the_floor_names_the_hand_in_the_thigh_and_the_resting_hand(scene):
-    """To the floor beside the right knee the right hand goes down through the right thigh;
-    the torso bends so far that the resting left hand, sliding down the shin, sinks into the
-    left leg. Each is named, the resting arm's as the add-on's own pose (not the model's)."""
+def test_a_reach_to_the_floor_names_the_hand_in_the_thigh_and_the_resting_hand_stays_out(scene):
+    """To the floor beside the right knee the right hand goes down through the right thigh:
+    named, with the model's advice. The torso bends so far that the resting left hand slides
+    over the knee and down the shin; its track rounds the kneecap (rig.KNEE_ROUND), so it stays
+    out of the leg (before, 4.9 cm into the thigh and 3.3 cm into the shin). The resting
+    forearm, folded against the belly at the deepest bend, is said to lie 1.6 cm in (just
+    over the soft tissue's 1.5 cm), as the add-on's pose."""
+    from ergoreach.addon import workflow
+
     _, action, pred = bake(scene, FLOOR)
+    no_failed_check(pred)
     lines = own_lines(pred)
     thigh = [w for w in lines if " through the right thigh " in w]
     assert len(thigh) == 1 and "right hand" in thigh[0] and depth_cm(thigh[0]) > 3.0
     assert "the model has no body" in thigh[0]
-    resting = [w for w in lines if w.startswith("the left hand passes through the left ")]
-    assert resting and all("the resting arm keeps its fingertips on the leg" in w for w in resting)
+    assert "right thigh" in workflow.own_contacts(action)
+    resting = [k for k in workflow.own_contacts(action) if "resting" in k]
+    assert resting in ([], ["torso (resting arm)"]), pred.warnings
+    for line in [w for w in lines if "the resting arm is the add-on's pose" in w]:
+        assert line.startswith("the left forearm passes through the torso ")
+        assert depth_cm(line) < 2.0
 
 
-def test_the_check_off_tests_nothing_and_the_core_test_still_speaks(scene):
-    """With the scene check off the skin is not tested against itself either; the model's own
-    test of the torso's core (a cylinder inside the torso) still runs, and on this reach says
-    nothing (the forearm does not reach the core)."""
-    from ergoreach.addon import workflow
+def test_a_hand_that_ends_in_and_leaves_its_own_thigh_is_not_reported(scene):
+    """A target on the lap, inside the left thigh: the right hand ends 4.5 cm inside it, which
+    is not reported (it touches what it reaches, as for the scene's objects); the next reach,
+    from there to the desk, leaves it, which is not reported either. A ray-parity count shows
+    the hand really is inside at that frame."""
+    from ergoreach.addon import convert, ids, workflow
 
-    _, action, pred = bake(scene, ACROSS, check_scene=False)
-    assert own_lines(pred) == []
-    assert workflow.contacts(action) == {}
+    obj, action, pred = bake(scene, (-0.12, 0.36, -0.06))
+    end = len(pred.theta)
+    assert deepest_by_parity(obj, end, [ids.HAND], ["thigh.L"]) > 0.03
+    assert not [k for k in workflow.own_contacts(action) if "thigh" in k], pred.warnings
+    add_target(scene, "Desk", tuple(convert.model_to_world(obj, ORDINARY["desk"])))
+    scene.frame_set(end)
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Desk", hand="RIGHT")
+    no_failed_check(pred)
+    assert deepest_by_parity(obj, end, [ids.HAND], ["thigh.L"]) > 0.03  # it starts inside
+    assert not [k for k in workflow.own_contacts(action) if "thigh" in k], pred.warnings
 
 
-def test_the_design_check_reports_the_forearm_in_the_torso(scene):
-    """The Design Check's row says what passes through the torso (the skin's line) and lists
-    the contact among what the body passes through."""
+def test_a_scene_object_named_like_a_part_of_the_body_stays_apart(scene):
+    """An object called 'torso' (and one 'own torso') where the hand passes: each is reported
+    as the scene's, and the forearm's pass through the body's own torso as well."""
+    from ergoreach.addon import convert, workflow
+    from test_clearance import add_box
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
+    start = np.array([0.17, 0.31, -0.03])  # about where the resting hand's palm is
+    for name, share in (("torso", 0.3), ("own torso", 0.45)):  # along the straight path
+        at = start + share * (np.array(ACROSS) - start)
+        add_box(scene, name, (0.06, 0.06, 0.06), tuple(convert.model_to_world(obj, at)))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
+    assert sorted(workflow.contacts(action)) == ["own torso", "torso"]
+    assert len([w for w in pred.warnings if "the scene's 'torso'" in w]) == 1
+    assert len([w for w in pred.warnings if "the scene's 'own torso'" in w]) == 1
+    assert "torso" in workflow.own_contacts(action)
+    assert len([w for w in own_lines(pred) if w.startswith("the right forearm passes")]) == 1
+
+
+def test_the_check_off_tests_nothing_and_the_body_alone_can_be_asked(scene):
+    """With the scene check off the skin is not tested against itself either (and the
+    model's test of the torso's core says nothing on this reach: the forearm stays outside
+    the core); ``check_body=True`` tests the body alone, as for the Design Check's bodies
+    side by side, with no scene object."""
+    from ergoreach.addon import convert, workflow
+    from test_clearance import add_box
+
+    obj, action, pred = bake(scene, ACROSS, check_scene=False)
+    assert own_lines(pred) == [] and [w for w in pred.warnings if "torso" in w] == []
+    assert workflow.own_contacts(action) == {} and workflow.contacts(action) == {}
+    add_box(scene, "Box", (0.06, 0.06, 0.06),
+            tuple(convert.model_to_world(obj, (-0.30, 0.30, 0.35))))  # fmt: skip
+    scene.frame_set(1)
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT",
+                                          check_scene=False, check_body=True, replace=True)  # fmt: skip
+    assert list(workflow.own_contacts(action)) == ["torso"] and workflow.contacts(action) == {}
+
+
+@pytest.mark.parametrize("layout", ["OVERLAID", "SIDE_BY_SIDE"])
+def test_the_design_check_reports_the_forearm_in_the_torso(scene, layout):
+    """The Design Check's row says what passes through the torso (the skin's line) and which
+    parts of its own body its arms pass through, for bodies overlaid and side by side; the
+    scene's objects are listed apart."""
     from ergoreach.addon import convert, workflow
 
     scene.render.fps = 25
     bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
     obj = bpy.context.object
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
-    rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT")
-    assert rows[0]["through_torso"].startswith("the right forearm passes through the torso")
-    assert "own torso" in rows[0]["collides_with"]
+    rows = workflow.design_check(bpy.context, "Goal", "F5,M50", hand="RIGHT", layout=layout)
+    m50 = rows[1]
+    assert m50["through_torso"].startswith("the right forearm passes through the torso")
+    assert m50["through_body"] == "torso"
+    assert m50["collides_with"] == ("" if layout == "OVERLAID" else None)

@@ -479,7 +479,7 @@ def test_the_line_for_an_arm_in_its_own_body():
     two = describe_own_contact("left thigh", ["right hand", "left hand"], mask[:2], 0.03)
     assert two.startswith("the right hand and left hand pass through the left thigh in frame 2 ")
     rest = describe_own_contact("left shin", ["left hand"], mask, 0.033, resting=True)
-    assert "the resting arm keeps its fingertips on the leg" in rest
+    assert "the resting arm is the add-on's pose" in rest
     assert "Source: Curve" not in rest and "the model has no body" not in rest
     # the model's own test of the torso's core still says 'the ... arm passes through the torso'
     core = describe_intrusion(np.array([0.0, 0.01, 0.0]), 1, "left")

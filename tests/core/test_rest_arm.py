@@ -135,3 +135,28 @@ def test_the_resting_point_slides_along_the_leg_as_the_torso_leans_forward():
     # leaning back does not move it
     back = resting_points(L, np.radians([[10.0, 0.0]]), THIGH_POINT, knee, ankle)
     np.testing.assert_allclose(back[0], THIGH_POINT, atol=1e-12)
+
+
+def test_the_resting_point_follows_a_track_of_several_corners_and_stops_at_its_end():
+    """Over the knee the track turns twice (up over the kneecap, then down the shin): the
+    point's path length along the corners is the share of the shoulder's forward travel, and
+    it stops at the last corner."""
+    from core.rest_arm import SLIDE_SHARE, resting_points
+
+    corners = np.array(
+        [THIGH_POINT, [0.166, 0.39, -0.03], [0.166, 0.41, 0.0], [0.166, 0.42, -0.06]]
+    )
+    lean = np.radians(np.column_stack([np.linspace(0.0, -90.0, 13), np.zeros(13)]))
+    pts = resting_points(L, lean, *corners)
+    posture = np.zeros((13, 7))
+    posture[:, :2] = lean
+    ahead = forward_kinematics(L, posture)[:, 2, 1] - forward_kinematics(L, np.zeros(7))[2, 1]
+    spans = np.linalg.norm(np.diff(corners, axis=0), axis=1)
+    ends = np.concatenate([[0.0], np.cumsum(spans)])
+    for p, want in zip(pts, np.minimum(SLIDE_SHARE * ahead, ends[-1])):
+        k = min(int(np.searchsorted(ends, want, side="right")) - 1, len(spans) - 1)
+        on = corners[k] + (want - ends[k]) / spans[k] * (corners[k + 1] - corners[k])
+        np.testing.assert_allclose(p, on, atol=1e-9)
+    assert SLIDE_SHARE * ahead[-1] > ends[-1]  # the last lean goes past the track's end
+    np.testing.assert_allclose(pts[-1], corners[-1], atol=1e-9)
+    assert np.any((SLIDE_SHARE * ahead > ends[1]) & (SLIDE_SHARE * ahead < ends[2]))  # on the knee
