@@ -171,7 +171,7 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
             workflow.contact_runs(current, workflow.OWN_CONTACTS_KEY) if current is not None else {}
         )
         for name, runs in own.items():
-            box.label(text=f"Arm through its own {name}: frames {runs}", icon="ERROR")
+            box.label(text=f"Through its own {name}: frames {runs}", icon="ERROR")
         unchecked = workflow.unchecked_runs(current) if current is not None else ""
         if unchecked:
             box.label(text=f"Scene not checked (the check failed): frames {unchecked}",

@@ -68,8 +68,14 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--no-scene-check",
         action="store_true",
-        help="do not test the baked body against the scene's objects (default: warn of each "
-        "one it passes through)",
+        help="do not test the baked body against the scene's objects nor its arms against the "
+        "body itself (default: warn of each one it passes through)",
+    )
+    b.add_argument(
+        "--no-body-check",
+        action="store_true",
+        help="do not test the arms against the body itself (default: warn of each part of it "
+        "an arm passes through)",
     )
     b.add_argument("--out", help="save the scene to this .blend")
     b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
@@ -193,6 +199,7 @@ def _bake(args) -> int:
             hand=args.hand.upper(),
             gaze=not args.no_gaze,
             check_scene=not args.no_scene_check,
+            check_body=False if args.no_body_check else None,
             **weights,
         )
         print(

@@ -694,7 +694,8 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     """``(pred with a warning per object of the scene the baked body passes through and, with
     ``body``, per part of its own body an arm passes through, the scene's contacts, the
     body's)`` (:func:`clearance.scene_contacts`; no scene object tested without
-    ``opts.check_scene``); ``(pred with a warning, None, None)`` when the check failed."""
+    ``opts.check_scene``; none of the body's without ``body``); ``(pred with a warning, None,
+    None)`` when the check failed."""
     import dataclasses
 
     aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
@@ -708,7 +709,8 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     except Exception as err:  # the reach is baked: a failed check must not undo it
         line = f"{CHECK_FAILED} ({type(err).__name__}: {err}); the reach is baked unchecked"
         return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None, None
-    lines = clearance.describe(found, start) + clearance.describe_own(own or {}, start)
+    own = own if own is not None else {}  # the body not checked: nothing found (not failed)
+    lines = clearance.describe(found, start) + clearance.describe_own(own, start)
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found, own
 
 
@@ -1059,13 +1061,14 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     options (a target out of reach is stopped short of, and said). Returns one row per body:
     ``{"body", "mannequin", "stature_m", "reached", "missing_mm", "rula_max",
     "action_level_max", "worst_joint", "through_torso", "through_body", "collides_with"}``
-    (``through_torso``: the bake's warning that an arm passes through the torso, or ``""``;
-    ``through_body``: the parts of its own body its arms pass through (:func:`own_contacts`),
-    comma-separated, or ``""``, None when the check failed; ``collides_with``: the scene's
+    (``through_torso``: the bake's warning that the reaching arm passes through the torso, or
+    ``""``; ``through_body``: the parts of its own body its arms pass through
+    (:func:`own_contacts`), comma-separated, or ``""``, None when not checked or the check
+    failed; ``collides_with``: the scene's
     objects the body passes through, comma-separated, or ``""``; see :mod:`.clearance`; None
     for a body moved side by side, away from the furniture, which is not checked against it,
     or when the check failed). On any failure every mannequin made is removed."""
-    from ..core.assess import INTRUSION
+    from ..core.assess import INTRUSION, RESTING
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
 
@@ -1116,7 +1119,9 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
             # a body moved away from the furniture (side by side) is not checked against it,
             # only against itself
             moved = bool(np.any(shift))
-            away = {"check_scene": False, "check_body": bake.get("check_scene", True)}
+            body_on = bake.get("check_body")
+            body_on = bake.get("check_scene", True) if body_on is None else bool(body_on)
+            away = {"check_scene": False, "check_body": body_on}
             action, pred, _ = bake_reach(context, obj.name, source="TARGET", target=aim,
                                          **{"allow_clamp": True, **bake,
                                             **(away if moved else {})})  # fmt: skip
@@ -1130,8 +1135,10 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "rula_max": summary.get("rula_max"),
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
-                "through_torso": next((w for w in pred.warnings if INTRUSION in w), ""),
-                "through_body": (None if failed else ", ".join(sorted(own_contacts(action)))),
+                "through_torso": next((w for w in pred.warnings
+                                       if INTRUSION in w and RESTING not in w), ""),  # fmt: skip
+                "through_body": (None if failed or not body_on
+                                 else ", ".join(sorted(own_contacts(action)))),
                 "collides_with": (None if moved or failed
                                   else ", ".join(sorted(contacts(action)))),
             })  # fmt: skip

@@ -287,6 +287,10 @@ def _when(frames: ArrayLike, first_frame: int) -> str:
     return f"{'frame' if mask.sum() == 1 else 'frames'} {frame_runs(mask, first_frame)}"
 
 
+#: What :func:`describe_own_contact` says of the resting arm's lines.
+RESTING = "the resting arm is the add-on's pose"
+
+
 def describe_own_contact(
     part: str,
     parts: Sequence[str],
@@ -306,8 +310,8 @@ def describe_own_contact(
     )
     if resting:
         return (
-            f"{head}): the resting arm is the add-on's pose (its fingertips kept on the leg as "
-            "the torso moves), which does not see the body; key that arm by hand where it shows"
+            f"{head}): {RESTING} (its fingertips kept on the leg as the torso moves), which does "
+            "not see the body; key that arm by hand where it shows"
         )
     return (
         f"{head}; the model has no body to keep the arm out): move the target or the start, or "

@@ -130,8 +130,8 @@ def distance_to_polyline(p, corners):
 
 def test_the_resting_hand_stays_on_the_thigh_while_the_torso_moves(scene):
     """A right-hand reach far to the left bends and turns the torso; the left fingertips stay
-    on the left leg (within 2 cm of the thigh's top, sliding toward the knee as the torso
-    leans forward) and the left elbow stays out of the torso."""
+    on the left leg (within 2 cm of their track, rig.rest_track, sliding toward the knee as
+    the torso leans forward; how far the hand's skin lies off the leg's is test_own_body's) and the left elbow stays out of the torso."""
     from ergoreach.addon import convert, workflow
 
     scene.render.fps = 25

@@ -233,3 +233,74 @@ def test_the_design_check_reports_the_forearm_in_the_torso(scene, layout):
     assert m50["through_torso"].startswith("the right forearm passes through the torso")
     assert m50["through_body"] == "torso"
     assert m50["collides_with"] == ("" if layout == "OVERLAID" else None)
+
+
+def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsys):
+    """``check_body=False`` (``--no-body-check``) tests the scene's objects but not the body:
+    nothing of the body is said or kept, and the frames are not marked as not checked. The
+    Design Check passes it on to its bodies overlaid and side by side (``through_body`` None:
+    not checked); ``check_scene=False, check_body=True`` checks its bodies against themselves."""
+    from ergoreach.addon import command, convert, workflow
+
+    obj, action, pred = bake(scene, ACROSS, check_body=False)
+    assert own_lines(pred) == [] and workflow.own_contacts(action) == {}
+    assert workflow.unchecked_runs(action) == ""
+    # the core's test of the torso's core speaks for the body again: on this reach it is clear
+    assert not [w for w in pred.warnings if "torso" in w]
+    for layout in ("OVERLAID", "SIDE_BY_SIDE"):
+        rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT", layout=layout,
+                                     check_body=False)  # fmt: skip
+        assert rows[0]["through_body"] is None, layout
+        rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT", layout=layout,
+                                     check_scene=False, check_body=True)  # fmt: skip
+        assert rows[0]["through_body"] == "torso", layout
+    world = convert.model_to_world(obj, ACROSS) * convert.metres_per_unit(scene)
+    target = ",".join(f"{v:.4f}" for v in world)
+    capsys.readouterr()
+    assert command.main(["bake", "--target", target, "--hand", "right"]) == 0
+    assert "right forearm passes through the torso" in capsys.readouterr().out
+    assert command.main(["bake", "--target", target, "--hand", "right", "--no-body-check"]) == 0
+    assert "right forearm passes through the torso" not in capsys.readouterr().out
+
+
+def resting_hand_gaps(obj, first, count):
+    """Per frame, how far (m) the resting left hand's skin lies off its own leg's skin
+    (thigh and shin): the nearest hand vertex's distance, negative when inside by that much."""
+    from ergoreach.addon import clearance, ids
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+
+    body = clearance._body_object(obj)
+    bones = clearance._dominant_bones(body)
+    polygons = [tuple(p.vertices) for p in body.data.polygons]
+    legs = [polys for polys, verts in clearance._islands(body, polygons)
+            if collections.Counter(bones[verts]).most_common(1)[0][0] in ("thigh.L", "shin.L")]  # fmt: skip
+    out = []
+    for f in range(first, first + count):
+        bpy.context.scene.frame_set(f)
+        co = clearance._vertices(body.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+        hand = co[bones == ids.HAND_L]
+        best = np.inf
+        for polys in legs:
+            tree = BVHTree.FromPolygons(co.tolist(), [polygons[i] for i in polys])
+            depth, _ = clearance._inside(hand, tree)
+            near = np.array([tree.find_nearest(Vector(p))[3] for p in hand])
+            best = min(best, float(np.min(np.where(depth > 0, -depth, near))))
+        out.append(best)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("goal", [FLOOR, (0.20, 0.55, -0.20)], ids=["floor", "low ahead"])
+def test_the_resting_hand_over_the_knee_neither_sinks_nor_floats_far(scene, goal):
+    """Reaches that lean the torso far enough to slide the resting hand past the knee: its
+    skin sinks at most the soft tissue's 1.5 cm into the leg (before the rounded track, 4.9 cm
+    on the floor reach) and hovers at most 5.5 cm off it (the hand is rigid with the forearm:
+    over the knee it cannot lie along the leg; 0.8-1.2 cm at rest)."""
+    from conftest import clear_scene
+
+    for sex in ("MALE", "FEMALE"):
+        clear_scene()
+        obj, action, pred = bake(scene, goal, sex=sex)
+        gaps = resting_hand_gaps(obj, int(action.frame_range[0]), len(pred.theta))
+        assert gaps.min() > -0.015 and gaps.max() < 0.055, (sex, gaps.min(), gaps.max())
+        assert 0.005 < gaps[0] < 0.015  # at rest, on the thigh
