@@ -514,6 +514,12 @@ class BakeOptions:
     check_scene: bool = True
     #: test the arms against their own body (None: when the scene is checked)
     check_body: bool | None = None
+    #: m: a target's path bowed forward and up (:data:`BOW_DIRECTION`) by this much at its
+    #: middle (0: straight)
+    bow: float = 0.0
+    #: a straight path to a target that takes the reaching arm through the torso is bowed
+    #: around it (:data:`AVOID_BOWS`)
+    avoid_body: bool = True
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -542,7 +548,7 @@ def _hand_path(context, obj, opts: BakeOptions, hand: np.ndarray, rate: float) -
         )
     if opts.source == "TARGET":
         goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
-        return minimum_jerk_path(hand, goal, opts.duration, rate)
+        return minimum_jerk_path(hand, goal, opts.duration, rate, opts.bow * BOW_DIRECTION)
     if opts.source == "OBJECT_PATH":
         fs = scene.frame_start if opts.path_frame_start is None else opts.path_frame_start
         fe = scene.frame_end if opts.path_frame_end is None else opts.path_frame_end
@@ -571,7 +577,10 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     ``check_scene`` tests the baked body against the scene's other visible meshes
     (:func:`clearance.scene_contacts`): a warning names each object it passes through, with
     the body parts and frames, and the action keeps them (:func:`contacts`: object name ->
-    frames). The model does not see the scene, so nothing moves around it.
+    frames). The model does not see the scene, so nothing moves around it. It also tests the
+    arms against their own body (``check_body``; :func:`own_contacts`); a straight path to a
+    target that takes the reaching arm through the torso is bowed forward and up around it
+    (``avoid_body``, :func:`_around_the_torso`; ``bow`` m bows it from the start).
 
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
@@ -677,7 +686,44 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
+    through = (own or {}).get(("torso", False))
+    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through is not None:
+        return _around_the_torso(context, obj, opts, hand, start, size, through)
     return action, pred, described
+
+
+#: Direction (model frame: forward and up) in which a target's path is bowed.
+BOW_DIRECTION = np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0)
+#: How far (shares of stature) a straight path that takes the arm through the torso is bowed
+#: around it, one after the other until the arm stays out: a reach across the lap sweeps the
+#: forearm through the belly, and a hand that comes forward first keeps it clear.
+AVOID_BOWS = (0.06, 0.12, 0.18)
+
+
+def _around_the_torso(context, obj, opts: BakeOptions, hand: str, start: int, size: float, c):
+    """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
+    m) until the reaching arm stays out of the torso, into the same frames of the action just
+    baked; the straight one again when none does. The first line says what was done."""
+    from ..core.assess import frame_runs, parts_pass
+
+    parts = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
+    was = (f"the straight path took the {parts} through the torso (frames "
+           f"{frame_runs(c.frames, start)}, up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
+    again = dataclass_replace(opts, replace=True, frame_start=start, hand=hand, avoid_body=False)
+    for share in AVOID_BOWS:
+        context.scene.frame_set(start)
+        bow = share * size
+        action, pred, described = bake_reach(context, obj.name, dataclass_replace(again, bow=bow))
+        baked = range(start, start + len(pred.theta))
+        if not any(f in baked for f in own_contacts(action).get("torso", [])):
+            line = (f"{was}; the hand's path bows {bow:.2f} m forward and up around it instead "
+                    "(avoid_body=False keeps it straight)")  # fmt: skip
+            pred = dataclass_replace(pred, warnings=(line, *pred.warnings))
+            return action, pred, described + f"; the path bowed {bow:.2f} m around the torso"
+    context.scene.frame_set(start)
+    action, pred, described = bake_reach(context, obj.name, again)
+    line = f"bowing the hand's path up to {AVOID_BOWS[-1] * size:.2f} m did not keep the arm out"
+    return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described
 
 
 def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tuple[str, ...]:

@@ -67,17 +67,27 @@ def minimum_jerk_profile(n: int) -> NDArray[np.float64]:
 
 
 def minimum_jerk_path(
-    start: ArrayLike, end: ArrayLike, duration: float, rate: float
+    start: ArrayLike, end: ArrayLike, duration: float, rate: float, bow: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Straight minimum-jerk path (Flash & Hogan 1985) from ``start`` to ``end`` (3,), metres.
 
     Returns (T, 3) with ``T = round(duration * rate) + 1`` frames, first and last exactly at the
-    two points.
+    two points. ``bow`` (3,) m bends it: the quadratic Bezier curve whose middle lies ``bow``
+    off the straight line's, travelled with the same minimum-jerk profile along its length.
     """
     a = np.asarray(start, dtype=float)
     b = np.asarray(end, dtype=float)
     s = minimum_jerk_profile(frame_count(duration, rate))
-    return np.asarray(a + np.outer(s, b - a), dtype=np.float64)
+    if bow is None or not np.any(np.asarray(bow, dtype=float)):
+        return np.asarray(a + np.outer(s, b - a), dtype=np.float64)
+    control = (a + b) / 2 + 2.0 * np.asarray(bow, dtype=float)
+    u = np.linspace(0.0, 1.0, 513)[:, None]
+    curve = (1 - u) ** 2 * a + 2 * u * (1 - u) * control + u**2 * b
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+    at = np.interp(s * length[-1], length, u[:, 0])[:, None]
+    out = (1 - at) ** 2 * a + 2 * at * (1 - at) * control + at**2 * b
+    out[0], out[-1] = a, b
+    return np.asarray(out, dtype=np.float64)
 
 
 def resample_path(times: ArrayLike, path: ArrayLike, rate: float) -> tuple[NDArray, NDArray]:

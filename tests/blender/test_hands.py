@@ -390,7 +390,7 @@ def test_a_bake_that_takes_the_arm_through_the_torso_says_so(scene):
     for check, who in ((True, "forearm"), (False, "arm")):
         scene.frame_set(10)
         _, pred, _ = workflow.bake_reach(bpy.context, target="Lap", hand="LEFT", duration=1.0,
-                                         check_scene=check, replace=True)  # fmt: skip
+                                         check_scene=check, replace=True, avoid_body=False)  # fmt: skip
         lines = [w for w in pred.warnings if "passes through the torso" in w]
         assert len(lines) == 1 and lines[0].startswith(
             f"the left {who} passes through the torso in frames"
@@ -403,6 +403,6 @@ def test_a_bake_that_takes_the_arm_through_the_torso_says_so(scene):
     )
     assert not [w for w in pred.warnings if "torso" in w]
     # the Design Check says it per body
-    rows = workflow.design_check(bpy.context, "Lap", "M50", hand="LEFT")
+    rows = workflow.design_check(bpy.context, "Lap", "M50", hand="LEFT", avoid_body=False)
     assert rows[0]["through_torso"].startswith("the left forearm passes through the torso")
     assert workflow.design_check(bpy.context, "Desk", "M50", hand="RIGHT")[0]["through_torso"] == ""

@@ -26,8 +26,11 @@ ORDINARY = {
 
 
 def bake(scene, goal, hand="RIGHT", sex="MALE", **options):
+    """A reach to ``goal`` from rest; along the straight path unless ``avoid_body`` is given
+    (these tests are of the check; the bow around the torso has its own)."""
     from ergoreach.addon import convert, workflow
 
+    options.setdefault("avoid_body", False)
     scene.render.fps = 25
     bpy.ops.ergoreach.add_mannequin(stature=1.75, sex=sex)
     obj = bpy.context.object
@@ -42,7 +45,8 @@ def bake(scene, goal, hand="RIGHT", sex="MALE", **options):
 def own_lines(pred):
     """The bake's lines about its own body (the skin's check; not the torso core's line)."""
     return [w for w in pred.warnings
-            if "inside it" in w and "scene's" not in w and " arm passes " not in w]  # fmt: skip
+            if "inside it" in w and "scene's" not in w and " arm passes " not in w
+            and not w.startswith("the straight path took")]  # fmt: skip
 
 
 def no_failed_check(pred):
@@ -190,7 +194,8 @@ def test_a_scene_object_named_like_a_part_of_the_body_stays_apart(scene):
     for name, share in (("torso", 0.3), ("own torso", 0.45)):  # along the straight path
         at = start + share * (np.array(ACROSS) - start)
         add_box(scene, name, (0.06, 0.06, 0.06), tuple(convert.model_to_world(obj, at)))
-    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT",
+                                          avoid_body=False)  # fmt: skip
     assert sorted(workflow.contacts(action)) == ["own torso", "torso"]
     assert len([w for w in pred.warnings if "the scene's 'torso'" in w]) == 1
     assert len([w for w in pred.warnings if "the scene's 'own torso'" in w]) == 1
@@ -213,7 +218,8 @@ def test_the_check_off_tests_nothing_and_the_body_alone_can_be_asked(scene):
             tuple(convert.model_to_world(obj, (-0.30, 0.30, 0.35))))  # fmt: skip
     scene.frame_set(1)
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT",
-                                          check_scene=False, check_body=True, replace=True)  # fmt: skip
+                                          check_scene=False, check_body=True, replace=True,
+                                          avoid_body=False)  # fmt: skip
     assert list(workflow.own_contacts(action)) == ["torso"] and workflow.contacts(action) == {}
 
 
@@ -228,7 +234,8 @@ def test_the_design_check_reports_the_forearm_in_the_torso(scene, layout):
     bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
     obj = bpy.context.object
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
-    rows = workflow.design_check(bpy.context, "Goal", "F5,M50", hand="RIGHT", layout=layout)
+    rows = workflow.design_check(bpy.context, "Goal", "F5,M50", hand="RIGHT", layout=layout,
+                                 avoid_body=False)  # fmt: skip
     m50 = rows[1]
     assert m50["through_torso"].startswith("the right forearm passes through the torso")
     assert m50["through_body"] == "torso"
@@ -252,15 +259,15 @@ def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsy
                                      check_body=False)  # fmt: skip
         assert rows[0]["through_body"] is None, layout
         rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT", layout=layout,
-                                     check_scene=False, check_body=True)  # fmt: skip
+                                     check_scene=False, check_body=True, avoid_body=False)  # fmt: skip
         assert rows[0]["through_body"] == "torso", layout
     world = convert.model_to_world(obj, ACROSS) * convert.metres_per_unit(scene)
     target = ",".join(f"{v:.4f}" for v in world)
     capsys.readouterr()
     assert command.main(["bake", "--target", target, "--hand", "right"]) == 0
-    assert "right forearm passes through the torso" in capsys.readouterr().out
+    assert "the straight path took the right forearm through the torso" in capsys.readouterr().out
     assert command.main(["bake", "--target", target, "--hand", "right", "--no-body-check"]) == 0
-    assert "right forearm passes through the torso" not in capsys.readouterr().out
+    assert "through the torso" not in capsys.readouterr().out
 
 
 def resting_hand_gaps(obj, first, count):
@@ -304,3 +311,38 @@ def test_the_resting_hand_over_the_knee_neither_sinks_nor_floats_far(scene, goal
         gaps = resting_hand_gaps(obj, int(action.frame_range[0]), len(pred.theta))
         assert gaps.min() > -0.015 and gaps.max() < 0.055, (sex, gaps.min(), gaps.max())
         assert 0.005 < gaps[0] < 0.015  # at rest, on the thigh
+
+
+def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
+    """By default a reach to a target whose straight path takes the reaching arm through the
+    torso is baked again along a path bowed forward and up until the arm stays out: far left
+    at chest height from the thigh clears with the first bow (0.06 x stature = 0.105 m). The
+    first line says what the straight path did and what was done; the action is the one bake
+    made (no other action is added, the frames are the same), its hand path bows by that much
+    at its middle, and the hand still arrives at the target. A target at the hip, where the
+    hand ends against the body, cannot be cleared: it says so and keeps the straight path."""
+    from conftest import clear_scene
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.predict import REACH_TOLERANCE_M
+
+    before = len(bpy.data.actions)
+    obj, action, pred = bake(scene, ACROSS, avoid_body=True)
+    no_failed_check(pred)
+    assert len(bpy.data.actions) == before + 1 and action.frame_range[:] == (1.0, len(pred.theta))
+    first = pred.warnings[0]
+    assert first.startswith("the straight path took the right forearm through the torso "
+                            "(frames 9-15, up to 5.0 cm inside it); the hand's path bows 0.10 m")  # fmt: skip
+    assert workflow.own_contacts(action) == {} and own_lines(pred) == []
+    assert pred.final_error <= REACH_TOLERANCE_M
+    path = np.array(action[convert.BAKE_KEY]["path"]).reshape(-1, 3)
+    chord = path[-1] - path[0]
+    off = path - path[0] - np.outer((path - path[0]) @ chord / (chord @ chord), chord)
+    assert np.max(np.linalg.norm(off, axis=1)) == pytest.approx(0.06 * 1.75, abs=0.01)
+    # the hip: the hand ends against the body, so no bow helps
+    clear_scene()
+    obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
+    assert pred.warnings[0] == "bowing the hand's path up to 0.32 m did not keep the arm out"
+    assert "torso" in workflow.own_contacts(action)
+    assert [
+        w for w in own_lines(pred) if w.startswith("the right forearm passes through the torso")
+    ]

@@ -32,6 +32,26 @@ def test_minimum_jerk_shape_and_end_conditions():
     np.testing.assert_allclose(np.cross(d, (b - a) / np.linalg.norm(b - a)), 0.0, atol=1e-12)
 
 
+def test_a_bowed_minimum_jerk_path_goes_around_its_middle_with_the_same_timing():
+    """``bow`` bends the path into a quadratic Bezier curve whose middle lies ``bow`` off the
+    chord's; it still starts and ends at the points, and its distance travelled follows the
+    minimum-jerk profile (so the hand's speed is the straight path's, scaled by the length);
+    no bow (or a zero one) is the straight path."""
+    a, b = np.array([0.17, 0.31, -0.03]), np.array([-0.45, 0.30, 0.35])
+    bow = np.array([0.0, 0.18, 0.09])
+    p = minimum_jerk_path(a, b, 1.0, 1000.0, bow=bow)
+    np.testing.assert_allclose(p[0], a, atol=1e-15)
+    np.testing.assert_allclose(p[-1], b, atol=1e-15)
+    middle = (a + b) / 2 + bow  # the curve's middle (its parameter 0.5)
+    assert np.min(np.linalg.norm(p - middle, axis=1)) < 2e-3
+    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    s = minimum_jerk_profile(1001)
+    np.testing.assert_allclose(travelled / travelled[-1], s, atol=2e-4)
+    assert travelled[-1] > np.linalg.norm(b - a) + 0.05  # longer than the chord
+    np.testing.assert_array_equal(minimum_jerk_path(a, b, 1.0, 100.0, bow=np.zeros(3)),
+                                  minimum_jerk_path(a, b, 1.0, 100.0))  # fmt: skip
+
+
 def test_minimum_jerk_rejects_bad_timing():
     with pytest.raises(ErgoReachError, match="duration"):
         minimum_jerk_path([0, 0, 0], [1, 0, 0], 0.0, 25)
