@@ -688,7 +688,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         described += "; left hand (the right-arm model mirrored)"
     through = (own or {}).get(("torso", False))
     if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through is not None:
-        return _around_the_torso(context, obj, opts, hand, start, size, through)
+        return _around_the_torso(context, obj, opts, hand, start, size, through,
+                                 _objects_in(action, start, len(pred.theta)))  # fmt: skip
     return action, pred, described
 
 
@@ -700,10 +701,20 @@ BOW_DIRECTION = np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0)
 AVOID_BOWS = (0.06, 0.12, 0.18)
 
 
-def _around_the_torso(context, obj, opts: BakeOptions, hand: str, start: int, size: float, c):
+def _objects_in(action, start: int, count: int) -> set[str]:
+    """The scene's objects the action's body passes through in frames ``start`` .. ``start +
+    count - 1``."""
+    return {n for n, fs in contacts(action).items() if any(start <= f < start + count for f in fs)}
+
+
+def _around_the_torso(
+    context, obj, opts: BakeOptions, hand: str, start: int, size: float, c, objects: set
+):
     """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
-    m) until the reaching arm stays out of the torso, into the same frames of the action just
-    baked; the straight one again when none does. The first line says what was done."""
+    m) until the reaching arm stays out of the torso (``c`` the straight path's contact) and
+    the body passes through no scene object the straight path did not (``objects``), into the
+    same frames of the action just baked; the straight one again when none does. The first
+    line says what was done."""
     from ..core.assess import frame_runs, parts_pass
 
     parts = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
@@ -713,16 +724,23 @@ def _around_the_torso(context, obj, opts: BakeOptions, hand: str, start: int, si
     for share in AVOID_BOWS:
         context.scene.frame_set(start)
         bow = share * size
-        action, pred, described = bake_reach(context, obj.name, dataclass_replace(again, bow=bow))
+        try:
+            action, pred, described = bake_reach(
+                context, obj.name, dataclass_replace(again, bow=bow)
+            )
+        except ErgoReachError:  # out of reach or of the range of motion along this bow
+            continue
         baked = range(start, start + len(pred.theta))
-        if not any(f in baked for f in own_contacts(action).get("torso", [])):
+        clear = not any(f in baked for f in own_contacts(action).get("torso", []))
+        if clear and _objects_in(action, start, len(pred.theta)) <= objects:
             line = (f"{was}; the hand's path bows {bow:.2f} m forward and up around it instead "
                     "(avoid_body=False keeps it straight)")  # fmt: skip
             pred = dataclass_replace(pred, warnings=(line, *pred.warnings))
             return action, pred, described + f"; the path bowed {bow:.2f} m around the torso"
     context.scene.frame_set(start)
     action, pred, described = bake_reach(context, obj.name, again)
-    line = f"bowing the hand's path up to {AVOID_BOWS[-1] * size:.2f} m did not keep the arm out"
+    line = (f"bowing the hand's path up to {AVOID_BOWS[-1] * size:.2f} m did not keep the arm "
+            "out of the torso without passing through another object")  # fmt: skip
     return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described
 
 

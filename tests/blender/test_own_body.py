@@ -319,7 +319,9 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     at chest height from the thigh clears with the first bow (0.06 x stature = 0.105 m). The
     first line says what the straight path did and what was done; the action is the one bake
     made (no other action is added, the frames are the same), its hand path bows by that much
-    at its middle, and the hand still arrives at the target. A target at the hip, where the
+    at its middle, and the hand still arrives at the target. A bow that would take the body
+    through a scene object (a 5 cm box where the first bow's hand passes) is passed over for
+    the next one that does not. A target at the hip, where the
     hand ends against the body, cannot be cleared: it says so and keeps the straight path."""
     from conftest import clear_scene
     from ergoreach.addon import convert, workflow
@@ -338,10 +340,25 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     chord = path[-1] - path[0]
     off = path - path[0] - np.outer((path - path[0]) @ chord / (chord @ chord), chord)
     assert np.max(np.linalg.norm(off, axis=1)) == pytest.approx(0.06 * 1.75, abs=0.01)
+    # a box where the first bow would take the hand: the next bow, which misses it, is taken
+    clear_scene()
+    from test_clearance import add_box
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    start = np.array([0.17, 0.31, -0.03])  # about where the resting hand's palm is
+    first_bow = (start + np.array(ACROSS)) / 2 + 0.06 * 1.75 * workflow.BOW_DIRECTION
+    add_box(scene, "Box", (0.05, 0.05, 0.05), tuple(convert.model_to_world(obj, first_bow)))
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
+    assert "the hand's path bows 0.21 m" in pred.warnings[0], pred.warnings
+    assert workflow.contacts(action) == {} and workflow.own_contacts(action) == {}
     # the hip: the hand ends against the body, so no bow helps
     clear_scene()
     obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
-    assert pred.warnings[0] == "bowing the hand's path up to 0.32 m did not keep the arm out"
+    assert pred.warnings[0].startswith("bowing the hand's path up to 0.32 m did not keep the arm "
+                                       "out of the torso")  # fmt: skip
     assert "torso" in workflow.own_contacts(action)
     assert [
         w for w in own_lines(pred) if w.startswith("the right forearm passes through the torso")
