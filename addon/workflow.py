@@ -520,6 +520,9 @@ class BakeOptions:
     #: a straight path to a target that takes the reaching arm through the torso is bowed
     #: around it (:data:`AVOID_BOWS`)
     avoid_body: bool = True
+    #: what an earlier bake of the same reach said of turning the limits off (the bows'
+    #: bakes find them off already and say it again)
+    released: str = ""
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -659,6 +662,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         released = convert.release_limits_for(obj, pred.theta, "the unlimited reach", hand)
         if released:
             described += f"; {released}"
+            opts = dataclass_replace(opts, released=released)
     action = convert.write_action(obj, f"{obj.name} reach", start, channels, replace=old)
     action[convert.HAND_KEY] = hand
     action[convert.BAKE_KEY] = {
@@ -688,11 +692,14 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         described += "; left hand (the right-arm model mirrored)"
     through = (own or {}).get(("torso", False))
     if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through is not None:
-        return _around_the_torso(context, obj, opts, hand, start, size, through,
-                                 _objects_in(action, start, len(pred.theta)))  # fmt: skip
+        return _around_the_torso(context, obj, opts, hand, start, size, through, pred, action)
+    if opts.released and opts.released not in described:
+        described += f"; {opts.released}"
     return action, pred, described
 
 
+#: How the line about a bow around the torso (:func:`_around_the_torso`) begins.
+BOWED = "the straight path took"
 #: Direction (model frame: forward and up) in which a target's path is bowed.
 BOW_DIRECTION = np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0)
 #: How far (shares of stature) a straight path that takes the arm through the torso is bowed
@@ -708,18 +715,24 @@ def _objects_in(action, start: int, count: int) -> set[str]:
 
 
 def _around_the_torso(
-    context, obj, opts: BakeOptions, hand: str, start: int, size: float, c, objects: set
+    context, obj, opts: BakeOptions, hand: str, start: int, size: float, c, straight, action
 ):
     """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
-    m) until the reaching arm stays out of the torso (``c`` the straight path's contact) and
-    the body passes through no scene object the straight path did not (``objects``), into the
-    same frames of the action just baked; the straight one again when none does. The first
-    line says what was done."""
+    m), into the same frames of the action just baked, until the reaching arm stays out of the
+    torso (``c`` the straight path's contact) with nothing worse: the body passes through no
+    scene object and no part of itself that the straight path (``straight``, baked into
+    ``action``) did not, and the hand stops no farther from the target (a clamped reach). The
+    straight one again when none does. The first line says what was done."""
     from ..core.assess import frame_runs, parts_pass
 
-    parts = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
-    was = (f"the straight path took the {parts} through the torso (frames "
+    who = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
+    was = (f"{BOWED} the {who} through the torso (frames "
            f"{frame_runs(c.frames, start)}, up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
+    count = len(straight.theta)
+    objects = _objects_in(action, start, count)
+    parts = {n for n, fs in own_contacts(action).items()
+             if any(start <= f < start + count for f in fs)}  # fmt: skip
+    parts.discard("torso")
     again = dataclass_replace(opts, replace=True, frame_start=start, hand=hand, avoid_body=False)
     for share in AVOID_BOWS:
         context.scene.frame_set(start)
@@ -730,17 +743,19 @@ def _around_the_torso(
             )
         except ErgoReachError:  # out of reach or of the range of motion along this bow
             continue
-        baked = range(start, start + len(pred.theta))
-        clear = not any(f in baked for f in own_contacts(action).get("torso", []))
-        if clear and _objects_in(action, start, len(pred.theta)) <= objects:
-            line = (f"{was}; the hand's path bows {bow:.2f} m forward and up around it instead "
+        own = {n for n, fs in own_contacts(action).items()
+               if any(start <= f < start + count for f in fs)}  # fmt: skip
+        closer = pred.final_error <= straight.final_error + 1e-3
+        if "torso" not in own and own <= parts and closer and (
+                _objects_in(action, start, count) <= objects):  # fmt: skip
+            line = (f"{was}; the hand's path bows {bow:.3f} m forward and up around it instead "
                     "(avoid_body=False keeps it straight)")  # fmt: skip
             pred = dataclass_replace(pred, warnings=(line, *pred.warnings))
-            return action, pred, described + f"; the path bowed {bow:.2f} m around the torso"
+            return action, pred, described + f"; the path bowed {bow:.3f} m around the torso"
     context.scene.frame_set(start)
     action, pred, described = bake_reach(context, obj.name, again)
-    line = (f"bowing the hand's path up to {AVOID_BOWS[-1] * size:.2f} m did not keep the arm "
-            "out of the torso without passing through another object")  # fmt: skip
+    line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m did not keep "
+            "it out without passing through something else or stopping shorter")  # fmt: skip
     return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described
 
 
@@ -1199,8 +1214,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                 "rula_max": summary.get("rula_max"),
                 "action_level_max": summary.get("action_level_max"),
                 "worst_joint": summary.get("worst_joint"),
-                "through_torso": next((w for w in pred.warnings
-                                       if INTRUSION in w and RESTING not in w), ""),  # fmt: skip
+                "through_torso": next((w for w in pred.warnings if INTRUSION in w and
+                                       RESTING not in w and not w.startswith(BOWED)), ""),  # fmt: skip
                 "through_body": (None if failed or not body_on
                                  else ", ".join(sorted(own_contacts(action)))),
                 "collides_with": (None if moved or failed

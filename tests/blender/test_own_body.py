@@ -240,6 +240,9 @@ def test_the_design_check_reports_the_forearm_in_the_torso(scene, layout):
     assert m50["through_torso"].startswith("the right forearm passes through the torso")
     assert m50["through_body"] == "torso"
     assert m50["collides_with"] == ("" if layout == "OVERLAID" else None)
+    # by default the path bows around the torso: nothing passes through it
+    rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT", layout=layout)
+    assert rows[0]["through_torso"] == "" and rows[0]["through_body"] == ""
 
 
 def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsys):
@@ -333,7 +336,7 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     assert len(bpy.data.actions) == before + 1 and action.frame_range[:] == (1.0, len(pred.theta))
     first = pred.warnings[0]
     assert first.startswith("the straight path took the right forearm through the torso "
-                            "(frames 9-15, up to 5.0 cm inside it); the hand's path bows 0.10 m")  # fmt: skip
+                            "(frames 9-15, up to 5.0 cm inside it); the hand's path bows 0.105 m")  # fmt: skip
     assert workflow.own_contacts(action) == {} and own_lines(pred) == []
     assert pred.final_error <= REACH_TOLERANCE_M
     path = np.array(action[convert.BAKE_KEY]["path"]).reshape(-1, 3)
@@ -352,14 +355,30 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     add_box(scene, "Box", (0.05, 0.05, 0.05), tuple(convert.model_to_world(obj, first_bow)))
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
-    assert "the hand's path bows 0.21 m" in pred.warnings[0], pred.warnings
+    assert "the hand's path bows 0.210 m" in pred.warnings[0], pred.warnings
     assert workflow.contacts(action) == {} and workflow.own_contacts(action) == {}
     # the hip: the hand ends against the body, so no bow helps
     clear_scene()
     obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
-    assert pred.warnings[0].startswith("bowing the hand's path up to 0.32 m did not keep the arm "
-                                       "out of the torso")  # fmt: skip
+    assert pred.warnings[0].startswith("the straight path took the right forearm through the torso")
+    assert "; bowing the hand's path up to 0.315 m did not keep it out" in pred.warnings[0]
     assert "torso" in workflow.own_contacts(action)
     assert [
         w for w in own_lines(pred) if w.startswith("the right forearm passes through the torso")
     ]
+
+
+def test_a_bow_of_an_unlimited_reach_still_says_the_limits_are_off(scene):
+    """Without limits the straight bake turns the mannequin's limits off and says so; the
+    bowed bake that replaces it finds them off, and its description still says so."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
+    _, pred, described = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT",
+                                             use_limits=False)  # fmt: skip
+    assert pred.warnings[0].startswith("the straight path took")
+    assert described.count("its limits are now off") == 1, described
+    assert obj.ergoreach.use_limits is False
