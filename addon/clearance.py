@@ -396,6 +396,12 @@ class _Skin:
         return {str(b) for i in polygons for b in self.bones[list(self.polygons[i])] if b in PARTS}
 
 
+def _deep(depth: np.ndarray, thick: np.ndarray, least: float) -> np.ndarray:
+    """Which of the points of :func:`_inside` (depths and thicknesses in m) are in deep enough
+    to pass through: ``least`` m, or a quarter of the thickness there for thin parts."""
+    return (depth > 0.0) & (depth >= np.minimum(least, 0.25 * thick))
+
+
 def _test(skin: _Skin, obs: _Obstacle, metres: float):
     """Whether the skin passes through one obstacle in this frame: ``(parts, how far in m the
     skin reaches into it (0 where it only lies inside the skin, None if it is not closed), how
@@ -409,7 +415,7 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
     rows = np.flatnonzero(skin.use & np.all((skin.co >= obs.lo) & (skin.co <= obs.hi), axis=1))
     depth, thick = _inside(skin.co[rows], obs.tree) if len(rows) else (np.zeros(0), np.zeros(0))
     depth, thick = depth * metres, thick * metres
-    deep = rows[(depth > 0.0) & (depth >= np.minimum(TOUCH_DEPTH_M, 0.25 * thick))]
+    deep = rows[_deep(depth, thick, TOUCH_DEPTH_M)]
     parts = {str(b) for b in skin.bones[deep] if b in PARTS}
     reach = float(depth.max()) if len(depth) else 0.0
     # the skin's edges that run through it (a thin panel between two rings of the skin)
@@ -496,18 +502,14 @@ def _test_own(
     tests: list,
     metres: float,
     hand_v: np.ndarray,
-    spared=(),
-    arms: np.ndarray | None = None,
+    spared,
+    arms: np.ndarray,
 ) -> dict:
     """This frame's contacts of the arms with their own body (:func:`_own_tests`; the skin's
     vertices ``co`` and their bones): ``(part name, resting arm)`` -> (the body parts that
     pass through it, how deep in m). The reaching hand's vertices ``hand_v`` are not tested
-    against the parts named in ``spared``; ``arms`` all the tests' rows, if known."""
+    against the parts named in ``spared``; ``arms`` all the tests' rows."""
     hits: dict = {}
-    if not tests:
-        return hits
-    if arms is None:
-        arms = np.unique(np.concatenate([r for t in tests for r in t.rows.values()]))
     reach_lo, reach_hi = co[arms].min(axis=0), co[arms].max(axis=0)
     for test in tests:
         points = co[test.verts]
@@ -526,7 +528,7 @@ def _test_own(
             assert test.tree is not None
             depth, thick = _inside(co[rows], test.tree)
             depth, thick = depth * metres, thick * metres
-            deep = (depth > 0.0) & (depth >= np.minimum(OWN_PRESS_M, 0.25 * thick))
+            deep = _deep(depth, thick, OWN_PRESS_M)
             if deep.any():
                 parts, was = hits.get((test.name, resting), (set(), 0.0))
                 parts |= {str(b) for b in bones[rows[deep]] if b in PARTS}
@@ -638,8 +640,8 @@ def scene_contacts(
         hand_p = np.array([hand_v[list(p)].any() for p in polygons])
         islands = _islands(body, polygons)
         own_tests = _own_tests(islands, bones, hand, polygons) if own is not None else []
-        arm_rows = np.unique(np.concatenate([r for t in own_tests for r in t.rows.values()])
-                             ) if own_tests else None  # fmt: skip
+        arm_rows = np.unique(np.concatenate([r for t in own_tests for r in t.rows.values()]
+                                            or [np.zeros(0, int)]))  # fmt: skip
         started_in: set = set()  # the objects the reaching hand is in at the first frame
         own_start: set = set()  # and the parts of its own body
         for k in range(count):

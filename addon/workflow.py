@@ -520,9 +520,6 @@ class BakeOptions:
     #: a straight path to a target that takes the reaching arm through the torso is bowed
     #: around it (:data:`AVOID_BOWS`)
     avoid_body: bool = True
-    #: what an earlier bake of the same reach said of turning the limits off (the bows'
-    #: bakes find them off already and say it again)
-    released: str = ""
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -655,6 +652,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
             rate,
         )
         channels += convert.gaze_channels(look)
+    released = ""
     if pred.limit_state is not None:
         convert.ensure_limit_properties(obj)
         channels += convert.limit_channels(pred.limit_state)
@@ -662,7 +660,6 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         released = convert.release_limits_for(obj, pred.theta, "the unlimited reach", hand)
         if released:
             described += f"; {released}"
-            opts = dataclass_replace(opts, released=released)
     action = convert.write_action(obj, f"{obj.name} reach", start, channels, replace=old)
     action[convert.HAND_KEY] = hand
     action[convert.BAKE_KEY] = {
@@ -692,9 +689,9 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
         described += "; left hand (the right-arm model mirrored)"
     through = (own or {}).get(("torso", False))
     if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through is not None:
-        return _around_the_torso(context, obj, opts, hand, start, size, through, pred, action)
-    if opts.released and opts.released not in described:
-        described += f"; {opts.released}"
+        return _around_the_torso(
+            context, obj, opts, hand, start, size, through, pred, action, released
+        )
     return action, pred, described
 
 
@@ -708,31 +705,42 @@ BOW_DIRECTION = np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0)
 AVOID_BOWS = (0.06, 0.12, 0.18)
 
 
-def _objects_in(action, start: int, count: int) -> set[str]:
-    """The scene's objects the action's body passes through in frames ``start`` .. ``start +
-    count - 1``."""
-    return {n for n, fs in contacts(action).items() if any(start <= f < start + count for f in fs)}
+def _passed_in(action, start: int, count: int, key: str | None = None) -> set[str]:
+    """What the action's body passes through in frames ``start`` .. ``start + count - 1``: the
+    scene's objects, or with ``key`` as in :func:`contacts` the parts of its own body."""
+    return {n for n, fs in contacts(action, key).items()
+            if any(start <= f < start + count for f in fs)}  # fmt: skip
 
 
 def _around_the_torso(
-    context, obj, opts: BakeOptions, hand: str, start: int, size: float, c, straight, action
+    context,
+    obj,
+    opts: BakeOptions,
+    hand: str,
+    start: int,
+    size: float,
+    c,
+    straight,
+    action,
+    released: str,
 ):
     """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
     m), into the same frames of the action just baked, until the reaching arm stays out of the
     torso (``c`` the straight path's contact) with nothing worse: the body passes through no
     scene object and no part of itself that the straight path (``straight``, baked into
     ``action``) did not, and the hand stops no farther from the target (a clamped reach). The
-    straight one again when none does. The first line says what was done."""
+    straight one again when none does. The first line says what was done; ``released``, what
+    the straight bake said of turning the limits off (the bows' bakes find them off already),
+    is said again."""
     from ..core.assess import frame_runs, parts_pass
 
     who = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
     was = (f"{BOWED} the {who} through the torso (frames "
            f"{frame_runs(c.frames, start)}, up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
     count = len(straight.theta)
-    objects = _objects_in(action, start, count)
-    parts = {n for n, fs in own_contacts(action).items()
-             if any(start <= f < start + count for f in fs)}  # fmt: skip
-    parts.discard("torso")
+    objects = _passed_in(action, start, count)
+    parts = _passed_in(action, start, count, OWN_CONTACTS_KEY) - {"torso"}
+    note = f"; {released}" if released else ""
     again = dataclass_replace(opts, replace=True, frame_start=start, hand=hand, avoid_body=False)
     for share in AVOID_BOWS:
         context.scene.frame_set(start)
@@ -743,20 +751,19 @@ def _around_the_torso(
             )
         except ErgoReachError:  # out of reach or of the range of motion along this bow
             continue
-        own = {n for n, fs in own_contacts(action).items()
-               if any(start <= f < start + count for f in fs)}  # fmt: skip
+        own = _passed_in(action, start, count, OWN_CONTACTS_KEY)
         closer = pred.final_error <= straight.final_error + 1e-3
         if "torso" not in own and own <= parts and closer and (
-                _objects_in(action, start, count) <= objects):  # fmt: skip
+                _passed_in(action, start, count) <= objects):  # fmt: skip
             line = (f"{was}; the hand's path bows {bow:.3f} m forward and up around it instead "
                     "(avoid_body=False keeps it straight)")  # fmt: skip
             pred = dataclass_replace(pred, warnings=(line, *pred.warnings))
-            return action, pred, described + f"; the path bowed {bow:.3f} m around the torso"
+            return action, pred, f"{described}{note}; the path bowed {bow:.3f} m around the torso"
     context.scene.frame_set(start)
     action, pred, described = bake_reach(context, obj.name, again)
     line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m did not keep "
             "it out without passing through something else or stopping shorter")  # fmt: skip
-    return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described
+    return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described + note
 
 
 def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tuple[str, ...]:
@@ -1166,6 +1173,9 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
         ref_stature = ref.ergoreach.stature * convert.body_scale(ref)
     # the active one's seat as it is in the scene (a mannequin scaled 0.9 sits 0.9 as high)
     seat_height = ref.ergoreach.seat_height * convert.body_scale(ref) if ref is not None else 0.45
+    # whether the bodies are checked against themselves (as bake_reach decides it)
+    body_on = bake.get("check_body")
+    body_on = bake.get("check_scene", True) if body_on is None else bool(body_on)
     created: list = []
     rows = []
     try:
@@ -1198,8 +1208,6 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
             # a body moved away from the furniture (side by side) is not checked against it,
             # only against itself
             moved = bool(np.any(shift))
-            body_on = bake.get("check_body")
-            body_on = bake.get("check_scene", True) if body_on is None else bool(body_on)
             away = {"check_scene": False, "check_body": body_on}
             action, pred, _ = bake_reach(context, obj.name, source="TARGET", target=aim,
                                          **{"allow_clamp": True, **bake,

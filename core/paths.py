@@ -81,11 +81,13 @@ def minimum_jerk_path(
     if bow is None or not np.any(np.asarray(bow, dtype=float)):
         return np.asarray(a + np.outer(s, b - a), dtype=np.float64)
     control = (a + b) / 2 + 2.0 * np.asarray(bow, dtype=float)
+
+    def curve(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (1 - u) ** 2 * a + 2 * u * (1 - u) * control + u**2 * b
+
     u = np.linspace(0.0, 1.0, 513)[:, None]
-    curve = (1 - u) ** 2 * a + 2 * u * (1 - u) * control + u**2 * b
-    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
-    at = np.interp(s * length[-1], length, u[:, 0])[:, None]
-    out = (1 - at) ** 2 * a + 2 * at * (1 - at) * control + at**2 * b
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve(u), axis=0), axis=1))])
+    out = curve(np.interp(s * length[-1], length, u[:, 0])[:, None])
     out[0], out[-1] = a, b
     return np.asarray(out, dtype=np.float64)
 
