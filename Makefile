@@ -16,8 +16,10 @@ STAMP := $(VENV)/.installed
 # The other Blender lines' venvs, .venv-<line> (their pattern rule is below).
 LINES := 42 45 51 52 53
 LINE_STAMPS := $(foreach v,$(LINES),.venv-$(v)/.installed)
+# The test suites `make test` runs, two at a time, the longest first (see test).
+SUITES := test-50 test-53 test-52 test-51 test-45 test-42
 
-.PHONY: venv venv42 demo test test-core test-blender lint build bench clean
+.PHONY: venv venv42 demo test $(SUITES) lint build bench clean
 
 $(STAMP): requirements.txt requirements-dev.txt
 	$(PYTHON) -m venv $(VENV)
@@ -47,14 +49,23 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
-# Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), then the add-on tests again on
-# Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS.
+# Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), and the add-on tests again on
+# Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS: two suites at a time (one per core), the longest
+# first; each suite's output is printed whole when it ends, and any failure fails the target.
 test: lint $(LINE_STAMPS)
+	$(MAKE) --no-print-directory -j2 --output-sync=target $(SUITES)
+
+test-50: $(STAMP)
 	$(PY) -m pytest
+test-53: .venv-53/.installed
 	.venv-53/bin/python -m pytest -p no:cacheprovider
+test-52: .venv-52/.installed
 	.venv-52/bin/python -m pytest tests/blender -p no:cacheprovider
+test-51: .venv-51/.installed
 	.venv-51/bin/python -m pytest tests/blender -p no:cacheprovider
+test-45: .venv-45/.installed
 	.venv-45/bin/python -m pytest tests/blender -p no:cacheprovider
+test-42: .venv-42/.installed
 	.venv-42/bin/python -m pytest tests/blender -p no:cacheprovider
 
 # The release build: one zip per platform in dist/, wheels fetched into wheels/.

@@ -12,6 +12,7 @@ package in ``build/stage`` with a manifest that lists them, validates it and bui
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import re
 import shutil
@@ -154,6 +155,20 @@ def stage(platforms: list[str], wheel_dir: Path, stage_dir: Path, python: str) -
     return listed
 
 
+@contextlib.contextmanager
+def wheels_locked(wheel_dir: Path):
+    """The wheel cache held by this build alone (the test runs of two Blender lines may build
+    at once); where there is no ``fcntl`` (Windows), unlocked."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(wheel_dir / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -163,11 +178,13 @@ def main() -> None:
                     help="Python line (3.11: Blender 4.2-5.0, 3.13: 5.1+); repeatable; default: all")  # fmt: skip
     ap.add_argument("--wheels", default=str(ROOT / "wheels"))
     ap.add_argument("--output-dir", default=str(ROOT / "dist"))
+    ap.add_argument("--build-dir", default=str(ROOT / "build"),
+                    help="where the package is staged and zipped (one per build run at once)")  # fmt: skip
     args = ap.parse_args()
     platforms = args.platform or list(PLATFORMS)
     wheel_dir = Path(args.wheels)
     wheel_dir.mkdir(parents=True, exist_ok=True)
-    stage_dir = ROOT / "build" / "stage"
+    stage_dir = Path(args.build_dir) / "stage"
     tool = blender_ext()
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -178,12 +195,13 @@ def main() -> None:
                 f"no Blender of Python {python} ({line_label(python)}) runs on {', '.join(platforms)}: no zip"
             )
             continue
-        listed = stage(line, wheel_dir, stage_dir, python)
+        with wheels_locked(wheel_dir):
+            listed = stage(line, wheel_dir, stage_dir, python)
         print(
             f"staged {stage_dir} with {len(listed)} wheels for {', '.join(line)}, Python {python}"
         )
         subprocess.run([sys.executable, str(tool), "validate", str(stage_dir)], check=True)
-        tmp = ROOT / "build" / "zips"
+        tmp = Path(args.build_dir) / "zips"
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir(parents=True)

@@ -182,6 +182,12 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         description="Test the baked body against the scene's other visible meshes and warn of "
         "each one it passes through (the model does not see the scene)",
     )
+    avoid_body: BoolProperty(
+        name="Bow Around the Body",
+        default=True,
+        description="Where the straight path to the target would take the reaching arm "
+        "through its own body, bow the hand's path around it (the body check must be on)",
+    )
     mannequin: StringProperty(
         name="Mannequin", description="Empty: the active object", search=_search(_mannequin_names)
     )
@@ -222,6 +228,7 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
             hand=self.hand,
             gaze=self.gaze,
             check_scene=self.check_scene,
+            avoid_body=self.avoid_body,
         )
         for w in pred.warnings:
             self.report({"WARNING"}, w)

@@ -758,11 +758,15 @@ def describe(found: dict[str, Contact], first_frame: int) -> list[str]:
     ]
 
 
+#: How the resting arm's own contacts are marked (:func:`own_label`).
+RESTING_ARM = " (resting arm)"
+
+
 def own_label(key: tuple[str, bool]) -> str:
     """How an own contact of :func:`scene_contacts` is named: ``"torso"``, ``"left thigh
     (resting arm)"``."""
     part, resting = key
-    return f"{part} (resting arm)" if resting else part
+    return f"{part}{RESTING_ARM}" if resting else part
 
 
 def describe_own(own: dict, first_frame: int) -> list[str]:

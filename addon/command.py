@@ -77,6 +77,12 @@ def _parser() -> argparse.ArgumentParser:
         help="do not test the arms against the body itself (default: warn of each part of it "
         "an arm passes through)",
     )
+    b.add_argument(
+        "--straight",
+        action="store_true",
+        help="keep each target's path straight where it takes an arm through the body "
+        "(default: bow it around, forward and up or outward and up)",
+    )
     b.add_argument("--out", help="save the scene to this .blend")
     b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
     b.add_argument("--render-dir", default="render")
@@ -200,6 +206,7 @@ def _bake(args) -> int:
             gaze=not args.no_gaze,
             check_scene=not args.no_scene_check,
             check_body=False if args.no_body_check else None,
+            avoid_body=not args.straight,
             **weights,
         )
         print(

@@ -143,6 +143,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row.prop(settings, "bake_hand", expand=True)
         row.prop(settings, "bake_gaze", text="", icon="HIDE_OFF")
         row.prop(settings, "bake_check_scene", text="", icon="PHYSICS")
+        row.prop(settings, "bake_avoid_body", text="", icon="MOD_CURVE")
         row = layout.row(align=True)
         target, curve = settings.bake_target, settings.bake_curve
         ops = []
@@ -160,6 +161,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         for op in ops:
             op.hand, op.gaze = settings.bake_hand, settings.bake_gaze
             op.check_scene = settings.bake_check_scene
+            op.avoid_body = settings.bake_avoid_body
         if target is None and curve is None:
             row.label(text="Pick a target or a curve")
         row = layout.row(align=True)

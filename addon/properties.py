@@ -298,6 +298,13 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
         description="Warn of each of the scene's objects the baked body passes through (the "
         "model does not see the scene)",
     )
+    bake_avoid_body: BoolProperty(
+        name="Bow Around the Body",
+        default=True,
+        description="Where the straight path to the target would take the reaching arm "
+        "through its own body (across the lap, down past the thigh), bow the hand's path "
+        "around it (forward and up, or outward and up)",
+    )
 
     last_mannequin: StringProperty(
         name="Last Mannequin", description="Name of the mannequin added last"

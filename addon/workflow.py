@@ -514,11 +514,12 @@ class BakeOptions:
     check_scene: bool = True
     #: test the arms against their own body (None: when the scene is checked)
     check_body: bool | None = None
-    #: m: a target's path bowed forward and up (:data:`BOW_DIRECTION`) by this much at its
-    #: middle (0: straight)
+    #: m: a target's path bowed by this much at its middle (0: straight), toward
+    #: ``bow_toward`` (a key of :data:`BOW_DIRECTIONS`)
     bow: float = 0.0
-    #: a straight path to a target that takes the reaching arm through the torso is bowed
-    #: around it (:data:`AVOID_BOWS`)
+    bow_toward: str = "FORWARD_UP"
+    #: a straight path to a target that takes the reaching arm through its own body is bowed
+    #: around it (:data:`AVOID_BOWS`, :data:`BOW_DIRECTIONS`)
     avoid_body: bool = True
 
     @classmethod
@@ -532,8 +533,11 @@ class BakeOptions:
         return dataclass_replace(options or cls(), **fields)
 
 
-def _hand_path(context, obj, opts: BakeOptions, hand: np.ndarray, rate: float) -> np.ndarray:
-    """The hand path (T, 3) in the model frame that the bake follows, from its source."""
+def _hand_path(
+    context, obj, opts: BakeOptions, hand: np.ndarray, rate: float, side: str = "RIGHT"
+) -> np.ndarray:
+    """The hand path (T, 3) in the model frame that the bake follows, from its source, for
+    the ``side`` hand (which way a target's bowed path goes outward)."""
     from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength
 
     scene = context.scene
@@ -548,7 +552,8 @@ def _hand_path(context, obj, opts: BakeOptions, hand: np.ndarray, rate: float) -
         )
     if opts.source == "TARGET":
         goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
-        return minimum_jerk_path(hand, goal, opts.duration, rate, opts.bow * BOW_DIRECTION)
+        toward = BOW_DIRECTIONS[opts.bow_toward] * (1.0 if side == "RIGHT" else MIRROR_X)
+        return minimum_jerk_path(hand, goal, opts.duration, rate, opts.bow * toward)
     if opts.source == "OBJECT_PATH":
         fs = scene.frame_start if opts.path_frame_start is None else opts.path_frame_start
         fe = scene.frame_end if opts.path_frame_end is None else opts.path_frame_end
@@ -579,8 +584,9 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     the body parts and frames, and the action keeps them (:func:`contacts`: object name ->
     frames). The model does not see the scene, so nothing moves around it. It also tests the
     arms against their own body (``check_body``; :func:`own_contacts`); a straight path to a
-    target that takes the reaching arm through the torso is bowed forward and up around it
-    (``avoid_body``, :func:`_around_the_torso`; ``bow`` m bows it from the start).
+    target that takes the reaching arm through its own body is bowed around it
+    (``avoid_body``, :func:`_around_the_body`; ``bow`` m toward ``bow_toward`` bows it from
+    the start).
 
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
@@ -596,6 +602,10 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     opts = BakeOptions.of(options, **fields)
     scene = context.scene
     obj = require_mannequin(context, mannequin)
+    if opts.bow_toward not in BOW_DIRECTIONS:
+        raise ErgoReachError(f"bow_toward {opts.bow_toward!r}: use {', '.join(BOW_DIRECTIONS)}")
+    if not (math.isfinite(opts.bow) and opts.bow >= 0.0):
+        raise ErgoReachError(f"bow {opts.bow!r} m: use 0 (straight) or more")
     if opts.source not in SOURCES:
         raise ErgoReachError(f"source {opts.source!r} is not one of {', '.join(SOURCES)}")
     if opts.hand not in (*ids.HANDS, "AUTO"):
@@ -687,21 +697,31 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
-    through = (own or {}).get(("torso", False))
-    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through is not None:
-        return _around_the_torso(
+    through = {part: c for (part, resting), c in (own or {}).items() if not resting}
+    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through:
+        return _around_the_body(
             context, obj, opts, hand, start, size, through, pred, action, released
         )
     return action, pred, described
 
 
-#: How the line about a bow around the torso (:func:`_around_the_torso`) begins.
+#: How the line about a bow around the body (:func:`_around_the_body`) begins.
 BOWED = "the straight path took"
-#: Direction (model frame: forward and up) in which a target's path is bowed.
-BOW_DIRECTION = np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0)
-#: How far (shares of stature) a straight path that takes the arm through the torso is bowed
-#: around it, one after the other until the arm stays out: a reach across the lap sweeps the
-#: forearm through the belly, and a hand that comes forward first keeps it clear.
+#: Directions (the reaching arm's model frame: x outward, y forward, z up) in which a target's
+#: path may be bowed, in the order a straight path through the body tries them: forward and
+#: up keeps a reach across the lap in front of the belly, outward and up takes a reach to the
+#: floor round the outside of the thigh.
+BOW_DIRECTIONS = {
+    "FORWARD_UP": np.array([0.0, 2.0, 1.0]) / math.sqrt(5.0),
+    "OUTWARD_UP": np.array([1.0, 0.0, 1.0]) / math.sqrt(2.0),
+}
+BOW_WORDS = {"FORWARD_UP": "forward and up", "OUTWARD_UP": "outward and up"}
+#: How the bow's line says it can be left out.
+STRAIGHT = "avoid_body=False keeps it straight"
+#: A right-arm direction mirrored for the left arm.
+MIRROR_X = np.array([-1.0, 1.0, 1.0])
+#: How far (shares of stature) a straight path that takes the arm through its own body is
+#: bowed around it, each share in each direction, one after the other until the arm stays out.
 AVOID_BOWS = (0.06, 0.12, 0.18)
 
 
@@ -712,57 +732,96 @@ def _passed_in(action, start: int, count: int, key: str | None = None) -> set[st
             if any(start <= f < start + count for f in fs)}  # fmt: skip
 
 
-def _around_the_torso(
+def _listed(names) -> str:
+    """``"torso"``, ``"left shin and left thigh"``, ``"a, b and c"``."""
+    from ..core.assess import parts_pass
+
+    return parts_pass(names).rsplit(" ", 1)[0]
+
+
+def _what_it_took(through: dict, start: int) -> str:
+    """``"the straight path took the right forearm through the torso (frames 9-15, up to 5.0
+    cm inside it)"``, each part of the body the reaching arm passed through in turn."""
+    from ..core.assess import frame_runs
+
+    said = []
+    for part, c in through.items():
+        who = _listed(clearance.part_names(c))  # "right forearm"
+        said.append(f"the {who} through the {part} (frames {frame_runs(c.frames, start)}, "
+                    f"up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
+    return f"{BOWED} " + " and ".join(said)
+
+
+def _around_the_body(
     context,
     obj,
     opts: BakeOptions,
     hand: str,
     start: int,
     size: float,
-    c,
+    through: dict,
     straight,
     action,
     released: str,
 ):
     """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
-    m), into the same frames of the action just baked, until the reaching arm stays out of the
-    torso (``c`` the straight path's contact) with nothing worse: the body passes through no
-    scene object and no part of itself that the straight path (``straight``, baked into
-    ``action``) did not, and the hand stops no farther from the target (a clamped reach). The
-    straight one again when none does. The first line says what was done; ``released``, what
-    the straight bake said of turning the limits off (the bows' bakes find them off already),
-    is said again."""
-    from ..core.assess import frame_runs, parts_pass
-
-    who = parts_pass(clearance.part_names(c)).rsplit(" ", 1)[0]  # "right forearm"
-    was = (f"{BOWED} the {who} through the torso (frames "
-           f"{frame_runs(c.frames, start)}, up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
+    m), each share toward each of :data:`BOW_DIRECTIONS`, into the same frames of the action
+    just baked, until the reaching arm stays out of its own body (``through``: part -> the
+    straight path's contact) with nothing worse: the body passes through no scene object and
+    the resting arm through no part of itself that the straight path (``straight``, baked
+    into ``action``) did not, and the hand stops no farther from the target (a clamped reach).
+    When none keeps the arm out, the one that takes it through fewer of those parts and
+    through no other (out of the torso first, then the fewest parts; the first of equals);
+    else the straight path again. The first line says what was done;
+    ``released``, what the straight bake said of turning the limits off (the bows' bakes find
+    them off already), is said again."""
+    was = _what_it_took(through, start)
     count = len(straight.theta)
     objects = _passed_in(action, start, count)
-    parts = _passed_in(action, start, count, OWN_CONTACTS_KEY) - {"torso"}
+    own = _passed_in(action, start, count, OWN_CONTACTS_KEY)
+    resting = {n for n in own if n.endswith(clearance.RESTING_ARM)}
     note = f"; {released}" if released else ""
     again = dataclass_replace(opts, replace=True, frame_start=start, hand=hand, avoid_body=False)
-    for share in AVOID_BOWS:
+
+    def bowed(bow: float, toward: str):
         context.scene.frame_set(start)
-        bow = share * size
-        try:
-            action, pred, described = bake_reach(
-                context, obj.name, dataclass_replace(again, bow=bow)
-            )
-        except ErgoReachError:  # out of reach or of the range of motion along this bow
-            continue
-        own = _passed_in(action, start, count, OWN_CONTACTS_KEY)
-        closer = pred.final_error <= straight.final_error + 1e-3
-        if "torso" not in own and own <= parts and closer and (
-                _passed_in(action, start, count) <= objects):  # fmt: skip
-            line = (f"{was}; the hand's path bows {bow:.3f} m forward and up around it instead "
-                    "(avoid_body=False keeps it straight)")  # fmt: skip
-            pred = dataclass_replace(pred, warnings=(line, *pred.warnings))
-            return action, pred, f"{described}{note}; the path bowed {bow:.3f} m around the torso"
+        return bake_reach(context, obj.name, dataclass_replace(again, bow=bow, bow_toward=toward))
+
+    def kept(action, pred, described: str, line: str, bow: float):
+        pred = dataclass_replace(pred, warnings=(f"{was}; {line}", *pred.warnings))
+        return action, pred, f"{described}{note}; the path bowed {bow:.3f} m around the body"
+
+    fewer = None
+    for share in AVOID_BOWS:
+        for toward in BOW_DIRECTIONS:
+            bow = share * size
+            try:
+                action, pred, described = bowed(bow, toward)
+            except ErgoReachError:  # out of reach or of the range of motion along this bow
+                continue
+            now = _passed_in(action, start, count, OWN_CONTACTS_KEY)
+            still = {n for n in now if not n.endswith(clearance.RESTING_ARM)}
+            if not (now - still <= resting and _passed_in(action, start, count) <= objects
+                    and pred.final_error <= straight.final_error + 1e-3):  # fmt: skip
+                continue
+            if not still:
+                return kept(action, pred, described, f"the hand's path bows {bow:.3f} m "
+                            f"{BOW_WORDS[toward]} around it instead ({STRAIGHT})", bow)  # fmt: skip
+            rank = ("torso" in still, len(still))  # the torso first, then the fewest parts
+            if still < set(through) and (fewer is None or rank < fewer[0]):
+                fewer = (rank, bow, toward, still)
+    if fewer is not None:
+        _, bow, toward, still = fewer
+        action, pred, described = bowed(bow, toward)
+        cleared, left = (_listed(sorted(x)) for x in (set(through) - still, still))
+        return kept(action, pred, described, f"the hand's path bows {bow:.3f} m "
+                    f"{BOW_WORDS[toward]}, which keeps it out of the {cleared} but not of the "
+                    f"{left} ({STRAIGHT})", bow)  # fmt: skip
     context.scene.frame_set(start)
     action, pred, described = bake_reach(context, obj.name, again)
-    line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m did not keep "
-            "it out without passing through something else or stopping shorter")  # fmt: skip
+    line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m "
+            f"{' or '.join(BOW_WORDS.values())} did not keep it out without passing through "
+            "something else or stopping shorter")  # fmt: skip
     return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described + note
 
 
@@ -919,11 +978,12 @@ def _reach_path(context, obj, opts: BakeOptions, L, rate: float):
             hand = trial_hand(find_trial(context.scene, opts.trial).side)
         own = _hand_path(context, obj, opts, start_of(hand), rate)  # the arm's own frame
         return hand, own, own if hand == "RIGHT" else convert.mirror_points(own)
-    seen = _hand_path(context, obj, opts, start_of("RIGHT" if hand == "AUTO" else hand), rate)
+    first = "RIGHT" if hand == "AUTO" else hand
+    seen = _hand_path(context, obj, opts, start_of(first), rate, first)
     if hand == "AUTO":
         hand = "LEFT" if seen[-1, 0] < 0.0 else "RIGHT"
         if hand == "LEFT":
-            seen = _hand_path(context, obj, opts, start_of(hand), rate)
+            seen = _hand_path(context, obj, opts, start_of(hand), rate, hand)
     return hand, (seen if hand == "RIGHT" else convert.mirror_points(seen)), seen
 
 

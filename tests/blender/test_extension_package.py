@@ -29,11 +29,14 @@ LINE = LINES[sys.version_info[:2]]
 
 
 @pytest.fixture(scope="module")
-def built_zip():
-    out = ROOT / "dist"
+def built_zip(tmp_path_factory):
+    # its own build folder and output: the test runs of two Blender lines may build at once
+    build = tmp_path_factory.mktemp("build")
+    out = build / "dist"
     python = "{}.{}".format(*sys.version_info[:2])
     run = subprocess.run([sys.executable, str(ROOT / ".ci" / "build_extension.py"), "--platform", "linux-x64",
-                          "--python", python], capture_output=True, text=True, timeout=900)  # fmt: skip
+                          "--python", python, "--build-dir", str(build), "--output-dir", str(out)],
+                         capture_output=True, text=True, timeout=900)  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
     zips = sorted(out.glob(f"ergoreach-*-blender-{LINE[0]}-linux_x64.zip"))
     assert zips, run.stdout

@@ -249,7 +249,8 @@ def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsy
     """``check_body=False`` (``--no-body-check``) tests the scene's objects but not the body:
     nothing of the body is said or kept, and the frames are not marked as not checked. The
     Design Check passes it on to its bodies overlaid and side by side (``through_body`` None:
-    not checked); ``check_scene=False, check_body=True`` checks its bodies against themselves."""
+    not checked); ``check_scene=False, check_body=True`` checks its bodies against themselves.
+    ``--straight`` and the operator's ``avoid_body=False`` keep the path through the torso."""
     from ergoreach.addon import command, convert, workflow
 
     obj, action, pred = bake(scene, ACROSS, check_body=False)
@@ -271,6 +272,15 @@ def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsy
     assert "the straight path took the right forearm through the torso" in capsys.readouterr().out
     assert command.main(["bake", "--target", target, "--hand", "right", "--no-body-check"]) == 0
     assert "through the torso" not in capsys.readouterr().out
+    # --straight (the operator's avoid_body, the sidebar's toggle) keeps the path straight
+    assert command.main(["bake", "--target", target, "--hand", "right", "--straight"]) == 0
+    out = capsys.readouterr().out
+    assert "the right forearm passes through the torso" in out and "straight path took" not in out
+    assert bpy.ops.ergoreach.bake_reach(target="Goal", hand="RIGHT", avoid_body=False,
+                                        replace=True) == {"FINISHED"}  # fmt: skip
+    assert "torso" in workflow.own_contacts(obj.animation_data.action)
+    assert bpy.ops.ergoreach.bake_reach(target="Goal", hand="RIGHT", replace=True) == {"FINISHED"}
+    assert workflow.own_contacts(obj.animation_data.action) == {}
 
 
 def resting_hand_gaps(obj, first, count):
@@ -324,8 +334,10 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     made (no other action is added, the frames are the same), its hand path bows by that much
     at its middle, and the hand still arrives at the target. A bow that would take the body
     through a scene object (a 5 cm box where the first bow's hand passes) is passed over for
-    the next one that does not. A target at the hip, where the
-    hand ends against the body, cannot be cleared: it says so and keeps the straight path."""
+    the next one that does not. A target at the hip, where the hand ends against the body:
+    the best bow keeps it out of the other thigh but not the forearm out of the torso, and
+    the line says so. Behind on the left, out of reach: no bow helps, the line says so and the
+    straight path is kept."""
     from conftest import clear_scene
     from ergoreach.addon import convert, workflow
     from ergoreach.core.predict import REACH_TOLERANCE_M
@@ -351,21 +363,86 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
     obj = bpy.context.object
     start = np.array([0.17, 0.31, -0.03])  # about where the resting hand's palm is
-    first_bow = (start + np.array(ACROSS)) / 2 + 0.06 * 1.75 * workflow.BOW_DIRECTION
+    toward = workflow.BOW_DIRECTIONS["FORWARD_UP"]
+    first_bow = (start + np.array(ACROSS)) / 2 + 0.06 * 1.75 * toward
     add_box(scene, "Box", (0.05, 0.05, 0.05), tuple(convert.model_to_world(obj, first_bow)))
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
-    assert "the hand's path bows 0.210 m" in pred.warnings[0], pred.warnings
+    assert "the hand's path bows " in pred.warnings[0], pred.warnings
+    assert "the hand's path bows 0.105 m forward and up" not in pred.warnings[0]
     assert workflow.contacts(action) == {} and workflow.own_contacts(action) == {}
-    # the hip: the hand ends against the body, so no bow helps
+    # the hip: the hand ends against the body; a bow outward keeps the hand out of the left
+    # thigh, but no bow keeps the forearm out of the torso
     clear_scene()
     obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
     assert pred.warnings[0].startswith("the straight path took the right forearm through the torso")
-    assert "; bowing the hand's path up to 0.315 m did not keep it out" in pred.warnings[0]
-    assert "torso" in workflow.own_contacts(action)
+    assert ("; the hand's path bows 0.105 m outward and up, which keeps it out of the left thigh "
+            "but not of the torso") in pred.warnings[0], pred.warnings[0]  # fmt: skip
+    assert set(workflow.own_contacts(action)) == {"torso"}
     assert [
         w for w in own_lines(pred) if w.startswith("the right forearm passes through the torso")
     ]
+    # behind on the left, out of reach: every bow also passes through the torso and the left
+    # arm, and the straight path is kept
+    clear_scene()
+    obj, action, pred = bake(scene, (-0.35, -0.30, 0.30), avoid_body=True)
+    assert (
+        "; bowing the hand's path up to 0.315 m forward and up or outward and up did not "
+        "keep it out"
+    ) in pred.warnings[0]
+    assert "torso" in workflow.own_contacts(action)
+
+
+@pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
+def test_a_reach_to_the_floor_bows_outward_round_the_thigh(scene, hand):
+    """The straight path from the thigh to the floor beside the knee takes the hand 6 cm
+    through its own thigh and shin; bowing it forward and up does not help (the hand comes
+    down onto the knee), outward and up by 0.06 x stature does: nothing passes through the
+    body, the hand arrives, and the path's middle lies outward (to the reaching hand's side:
+    mirrored for the left) and up of the straight line's."""
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.predict import REACH_TOLERANCE_M
+
+    straight = bake(scene, FLOOR, hand)[2]
+    assert [w for w in own_lines(straight) if "through the right thigh" in w
+            or "through the left thigh" in w]  # fmt: skip
+    from conftest import clear_scene
+
+    clear_scene()
+    obj, action, pred = bake(scene, FLOOR, hand, avoid_body=True)
+    no_failed_check(pred)
+    side = hand.lower()
+    assert pred.warnings[0].startswith(f"the straight path took the {side} forearm and {side} "
+                                       f"hand through the {side} thigh (frames 6-14, up to 6.1 "
+                                       "cm inside it)")  # fmt: skip
+    assert "the hand's path bows 0.105 m outward and up around it instead" in pred.warnings[0]
+    assert workflow.own_contacts(action) == {} and own_lines(pred) == []
+    assert pred.final_error <= REACH_TOLERANCE_M
+    path = np.array(action[convert.BAKE_KEY]["path"]).reshape(-1, 3)  # the mannequin's frame
+    chord = path[-1] - path[0]
+    off = path - path[0] - np.outer((path - path[0]) @ chord / (chord @ chord), chord)
+    widest = off[np.argmax(np.linalg.norm(off, axis=1))]
+    # the bow's part across the chord (the chord runs nearly straight down: mostly outward)
+    bow = (
+        0.06
+        * 1.75
+        * workflow.BOW_DIRECTIONS["OUTWARD_UP"]
+        * ((1.0, 1.0, 1.0) if hand == "RIGHT" else workflow.MIRROR_X)
+    )
+    across = bow - (bow @ chord) / (chord @ chord) * chord
+    np.testing.assert_allclose(widest, across, atol=0.01)
+    assert abs(widest[0]) > 0.06 and np.sign(widest[0]) == (1 if hand == "RIGHT" else -1)
+
+
+def test_a_bad_bow_is_refused_before_any_work(scene):
+    from ergoreach.core.errors import ErgoReachError
+
+    before = len(bpy.data.actions)
+    for bad, said in ((dict(bow_toward="SIDEWAYS"), "use FORWARD_UP, OUTWARD_UP"),
+                      (dict(bow=-0.1), r"use 0 \(straight\) or more")):  # fmt: skip
+        with pytest.raises(ErgoReachError, match=said):
+            bake(scene, FLOOR, **bad)
+    assert len(bpy.data.actions) == before
 
 
 def test_a_bow_of_an_unlimited_reach_still_says_the_limits_are_off(scene):

@@ -289,9 +289,10 @@ def test_bake_puts_the_palm_on_the_target_within_the_limits(scene):
     assert np.all(rom.contains(np.array(theta), tol=1e-5))
     # the flags say where an angle sits at its limit: here the torso's side bend (35 deg left)
     assert obj["ergoreach_limit_theta2"] == -1
-    # without limits, the paper's unlimited motion, and the rig shows it as baked
+    # without limits, the paper's unlimited motion, and the rig shows it as baked (along the
+    # straight path: bowed around the body, it ends in another posture)
     bpy.ops.ergoreach.bake_reach(source="TARGET", target="Left", duration=1.2, frame_start=1,
-                                 use_limits=False)  # fmt: skip
+                                 use_limits=False, avoid_body=False)  # fmt: skip
     assert not obj.ergoreach.use_limits
     scene.frame_set(last)
     assert math.degrees(convert.get_angles(obj)[1]) < -60
