@@ -52,8 +52,10 @@ lint: $(STAMP)
 # Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), and the add-on tests again on
 # Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS: two suites at a time (one per core), the longest
 # first; each suite's output is printed whole when it ends, and any failure fails the target.
+# -k: a failing suite does not cancel those not yet started (make still fails); the output is
+# synchronised where make can (GNU make 4.0 and later; macOS's 3.81 interleaves it).
 test: lint $(LINE_STAMPS)
-	$(MAKE) --no-print-directory -j2 --output-sync=target $(SUITES)
+	$(MAKE) --no-print-directory -k -j2 $(if $(filter output-sync,$(.FEATURES)),--output-sync=target) $(SUITES)
 
 test-50: $(STAMP)
 	$(PY) -m pytest

@@ -185,6 +185,8 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
             op = layout.operator(ids.DESIGN_CHECK, text=f"Design Check: {target.name}",
                                  icon="COMMUNITY")  # fmt: skip
             op.target = target.name
+            settings = context.scene.ergoreach  # the Bake Reach panel's switches
+            op.check_scene, op.avoid_body = settings.bake_check_scene, settings.bake_avoid_body
         actions = workflow.assessed_actions(obj)
         if len(actions) > 1:
             col = layout.column(align=True)
@@ -233,6 +235,19 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
         description="The hand that reaches (Auto: the one on the target's side)",
     )
 
+    check_scene: BoolProperty(
+        name="Check the Scene",
+        default=True,
+        description="Test each body against the scene's other visible meshes and its arms "
+        "against the body itself",
+    )
+    avoid_body: BoolProperty(
+        name="Bow Around the Body",
+        default=True,
+        description="Where the straight path would take a reaching arm through its own body, "
+        "bow the hand's path around it (needs Check the Scene)",
+    )
+
     @classmethod
     def poll(cls, context) -> bool:
         return poll_object_mode(cls, context)
@@ -242,7 +257,14 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
         picked = context.scene.ergoreach.bake_target
         target = self.target or (picked.name if picked is not None else "")
         rows = workflow.design_check(
-            context, target, self.bodies, layout=self.layout, grip=self.grip, hand=self.hand
+            context,
+            target,
+            self.bodies,
+            layout=self.layout,
+            grip=self.grip,
+            hand=self.hand,
+            check_scene=self.check_scene,
+            avoid_body=self.avoid_body,
         )
         for r in rows:
             reach = "reaches" if r["reached"] else f"stops {r['missing_mm']:.0f} mm short"

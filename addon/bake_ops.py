@@ -186,7 +186,7 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         name="Bow Around the Body",
         default=True,
         description="Where the straight path to the target would take the reaching arm "
-        "through its own body, bow the hand's path around it (the body check must be on)",
+        "through its own body, bow the hand's path around it (needs Check the Scene)",
     )
     mannequin: StringProperty(
         name="Mannequin", description="Empty: the active object", search=_search(_mannequin_names)

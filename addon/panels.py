@@ -143,7 +143,9 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row.prop(settings, "bake_hand", expand=True)
         row.prop(settings, "bake_gaze", text="", icon="HIDE_OFF")
         row.prop(settings, "bake_check_scene", text="", icon="PHYSICS")
-        row.prop(settings, "bake_avoid_body", text="", icon="MOD_CURVE")
+        sub = row.row(align=True)
+        sub.active = settings.bake_check_scene  # the bow needs the check to see the body
+        sub.prop(settings, "bake_avoid_body", text="", icon="MOD_CURVE")
         row = layout.row(align=True)
         target, curve = settings.bake_target, settings.bake_curve
         ops = []

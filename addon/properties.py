@@ -303,7 +303,7 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
         default=True,
         description="Where the straight path to the target would take the reaching arm "
         "through its own body (across the lap, down past the thigh), bow the hand's path "
-        "around it (forward and up, or outward and up)",
+        "around it (forward and up, or outward and up; needs Check the Scene)",
     )
 
     last_mannequin: StringProperty(

@@ -596,10 +596,37 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     unlimited motion and turns the mannequin's limits off if the motion leaves them, so that
     the rig shows it as baked (the description says so). ``weights`` ``'AUTO'`` and
     ``'MODEL'`` choose the weights from where the reach goes."""
+    opts = BakeOptions.of(options, **fields)
+    b = _bake_once(context, mannequin, opts)
+    through = {part: c for (part, resting), c in (b.own or {}).items() if not resting}
+    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through:
+        return _around_the_body(context, opts, b, through)
+    return b.action, b.pred, b.described
+
+
+@dataclass
+class _Baked:
+    """One bake of :func:`_bake_once`: what :func:`bake_reach` returns, and what the checks
+    found in its frames (``found``: scene object -> Contact; ``own``: as
+    :func:`clearance.scene_contacts`'s; None when a check failed)."""
+
+    action: object
+    pred: object
+    described: str
+    obj: object
+    hand: str
+    start: int
+    size: float
+    found: dict | None
+    own: dict | None
+    released: str
+
+
+def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
+    """The bake of :func:`bake_reach` along the path its options give (never bowed again)."""
     from ..core.linkage import grip_linkage
     from ..core.predict import predict
 
-    opts = BakeOptions.of(options, **fields)
     scene = context.scene
     obj = require_mannequin(context, mannequin)
     if opts.bow_toward not in BOW_DIRECTIONS:
@@ -697,12 +724,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     assess_action(context, obj, action)
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
-    through = {part: c for (part, resting), c in (own or {}).items() if not resting}
-    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through:
-        return _around_the_body(
-            context, obj, opts, hand, start, size, through, pred, action, released
-        )
-    return action, pred, described
+    return _Baked(action, pred, described, obj, hand, start, size, found, own, released)
 
 
 #: How the line about a bow around the body (:func:`_around_the_body`) begins.
@@ -717,19 +739,12 @@ BOW_DIRECTIONS = {
 }
 BOW_WORDS = {"FORWARD_UP": "forward and up", "OUTWARD_UP": "outward and up"}
 #: How the bow's line says it can be left out.
-STRAIGHT = "avoid_body=False keeps it straight"
+STRAIGHT = "Bow Around the Body off, --straight or avoid_body=False keeps it straight"
 #: A right-arm direction mirrored for the left arm.
 MIRROR_X = np.array([-1.0, 1.0, 1.0])
 #: How far (shares of stature) a straight path that takes the arm through its own body is
 #: bowed around it, each share in each direction, one after the other until the arm stays out.
 AVOID_BOWS = (0.06, 0.12, 0.18)
-
-
-def _passed_in(action, start: int, count: int, key: str | None = None) -> set[str]:
-    """What the action's body passes through in frames ``start`` .. ``start + count - 1``: the
-    scene's objects, or with ``key`` as in :func:`contacts` the parts of its own body."""
-    return {n for n, fs in contacts(action, key).items()
-            if any(start <= f < start + count for f in fs)}  # fmt: skip
 
 
 def _listed(names) -> str:
@@ -752,77 +767,84 @@ def _what_it_took(through: dict, start: int) -> str:
     return f"{BOWED} " + " and ".join(said)
 
 
-def _around_the_body(
-    context,
-    obj,
-    opts: BakeOptions,
-    hand: str,
-    start: int,
-    size: float,
-    through: dict,
-    straight,
-    action,
-    released: str,
-):
-    """The bake again along paths bowed by :data:`AVOID_BOWS` x ``size`` (the body's stature,
-    m), each share toward each of :data:`BOW_DIRECTIONS`, into the same frames of the action
-    just baked, until the reaching arm stays out of its own body (``through``: part -> the
+def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict):
+    """The bake again along paths bowed by :data:`AVOID_BOWS` x the body's stature, each share
+    toward each of :data:`BOW_DIRECTIONS`, into the same frames of the action just baked
+    (``straight``), until the reaching arm stays out of its own body (``through``: part -> the
     straight path's contact) with nothing worse: the body passes through no scene object and
-    the resting arm through no part of itself that the straight path (``straight``, baked
-    into ``action``) did not, and the hand stops no farther from the target (a clamped reach).
-    When none keeps the arm out, the one that takes it through fewer of those parts and
-    through no other (out of the torso first, then the fewest parts; the first of equals);
-    else the straight path again. The first line says what was done;
-    ``released``, what the straight bake said of turning the limits off (the bows' bakes find
-    them off already), is said again."""
+    the resting arm through no part of itself that the straight path did not, and the hand
+    stops no farther from the target (a clamped reach). A bow whose check failed, or that is
+    refused as out of reach or of the range of motion, is passed over. When none keeps the arm
+    out, the one that takes it through fewer of those parts, no deeper nor in more frames,
+    and through no other (out of the torso first, then the fewest parts; the first of equals);
+    else the straight path again. The first line says what was done; what the straight bake
+    said of turning the limits off (the bows' bakes find them off already) is said again."""
+    start, size = straight.start, straight.size
     was = _what_it_took(through, start)
-    count = len(straight.theta)
-    objects = _passed_in(action, start, count)
-    own = _passed_in(action, start, count, OWN_CONTACTS_KEY)
-    resting = {n for n in own if n.endswith(clearance.RESTING_ARM)}
-    note = f"; {released}" if released else ""
-    again = dataclass_replace(opts, replace=True, frame_start=start, hand=hand, avoid_body=False)
+    objects = set(straight.found or {})
+    resting = {part for part, rest in straight.own or {} if rest}
+    note = f"; {straight.released}" if straight.released else ""
+    again = dataclass_replace(opts, replace=True, frame_start=start, hand=straight.hand,
+                              avoid_body=False)  # fmt: skip
+    name = straight.obj.name
 
-    def bowed(bow: float, toward: str):
+    def bowed(bow: float, toward: str) -> _Baked:
         context.scene.frame_set(start)
-        return bake_reach(context, obj.name, dataclass_replace(again, bow=bow, bow_toward=toward))
+        return _bake_once(context, name, dataclass_replace(again, bow=bow, bow_toward=toward))
 
-    def kept(action, pred, described: str, line: str, bow: float):
-        pred = dataclass_replace(pred, warnings=(f"{was}; {line}", *pred.warnings))
-        return action, pred, f"{described}{note}; the path bowed {bow:.3f} m around the body"
+    def no_worse(still: dict) -> bool:
+        return all((c.depth_m or 0.0) <= (through[p].depth_m or 0.0) + 1e-3
+                   and np.count_nonzero(c.frames) <= np.count_nonzero(through[p].frames)
+                   for p, c in still.items())  # fmt: skip
 
     fewer = None
+    b = straight
     for share in AVOID_BOWS:
         for toward in BOW_DIRECTIONS:
             bow = share * size
             try:
-                action, pred, described = bowed(bow, toward)
+                b = bowed(bow, toward)
             except ErgoReachError:  # out of reach or of the range of motion along this bow
                 continue
-            now = _passed_in(action, start, count, OWN_CONTACTS_KEY)
-            still = {n for n in now if not n.endswith(clearance.RESTING_ARM)}
-            if not (now - still <= resting and _passed_in(action, start, count) <= objects
-                    and pred.final_error <= straight.final_error + 1e-3):  # fmt: skip
+            if b.own is None or b.found is None:  # its check failed: nothing is known
+                continue
+            still = {part: c for (part, rest), c in b.own.items() if not rest}
+            if not ({p for p, rest in b.own if rest} <= resting and set(b.found) <= objects
+                    and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
                 continue
             if not still:
-                return kept(action, pred, described, f"the hand's path bows {bow:.3f} m "
-                            f"{BOW_WORDS[toward]} around it instead ({STRAIGHT})", bow)  # fmt: skip
+                return _kept(b, was, note, bow, toward, "around it instead")
             rank = ("torso" in still, len(still))  # the torso first, then the fewest parts
-            if still < set(through) and (fewer is None or rank < fewer[0]):
-                fewer = (rank, bow, toward, still)
+            better = set(still) < set(through) and no_worse(still)
+            if better and (fewer is None or rank < fewer[0]):
+                fewer = (rank, bow, toward, set(still), b)
     if fewer is not None:
-        _, bow, toward, still = fewer
-        action, pred, described = bowed(bow, toward)
+        _, bow, toward, still, kept_bake = fewer
+        if kept_bake is not b:  # later bows were baked over it
+            kept_bake = bowed(bow, toward)
         cleared, left = (_listed(sorted(x)) for x in (set(through) - still, still))
-        return kept(action, pred, described, f"the hand's path bows {bow:.3f} m "
-                    f"{BOW_WORDS[toward]}, which keeps it out of the {cleared} but not of the "
-                    f"{left} ({STRAIGHT})", bow)  # fmt: skip
+        return _kept(kept_bake, was, note, bow, toward,
+                     f"which keeps it out of the {cleared} but not of the {left}")  # fmt: skip
     context.scene.frame_set(start)
-    action, pred, described = bake_reach(context, obj.name, again)
+    b = _bake_once(context, name, again)
     line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m "
             f"{' or '.join(BOW_WORDS.values())} did not keep it out without passing through "
-            "something else or stopping shorter")  # fmt: skip
-    return action, dataclass_replace(pred, warnings=(line, *pred.warnings)), described + note
+            "something else or going deeper, or stopping shorter")  # fmt: skip
+    return (
+        b.action,
+        dataclass_replace(b.pred, warnings=(line, *b.pred.warnings)),
+        b.described + note,
+    )
+
+
+def _kept(b: _Baked, was: str, note: str, bow: float, toward: str, what: str):
+    """What :func:`bake_reach` returns for the bake ``b`` bowed ``bow`` m ``toward``: its first
+    line says what the straight path did (``was``) and what the bow does (``what``)."""
+    bowed = f"{bow:.3f} m {BOW_WORDS[toward]}"
+    sep = " " if what.startswith("around") else ", "
+    line = f"{was}; the hand's path bows {bowed}{sep}{what} ({STRAIGHT})"
+    pred = dataclass_replace(b.pred, warnings=(line, *b.pred.warnings))
+    return b.action, pred, f"{b.described}{note}; the path bowed {bowed}"
 
 
 def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tuple[str, ...]:

@@ -45,6 +45,16 @@ def clear_scene() -> None:
         scene.ergoreach.active_trial = -1
 
 
+@pytest.fixture(autouse=True)
+def _own_user_folder(monkeypatch, tmp_path_factory):
+    """The extension's user folder (saved strategies, strategy model, bone maps) in a folder
+    of the test run's, never the user's own Blender config."""
+    from ergoreach.addon import workflow
+
+    folder = tmp_path_factory.mktemp("user")
+    monkeypatch.setattr(workflow, "user_dir", lambda: folder)
+
+
 @pytest.fixture
 def scene(ergoreach):
     clear_scene()

@@ -27,7 +27,7 @@ ORDINARY = {
 
 def bake(scene, goal, hand="RIGHT", sex="MALE", **options):
     """A reach to ``goal`` from rest; along the straight path unless ``avoid_body`` is given
-    (these tests are of the check; the bow around the torso has its own)."""
+    (these tests are of the check; the bow around the body has its own)."""
     from ergoreach.addon import convert, workflow
 
     options.setdefault("avoid_body", False)
@@ -328,15 +328,15 @@ def test_the_resting_hand_over_the_knee_neither_sinks_nor_floats_far(scene, goal
 
 def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     """By default a reach to a target whose straight path takes the reaching arm through the
-    torso is baked again along a path bowed forward and up until the arm stays out: far left
+    torso is baked again along bowed paths until the arm stays out: far left
     at chest height from the thigh clears with the first bow (0.06 x stature = 0.105 m). The
     first line says what the straight path did and what was done; the action is the one bake
     made (no other action is added, the frames are the same), its hand path bows by that much
     at its middle, and the hand still arrives at the target. A bow that would take the body
     through a scene object (a 5 cm box where the first bow's hand passes) is passed over for
-    the next one that does not. A target at the hip, where the hand ends against the body:
-    the best bow keeps it out of the other thigh but not the forearm out of the torso, and
-    the line says so. Behind on the left, out of reach: no bow helps, the line says so and the
+    the next one that does not (the first outward and up). A target at the hip, where the hand
+    ends against the body: the best bow keeps it out of the other thigh but not the forearm out
+    of the torso, none deeper, and the line says so. Behind on the left, out of reach: no bow helps, the line says so and the
     straight path is kept."""
     from conftest import clear_scene
     from ergoreach.addon import convert, workflow
@@ -368,15 +368,15 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     add_box(scene, "Box", (0.05, 0.05, 0.05), tuple(convert.model_to_world(obj, first_bow)))
     add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT")
-    assert "the hand's path bows " in pred.warnings[0], pred.warnings
-    assert "the hand's path bows 0.105 m forward and up" not in pred.warnings[0]
+    assert "the hand's path bows 0.105 m outward and up around it instead" in pred.warnings[0]
     assert workflow.contacts(action) == {} and workflow.own_contacts(action) == {}
-    # the hip: the hand ends against the body; a bow outward keeps the hand out of the left
-    # thigh, but no bow keeps the forearm out of the torso
+    # the hip: the hand ends against the body; no bow keeps the forearm out of the torso, and
+    # of those that keep the hand out of the left thigh the first, 0.105 m outward and up,
+    # takes the forearm deeper into the torso (9.6 cm, not 9.5): the next one is kept
     clear_scene()
     obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
     assert pred.warnings[0].startswith("the straight path took the right forearm through the torso")
-    assert ("; the hand's path bows 0.105 m outward and up, which keeps it out of the left thigh "
+    assert ("; the hand's path bows 0.210 m forward and up, which keeps it out of the left thigh "
             "but not of the torso") in pred.warnings[0], pred.warnings[0]  # fmt: skip
     assert set(workflow.own_contacts(action)) == {"torso"}
     assert [
@@ -393,24 +393,28 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     assert "torso" in workflow.own_contacts(action)
 
 
-@pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
+@pytest.mark.parametrize("hand", ["RIGHT", "LEFT", "AUTO"])
 def test_a_reach_to_the_floor_bows_outward_round_the_thigh(scene, hand):
     """The straight path from the thigh to the floor beside the knee takes the hand 6 cm
     through its own thigh and shin; bowing it forward and up does not help (the hand comes
     down onto the knee), outward and up by 0.06 x stature does: nothing passes through the
     body, the hand arrives, and the path's middle lies outward (to the reaching hand's side:
-    mirrored for the left) and up of the straight line's."""
+    mirrored for the left) and up of the straight line's. The sidebar's Auto (here the floor
+    on the left: the left hand) bows the same way as the hand it picks."""
     from ergoreach.addon import convert, workflow
     from ergoreach.core.predict import REACH_TOLERANCE_M
 
-    straight = bake(scene, FLOOR, hand)[2]
+    goal = (-FLOOR[0], *FLOOR[1:]) if hand == "AUTO" else FLOOR  # Auto: the floor on the left
+    straight = bake(scene, goal, hand)[2]
     assert [w for w in own_lines(straight) if "through the right thigh" in w
             or "through the left thigh" in w]  # fmt: skip
     from conftest import clear_scene
 
     clear_scene()
-    obj, action, pred = bake(scene, FLOOR, hand, avoid_body=True)
+    obj, action, pred = bake(scene, goal, hand, avoid_body=True)
     no_failed_check(pred)
+    asked, hand = hand, convert.action_hand(action)
+    assert hand == ("LEFT" if asked == "AUTO" else asked)
     side = hand.lower()
     assert pred.warnings[0].startswith(f"the straight path took the {side} forearm and {side} "
                                        f"hand through the {side} thigh (frames 6-14, up to 6.1 "
@@ -439,7 +443,8 @@ def test_a_bad_bow_is_refused_before_any_work(scene):
 
     before = len(bpy.data.actions)
     for bad, said in ((dict(bow_toward="SIDEWAYS"), "use FORWARD_UP, OUTWARD_UP"),
-                      (dict(bow=-0.1), r"use 0 \(straight\) or more")):  # fmt: skip
+                      (dict(bow=-0.1), r"use 0 \(straight\) or more"),
+                      (dict(bow=float("nan")), r"use 0 \(straight\) or more")):  # fmt: skip
         with pytest.raises(ErgoReachError, match=said):
             bake(scene, FLOOR, **bad)
     assert len(bpy.data.actions) == before

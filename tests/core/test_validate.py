@@ -223,7 +223,7 @@ def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, study):
 
     probs, res = study
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:  # fmt: skip
+                      dashboard_address=":0") as cluster:  # fmt: skip
         address = cluster.scheduler_address
         local, dist = tmp_path / "local.csv", tmp_path / "dask.csv"
         run_batch(probs[:6], out=local, jobs=2)
