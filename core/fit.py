@@ -1094,6 +1094,26 @@ def _population_search(
     return best or [np.asarray(res.x, dtype=float)]
 
 
+#: Problems longer than COARSE_ABOVE frames are screened and take their cheap starts on a
+#: copy sampled every few frames, about COARSE_FRAMES of them: these cost per frame, and their
+#: ends only seed the local solves, which run on every frame. The criteria C1 and C3 only
+#: (C2's one-step errors are per frame already).
+COARSE_ABOVE, COARSE_FRAMES = 50, 30
+
+
+def _coarse_problems(problems: Sequence[ReachProblem], criterion: str) -> list | None:
+    """The problems sampled every ``ceil((T - 1) / COARSE_FRAMES)`` frames (first and last
+    kept), or None when none is longer than :data:`COARSE_ABOVE` frames or for C2."""
+    if criterion == "C2" or max(len(p.theta) for p in problems) <= COARSE_ABOVE:
+        return None
+    out = []
+    for p in problems:
+        step = max(1, math.ceil((len(p.theta) - 1) / COARSE_FRAMES))
+        idx = np.unique(np.r_[np.arange(0, len(p.theta), step), len(p.theta) - 1])
+        out.append(ReachProblem(p.linkage, p.theta[idx], p.hand_path[idx], p.name, p.limits))
+    return out
+
+
 def _apart(x: NDArray, y: NDArray) -> bool:
     """Two solutions differ by more than 25% in some weight ratio (another basin)."""
     return float(np.max(np.abs((x - x.mean()) - (y - y.mean())))) >= math.log(1.25)
@@ -1172,17 +1192,25 @@ class _MultiStart:
                 xs, vs, _ = self.fo.descend(x, True, *LOCAL_BUDGET[0])
                 self.results[j] = (vs, xs)
 
-    def exact_search(self, starts: int, screen: int, search: str, gen) -> None:
-        """Screen, local starts, and on a rugged criterion the population search."""
+    def exact_search(
+        self, starts: int, screen: int, search: str, gen, coarse: _FastObjective | None = None
+    ) -> None:
+        """Screen, local starts, and on a rugged criterion the population search. With
+        ``coarse`` (the problems sampled every few frames, :func:`_coarse_problems`) the
+        screen and the cheap starts run on it; the local solves and the population search
+        always run on every frame (on the coarse copy the population search misses real
+        recordings' narrow basins: 7 of the corpus's 494 problems, all real, ended above 1.01
+        of the best known, worst 1.515)."""
         fo = self.fo
+        glob = coarse or fo
         # Equal weights always start (the screen's values rank candidates, not basins: a poor
         # candidate can lie in the best basin); the screen's best distinct candidates follow.
         X = _screen_candidates(fo, screen, gen)
-        V = fo.screen(X)
+        V = glob.screen(X)
         seeds = [X[0]] + _distinct_seeds(X[1:], V[1:], BATCH_STARTS - 1, [X[0]])
         # The cheap global starts: a few reweighted steps from each, all at once; the best
         # distinct ends are then solved one by one.
-        Xb, Vb = fo.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
+        Xb, Vb = glob.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
         order = np.argsort(Vb, kind="stable")
         self.stopped = self.local(_distinct_seeds(Xb[order], Vb[order], starts))
         if self.stopped:
@@ -1298,6 +1326,10 @@ def fit_fast(
        when only one of several starts reached it. ``search='local'`` never runs the population search,
        ``'global'`` always does.
 
+    On problems longer than :data:`COARSE_ABOVE` frames the screen and the cheap starts run on
+    a copy sampled every few frames (about :data:`COARSE_FRAMES`; C1 and C3): they only seed
+    the local solves, which run on every frame, as does the population search.
+
     Within a range of motion (``problem.limits``) the steps are an active set without a
     closed-form derivative, and with ``derivatives='finite'`` (the method before the exact
     derivatives, kept for comparison): no screen; ``starts`` starts (equal weights, then
@@ -1343,8 +1375,15 @@ def fit_fast(
     if search not in ("auto", "local", "global"):
         raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
     ms = _MultiStart(fo, callback)
+    coarse_obj = None
     if fo.exact:
-        ms.exact_search(starts, screen, search, gen)
+        few = _coarse_problems(obj.problems, criterion)
+        coarse = None
+        if few is not None:
+            coarse_obj = _Objective(few, sc, criterion)
+            coarse = _FastObjective(coarse_obj, sc, lo_b, hi_b, fixed_logs, fo.prior_log,
+                                    prior_strength, polish)  # fmt: skip
+        ms.exact_search(starts, screen, search, gen, coarse)
     else:
         mid = (lo_b + hi_b) / 2
         ms.stopped = ms.local([mid] + [gen.uniform(lo_b, hi_b) for _ in range(starts - 1)])
@@ -1372,7 +1411,7 @@ def fit_fast(
         "fast",
         seed,
         len(results),
-        obj.evaluations,
+        obj.evaluations + (coarse_obj.evaluations if coarse_obj is not None else 0),
         "callback" if ms.stopped else "converged",
         t_start,
         starts=diag.starts,

@@ -58,6 +58,35 @@ def test_with_noise_fits_reach_the_true_weights_criterion(noisy_trials, criterio
     assert np.median(ratios) < 1.02
 
 
+def _long(path: np.ndarray, frames: int) -> np.ndarray:
+    t = np.linspace(0.0, len(path) - 1.0, frames)
+    return np.stack([np.interp(t, np.arange(len(path)), path[:, k]) for k in range(3)], axis=1)
+
+
+def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(monkeypatch):
+    """Above COARSE_ABOVE frames the screen and the cheap starts run on the problem sampled
+    every few frames (first and last kept, about COARSE_FRAMES of them; never for C2 nor a
+    short reach); the local solves on every frame find the same optimum as a search on every
+    frame (to 0.1%), and what the result reports is the full problem's criterion."""
+    import core.fit as F
+
+    probs = [synthetic_reach(L, _long(p.path, 150), W, noise_deg=0.5, rng=40 + i, name=p.code)
+             for i, p in enumerate(PATHS[:4])]  # fmt: skip
+    few = F._coarse_problems(probs, "C1")
+    assert few is not None and F._coarse_problems(probs, "C2") is None
+    assert F._coarse_problems([synthetic_reach(L, PATHS[0].path, W)], "C1") is None  # 31 frames
+    for p, c in zip(probs, few):
+        assert F.COARSE_FRAMES <= len(c.theta) <= F.COARSE_FRAMES + 2
+        np.testing.assert_array_equal(c.theta[[0, -1]], p.theta[[0, -1]])
+        np.testing.assert_array_equal(c.hand_path[[0, -1]], p.hand_path[[0, -1]])
+    sampled = [fit_fast(p, "C1") for p in probs]
+    monkeypatch.setattr(F, "COARSE_ABOVE", 10**9)  # every frame throughout
+    full = [fit_fast(p, "C1") for p in probs]
+    for p, a, b in zip(probs, sampled, full):
+        assert a.value <= b.value * 1.001 + 1e-9, (p.name, a.value, b.value)
+        assert a.value == pytest.approx(p.criterion("C1", a.weights), rel=1e-9)
+
+
 # --- the paper's annealing schedule ---------------------------------------------------------
 
 
