@@ -775,9 +775,9 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
     the resting arm through no part of itself that the straight path did not, and the hand
     stops no farther from the target (a clamped reach). A bow whose check failed, or that is
     refused as out of reach or of the range of motion, is passed over. When none keeps the arm
-    out, the one that takes it through fewer of those parts, no deeper nor in more frames,
-    and through no other (out of the torso first, then the fewest parts; the first of equals);
-    else the straight path again. The first line says what was done; what the straight bake
+    out, the one that takes it through fewer of those parts, none deeper (to 5 mm) nor in more
+    frames, and through no other (out of the torso first, then the fewest parts; of equals
+    the smallest bow); else the straight path again. The first line says what was done; what the straight bake
     said of turning the limits off (the bows' bakes find them off already) is said again."""
     start, size = straight.start, straight.size
     was = _what_it_took(through, start)
@@ -792,8 +792,8 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
         context.scene.frame_set(start)
         return _bake_once(context, name, dataclass_replace(again, bow=bow, bow_toward=toward))
 
-    def no_worse(still: dict) -> bool:
-        return all((c.depth_m or 0.0) <= (through[p].depth_m or 0.0) + 1e-3
+    def no_worse(still: dict) -> bool:  # as deep to 5 mm (the skin's 1.5 cm give, a third)
+        return all((c.depth_m or 0.0) <= (through[p].depth_m or 0.0) + 5e-3
                    and np.count_nonzero(c.frames) <= np.count_nonzero(through[p].frames)
                    for p, c in still.items())  # fmt: skip
 
@@ -814,7 +814,7 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
                 continue
             if not still:
                 return _kept(b, was, note, bow, toward, "around it instead")
-            rank = ("torso" in still, len(still))  # the torso first, then the fewest parts
+            rank = ("torso" in still, len(still))  # out of the torso first, then the fewest
             better = set(still) < set(through) and no_worse(still)
             if better and (fewer is None or rank < fewer[0]):
                 fewer = (rank, bow, toward, set(still), b)
@@ -825,8 +825,9 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
         cleared, left = (_listed(sorted(x)) for x in (set(through) - still, still))
         return _kept(kept_bake, was, note, bow, toward,
                      f"which keeps it out of the {cleared} but not of the {left}")  # fmt: skip
-    context.scene.frame_set(start)
-    b = _bake_once(context, name, again)
+    if b is not straight:  # a bow's bake is in the frames: the straight path again
+        context.scene.frame_set(start)
+        b = _bake_once(context, name, again)
     line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m "
             f"{' or '.join(BOW_WORDS.values())} did not keep it out without passing through "
             "something else or going deeper, or stopping shorter")  # fmt: skip
@@ -1235,7 +1236,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     failed; ``collides_with``: the scene's
     objects the body passes through, comma-separated, or ``""``; see :mod:`.clearance`; None
     for a body moved side by side, away from the furniture, which is not checked against it,
-    or when the check failed). On any failure every mannequin made is removed."""
+    when the scene is not checked (``check_scene=False``) or when the check failed). On any failure every mannequin made is removed."""
     from ..core.assess import INTRUSION, RESTING
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M
@@ -1308,7 +1309,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
                                        RESTING not in w and not w.startswith(BOWED)), ""),  # fmt: skip
                 "through_body": (None if failed or not body_on
                                  else ", ".join(sorted(own_contacts(action)))),
-                "collides_with": (None if moved or failed
+                "collides_with": (None if moved or failed or not bake.get("check_scene", True)
                                   else ", ".join(sorted(contacts(action)))),
             })  # fmt: skip
     except Exception:

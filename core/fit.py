@@ -1095,20 +1095,22 @@ def _population_search(
 
 
 #: Problems longer than COARSE_ABOVE frames are screened and take their cheap starts on a
-#: copy sampled every few frames, about COARSE_FRAMES of them: these cost per frame, and their
-#: ends only seed the local solves, which run on every frame. The criteria C1 and C3 only
-#: (C2's one-step errors are per frame already).
+#: copy sampled every ceil((T - 1) / COARSE_FRAMES) frames (22-31 of them for 51-200 frames):
+#: these cost per frame, and their ends only seed the local solves, which run on every frame.
+#: The criteria C1 and C3 only (C2's one-step errors are per frame already).
 COARSE_ABOVE, COARSE_FRAMES = 50, 30
 
 
 def _coarse_problems(problems: Sequence[ReachProblem], criterion: str) -> list | None:
-    """The problems sampled every ``ceil((T - 1) / COARSE_FRAMES)`` frames (first and last
-    kept), or None when none is longer than :data:`COARSE_ABOVE` frames or for C2."""
+    """The problems longer than :data:`COARSE_ABOVE` frames sampled every ``ceil((T - 1) /
+    COARSE_FRAMES)`` frames (first and last kept; the others of a pooled fit whole), or None
+    when none is that long or for C2."""
     if criterion == "C2" or max(len(p.theta) for p in problems) <= COARSE_ABOVE:
         return None
     out = []
     for p in problems:
-        step = max(1, math.ceil((len(p.theta) - 1) / COARSE_FRAMES))
+        long = len(p.theta) > COARSE_ABOVE
+        step = max(1, math.ceil((len(p.theta) - 1) / COARSE_FRAMES)) if long else 1
         idx = np.unique(np.r_[np.arange(0, len(p.theta), step), len(p.theta) - 1])
         out.append(ReachProblem(p.linkage, p.theta[idx], p.hand_path[idx], p.name, p.limits))
     return out
@@ -1327,8 +1329,9 @@ def fit_fast(
        ``'global'`` always does.
 
     On problems longer than :data:`COARSE_ABOVE` frames the screen and the cheap starts run on
-    a copy sampled every few frames (about :data:`COARSE_FRAMES`; C1 and C3): they only seed
-    the local solves, which run on every frame, as does the population search.
+    a copy sampled every few frames (22-31 of them; C1 and C3): they only seed the local
+    solves, which run on every frame, as does the population search. ``evaluations`` counts
+    those on the sampled copy too (each costs about a fifth of one on every frame).
 
     Within a range of motion (``problem.limits``) the steps are an active set without a
     closed-form derivative, and with ``derivatives='finite'`` (the method before the exact

@@ -265,6 +265,7 @@ def test_the_body_check_can_be_left_out_and_the_scene_still_checked(scene, capsy
         rows = workflow.design_check(bpy.context, "Goal", "M50", hand="RIGHT", layout=layout,
                                      check_scene=False, check_body=True, avoid_body=False)  # fmt: skip
         assert rows[0]["through_body"] == "torso", layout
+        assert rows[0]["collides_with"] is None, layout  # the scene not checked
     world = convert.model_to_world(obj, ACROSS) * convert.metres_per_unit(scene)
     target = ",".join(f"{v:.4f}" for v in world)
     capsys.readouterr()
@@ -336,7 +337,7 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     through a scene object (a 5 cm box where the first bow's hand passes) is passed over for
     the next one that does not (the first outward and up). A target at the hip, where the hand
     ends against the body: the best bow keeps it out of the other thigh but not the forearm out
-    of the torso, none deeper, and the line says so. Behind on the left, out of reach: no bow helps, the line says so and the
+    of the torso (the smallest such bow, no deeper in it), and the line says so. Behind on the left, out of reach: no bow helps, the line says so and the
     straight path is kept."""
     from conftest import clear_scene
     from ergoreach.addon import convert, workflow
@@ -371,12 +372,12 @@ def test_a_straight_path_through_the_torso_is_bowed_around_it(scene):
     assert "the hand's path bows 0.105 m outward and up around it instead" in pred.warnings[0]
     assert workflow.contacts(action) == {} and workflow.own_contacts(action) == {}
     # the hip: the hand ends against the body; no bow keeps the forearm out of the torso, and
-    # of those that keep the hand out of the left thigh the first, 0.105 m outward and up,
-    # takes the forearm deeper into the torso (9.6 cm, not 9.5): the next one is kept
+    # the smallest that keeps the hand out of the left thigh, 0.105 m outward and up, takes the
+    # forearm no deeper into the torso than the straight path (9.6 cm against 9.5, within 5 mm)
     clear_scene()
     obj, action, pred = bake(scene, (-0.25, 0.15, -0.05), avoid_body=True)
     assert pred.warnings[0].startswith("the straight path took the right forearm through the torso")
-    assert ("; the hand's path bows 0.210 m forward and up, which keeps it out of the left thigh "
+    assert ("; the hand's path bows 0.105 m outward and up, which keeps it out of the left thigh "
             "but not of the torso") in pred.warnings[0], pred.warnings[0]  # fmt: skip
     assert set(workflow.own_contacts(action)) == {"torso"}
     assert [
@@ -464,3 +465,75 @@ def test_a_bow_of_an_unlimited_reach_still_says_the_limits_are_off(scene):
     assert pred.warnings[0].startswith("the straight path took")
     assert described.count("its limits are now off") == 1, described
     assert obj.ergoreach.use_limits is False
+
+
+def test_which_bow_is_kept_when_none_keeps_the_arm_out(scene, monkeypatch):
+    """The rule that picks among bows, on bows whose checks are made up for it (the skin's own
+    results are the other tests'): a bow that takes the arm deeper (by more than 5 mm) into a
+    part it still passes through, through a new scene object, or whose check failed is passed
+    over; of the rest, one out of the torso beats one in it; of equals the smallest bow. The
+    kept bow is baked again only when a later bow's bake is in the frames, and the straight
+    path only when a bow's is."""
+    from dataclasses import replace
+
+    from ergoreach.addon import clearance, ids, workflow
+    from ergoreach.core.errors import ErgoReachError
+
+    scene.render.fps = 25
+    bpy.ops.ergoreach.add_mannequin(stature=1.75, sex="MALE")
+    obj = bpy.context.object
+    from ergoreach.addon import convert
+
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, ACROSS)))
+    opts = workflow.BakeOptions.of(target="Goal", hand="RIGHT")
+    real = workflow._bake_once(bpy.context, None, replace(opts, avoid_body=False))
+    n = len(real.pred.theta)
+
+    def contact(depth_cm, frames):
+        on = np.zeros(n, dtype=bool)
+        on[5 : 5 + frames] = True
+        return clearance.Contact(on, {ids.FOREARM}, depth_cm / 100.0)
+
+    through = {"torso": contact(9.5, 12), "left thigh": contact(5.4, 2)}
+    straight = replace(real, found={}, own={(p, False): c for p, c in through.items()})
+    calls = []
+
+    def run(bows):
+        calls.clear()
+
+        def fake(context, mannequin, o):
+            key = (round(o.bow / 1.75, 2), o.bow_toward)
+            calls.append(key)
+            made = bows.get(key, "raise")
+            if made == "raise" or not o.bow:
+                if not o.bow:
+                    return straight
+                raise ErgoReachError("out of reach along this bow")
+            found, own = made
+            return replace(real, found=found, own=own)
+
+        monkeypatch.setattr(workflow, "_bake_once", fake)
+        return workflow._around_the_body(bpy.context, opts, straight, through)
+
+    def own(**parts):
+        return {(p.replace("_", " "), False): contact(*c) for p, c in parts.items()}
+
+    FWD, OUT = "FORWARD_UP", "OUTWARD_UP"
+    # deeper (12 cm), not as good as 9.0 cm; a new object; a failed check
+    _, pred, _ = run({(0.06, FWD): ({}, own(torso=(12.0, 12))),
+                      (0.12, FWD): ({}, own(torso=(9.0, 12))),
+                      (0.12, OUT): ({}, own(torso=(9.0, 12), left_thigh=(5.4, 2))),
+                      (0.18, FWD): ({"Box": contact(1.0, 1)}, own(torso=(1.0, 3))),
+                      (0.18, OUT): ({}, None)})  # fmt: skip
+    assert ("; the hand's path bows 0.210 m forward and up, which keeps it out of the left "
+            "thigh but not of the torso") in pred.warnings[0], pred.warnings[0]  # fmt: skip
+    assert calls[-1] == (0.12, FWD) and len(calls) == 7  # baked again: 0.18 outward was last
+    # out of the torso beats in it; the kept bake is the last one: not baked again
+    _, pred, _ = run({(0.06, FWD): ({}, own(torso=(9.0, 12))),
+                      (0.06, OUT): ({}, own(left_thigh=(5.0, 2)))})  # fmt: skip
+    assert ("; the hand's path bows 0.105 m outward and up, which keeps it out of the torso but "
+            "not of the left thigh") in pred.warnings[0], pred.warnings[0]  # fmt: skip
+    assert len(calls) == 6
+    # every bow refused: the straight bake is still in the frames, not baked again
+    _, pred, _ = run({})
+    assert "did not keep it out" in pred.warnings[0] and len(calls) == 6

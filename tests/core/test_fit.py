@@ -65,23 +65,38 @@ def _long(path: np.ndarray, frames: int) -> np.ndarray:
 
 def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(monkeypatch):
     """Above COARSE_ABOVE frames the screen and the cheap starts run on the problem sampled
-    every few frames (first and last kept, about COARSE_FRAMES of them; never for C2 nor a
-    short reach); the local solves on every frame find the same optimum as a search on every
-    frame (to 0.1%), and what the result reports is the full problem's criterion."""
+    every ceil((T - 1) / COARSE_FRAMES) frames (first and last kept; never for C2 nor a short
+    reach, and a pooled fit's short problems whole); the local solves on every frame find the
+    same optimum as a search on every frame (to 0.1%), and what the result reports is the full
+    problem's criterion."""
     import core.fit as F
 
-    probs = [synthetic_reach(L, _long(p.path, 150), W, noise_deg=0.5, rng=40 + i, name=p.code)
-             for i, p in enumerate(PATHS[:4])]  # fmt: skip
-    few = F._coarse_problems(probs, "C1")
+    probs = [synthetic_reach(L, _long(p.path, n), W, noise_deg=0.5, rng=40 + i, name=p.code)
+             for i, (p, n) in enumerate(zip(PATHS[:4], (150, 62, 100, 200)))]  # fmt: skip
+    short = synthetic_reach(L, _long(PATHS[4].path, 45), W, rng=3)
+    few = F._coarse_problems([*probs, short], "C1")
     assert few is not None and F._coarse_problems(probs, "C2") is None
-    assert F._coarse_problems([synthetic_reach(L, PATHS[0].path, W)], "C1") is None  # 31 frames
-    for p, c in zip(probs, few):
-        assert F.COARSE_FRAMES <= len(c.theta) <= F.COARSE_FRAMES + 2
-        np.testing.assert_array_equal(c.theta[[0, -1]], p.theta[[0, -1]])
-        np.testing.assert_array_equal(c.hand_path[[0, -1]], p.hand_path[[0, -1]])
+    assert F._coarse_problems([short], "C1") is None
+    for p, c in zip([*probs, short], few):
+        T = len(p.theta)
+        step = math.ceil((T - 1) / F.COARSE_FRAMES) if T > F.COARSE_ABOVE else 1
+        idx = np.unique(np.r_[np.arange(0, T, step), T - 1])
+        assert (22 <= len(idx) <= F.COARSE_FRAMES + 2) or T <= F.COARSE_ABOVE
+        np.testing.assert_array_equal(c.theta, p.theta[idx])
+        np.testing.assert_array_equal(c.hand_path, p.hand_path[idx])
+    screened = []
+    batch = F._FastObjective.descend_batch
+
+    def spy(fo, X0, *args):
+        screened.append(len(fo.obj.problem.theta))
+        return batch(fo, X0, *args)
+
+    monkeypatch.setattr(F._FastObjective, "descend_batch", spy)
     sampled = [fit_fast(p, "C1") for p in probs]
+    assert screened == [len(c.theta) for c in few[:4]]  # the cheap starts ran on the copies
     monkeypatch.setattr(F, "COARSE_ABOVE", 10**9)  # every frame throughout
     full = [fit_fast(p, "C1") for p in probs]
+    assert screened[4:] == [len(p.theta) for p in probs]
     for p, a, b in zip(probs, sampled, full):
         assert a.value <= b.value * 1.001 + 1e-9, (p.name, a.value, b.value)
         assert a.value == pytest.approx(p.criterion("C1", a.weights), rel=1e-9)
