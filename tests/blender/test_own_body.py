@@ -519,11 +519,12 @@ def test_which_bow_is_kept_when_none_keeps_the_arm_out(scene, monkeypatch):
         return {(p.replace("_", " "), False): contact(*c) for p, c in parts.items()}
 
     FWD, OUT = "FORWARD_UP", "OUTWARD_UP"
-    # deeper (12 cm), not as good as 9.0 cm; a new object; a failed check
+    # deeper (12 cm), not as good as 9.0 cm; clear of the body but through a new object; a
+    # failed check
     _, pred, _ = run({(0.06, FWD): ({}, own(torso=(12.0, 12))),
                       (0.12, FWD): ({}, own(torso=(9.0, 12))),
                       (0.12, OUT): ({}, own(torso=(9.0, 12), left_thigh=(5.4, 2))),
-                      (0.18, FWD): ({"Box": contact(1.0, 1)}, own(torso=(1.0, 3))),
+                      (0.18, FWD): ({"Box": contact(1.0, 1)}, own()),
                       (0.18, OUT): ({}, None)})  # fmt: skip
     assert ("; the hand's path bows 0.210 m forward and up, which keeps it out of the left "
             "thigh but not of the torso") in pred.warnings[0], pred.warnings[0]  # fmt: skip
