@@ -747,21 +747,14 @@ MIRROR_X = np.array([-1.0, 1.0, 1.0])
 AVOID_BOWS = (0.06, 0.12, 0.18)
 
 
-def _listed(names) -> str:
-    """``"torso"``, ``"left shin and left thigh"``, ``"a, b and c"``."""
-    from ..core.assess import parts_pass
-
-    return parts_pass(names).rsplit(" ", 1)[0]
-
-
 def _what_it_took(through: dict, start: int) -> str:
     """``"the straight path took the right forearm through the torso (frames 9-15, up to 5.0
     cm inside it)"``, each part of the body the reaching arm passed through in turn."""
-    from ..core.assess import frame_runs
+    from ..core.assess import frame_runs, listed
 
     said = []
     for part, c in through.items():
-        who = _listed(clearance.part_names(c))  # "right forearm"
+        who = listed(clearance.part_names(c))  # "right forearm"
         said.append(f"the {who} through the {part} (frames {frame_runs(c.frames, start)}, "
                     f"up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
     return f"{BOWED} " + " and ".join(said)
@@ -777,8 +770,11 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
     refused as out of reach or of the range of motion, is passed over. When none keeps the arm
     out, the one that takes it through fewer of those parts, none deeper (to 5 mm) nor in more
     frames, and through no other (out of the torso first, then the fewest parts; of equals
-    the smallest bow); else the straight path again. The first line says what was done; what the straight bake
-    said of turning the limits off (the bows' bakes find them off already) is said again."""
+    the smallest bow); else the straight path again. The first line says what was done; what
+    the straight bake said of turning the limits off (the bows' bakes find them off already) is
+    said again."""
+    from ..core.assess import listed
+
     start, size = straight.start, straight.size
     was = _what_it_took(through, start)
     objects = set(straight.found or {})
@@ -813,7 +809,7 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
                     and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
                 continue
             if not still:
-                return _kept(b, was, note, bow, toward, "around it instead")
+                return _kept(b, was, note, bow, toward, " around it instead")
             rank = ("torso" in still, len(still))  # out of the torso first, then the fewest
             better = set(still) < set(through) and no_worse(still)
             if better and (fewer is None or rank < fewer[0]):
@@ -822,9 +818,9 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
         _, bow, toward, still, kept_bake = fewer
         if kept_bake is not b:  # later bows were baked over it
             kept_bake = bowed(bow, toward)
-        cleared, left = (_listed(sorted(x)) for x in (set(through) - still, still))
+        cleared, left = (listed(sorted(x)) for x in (set(through) - still, still))
         return _kept(kept_bake, was, note, bow, toward,
-                     f"which keeps it out of the {cleared} but not of the {left}")  # fmt: skip
+                     f", which keeps it out of the {cleared} but not of the {left}")  # fmt: skip
     if b is not straight:  # a bow's bake is in the frames: the straight path again
         context.scene.frame_set(start)
         b = _bake_once(context, name, again)
@@ -840,10 +836,10 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
 
 def _kept(b: _Baked, was: str, note: str, bow: float, toward: str, what: str):
     """What :func:`bake_reach` returns for the bake ``b`` bowed ``bow`` m ``toward``: its first
-    line says what the straight path did (``was``) and what the bow does (``what``)."""
+    line says what the straight path did (``was``) and what the bow does (``what``, from its
+    own separator on)."""
     bowed = f"{bow:.3f} m {BOW_WORDS[toward]}"
-    sep = " " if what.startswith("around") else ", "
-    line = f"{was}; the hand's path bows {bowed}{sep}{what} ({STRAIGHT})"
+    line = f"{was}; the hand's path bows {bowed}{what} ({STRAIGHT})"
     pred = dataclass_replace(b.pred, warnings=(line, *b.pred.warnings))
     return b.action, pred, f"{b.described}{note}; the path bowed {bowed}"
 
@@ -1236,7 +1232,8 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     failed; ``collides_with``: the scene's
     objects the body passes through, comma-separated, or ``""``; see :mod:`.clearance`; None
     for a body moved side by side, away from the furniture, which is not checked against it,
-    when the scene is not checked (``check_scene=False``) or when the check failed). On any failure every mannequin made is removed."""
+    when the scene is not checked (``check_scene=False``) or when the check failed). On any
+    failure every mannequin made is removed."""
     from ..core.assess import INTRUSION, RESTING
     from ..core.linkage import stature_at_percentile
     from ..core.predict import REACH_TOLERANCE_M

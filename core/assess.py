@@ -246,12 +246,18 @@ def describe_intrusion(depth: ArrayLike, first_frame: int = 1, arm: str = "right
 CONTACT = "through the scene's"
 
 
+def listed(names: Sequence[str]) -> str:
+    """``"torso"``, ``"torso and right hand"``, ``"head, neck and torso"`` (``"body"`` for
+    none)."""
+    names = list(names) or ["body"]
+    return ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
+
+
 def parts_pass(parts: Sequence[str]) -> str:
     """``"torso passes"``, ``"torso and right hand pass"``, ``"head, neck and torso pass"``
     (``"body passes"`` for none)."""
-    names = list(parts) or ["body"]
-    who = ", ".join(names[:-1]) + f" and {names[-1]}" if len(names) > 1 else names[0]
-    return f"{who} {'passes' if len(names) == 1 else 'pass'}"
+    names = list(parts)
+    return f"{listed(names)} {'passes' if len(names) <= 1 else 'pass'}"
 
 
 def describe_contact(

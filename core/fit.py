@@ -557,6 +557,16 @@ class _FastObjective:
     def weights(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.sc.full(np.exp(x))
 
+    def sampled(self) -> _FastObjective | None:
+        """The same objective (bounds, prior) on the problems sampled every few frames
+        (:func:`_coarse_problems`), or None where they are not."""
+        few = _coarse_problems(self.obj.problems, self.obj.criterion)
+        if few is None:
+            return None
+        obj = _Objective(few, self.sc, self.obj.criterion)
+        return _FastObjective(obj, self.sc, self.lo, self.hi, self.fixed_logs, self.prior_log,
+                              self.prior_strength, self.polish_on)  # fmt: skip
+
     def _prior_gap(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """The centred log-weights' gap to the prior's, for x (k,) or row by row for (N, k)."""
         assert self.prior_log is not None
@@ -1378,14 +1388,9 @@ def fit_fast(
     if search not in ("auto", "local", "global"):
         raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
     ms = _MultiStart(fo, callback)
-    coarse_obj = None
+    coarse = None  # the sampled copy the exact search screens on, if any
     if fo.exact:
-        few = _coarse_problems(obj.problems, criterion)
-        coarse = None
-        if few is not None:
-            coarse_obj = _Objective(few, sc, criterion)
-            coarse = _FastObjective(coarse_obj, sc, lo_b, hi_b, fixed_logs, fo.prior_log,
-                                    prior_strength, polish)  # fmt: skip
+        coarse = fo.sampled()
         ms.exact_search(starts, screen, search, gen, coarse)
     else:
         mid = (lo_b + hi_b) / 2
@@ -1414,7 +1419,7 @@ def fit_fast(
         "fast",
         seed,
         len(results),
-        obj.evaluations + (coarse_obj.evaluations if coarse_obj is not None else 0),
+        obj.evaluations + (coarse.obj.evaluations if coarse is not None else 0),
         "callback" if ms.stopped else "converged",
         t_start,
         starts=diag.starts,

@@ -58,22 +58,23 @@ def test_with_noise_fits_reach_the_true_weights_criterion(noisy_trials, criterio
     assert np.median(ratios) < 1.02
 
 
-def _long(path: np.ndarray, frames: int) -> np.ndarray:
-    t = np.linspace(0.0, len(path) - 1.0, frames)
-    return np.stack([np.interp(t, np.arange(len(path)), path[:, k]) for k in range(3)], axis=1)
-
-
 def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(monkeypatch):
     """Above COARSE_ABOVE frames the screen and the cheap starts run on the problem sampled
     every ceil((T - 1) / COARSE_FRAMES) frames (first and last kept; never for C2 nor a short
     reach, and a pooled fit's short problems whole); the local solves on every frame find the
     same optimum as a search on every frame (to 0.1%), and what the result reports is the full
     problem's criterion."""
+    import sys
+    from pathlib import Path
+
     import core.fit as F
 
-    probs = [synthetic_reach(L, _long(p.path, n), W, noise_deg=0.5, rng=40 + i, name=p.code)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from bench_fit import resampled
+
+    probs = [synthetic_reach(L, resampled(p.path, n), W, noise_deg=0.5, rng=40 + i, name=p.code)
              for i, (p, n) in enumerate(zip(PATHS[:4], (150, 62, 100, 200)))]  # fmt: skip
-    short = synthetic_reach(L, _long(PATHS[4].path, 45), W, rng=3)
+    short = synthetic_reach(L, resampled(PATHS[4].path, 45), W, rng=3)
     few = F._coarse_problems([*probs, short], "C1")
     assert few is not None and F._coarse_problems(probs, "C2") is None
     assert F._coarse_problems([short], "C1") is None
