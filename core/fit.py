@@ -1030,7 +1030,7 @@ DE_ROUNDS = 3
 CONTENDER = 0.1
 #: The cheap global starts: how many (the best distinct screened candidates, equal weights
 #: first) and how many reweighted iterations each takes, all at once.
-BATCH_STARTS, BATCH_ITERATIONS = 24, 6
+BATCH_STARTS, BATCH_ITERATIONS = 16, 6
 BATCH_EPS_START = 50.0
 #: Local solves that end within this fraction of the best count as having found it.
 AGREEMENT = 0.01
