@@ -187,6 +187,7 @@ class ERGOREACH_PT_assessment(_MannequinSidebar, bpy.types.Panel):
             op.target = target.name
             settings = context.scene.ergoreach  # the Bake Reach panel's switches
             op.check_scene, op.avoid_body = settings.bake_check_scene, settings.bake_avoid_body
+            op.avoid_scene = settings.bake_avoid_scene
         actions = workflow.assessed_actions(obj)
         if len(actions) > 1:
             col = layout.column(align=True)
@@ -247,6 +248,12 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
         description="Where the straight path would take a reaching arm through its own body, "
         "bow the hand's path around it (needs Check the Scene)",
     )
+    avoid_scene: BoolProperty(
+        name="Bow Around the Scene",
+        default=True,
+        description="Where the straight path would take only a reaching arm through one of the "
+        "scene's objects on the way, bow the hand's path around it (needs Check the Scene)",
+    )
 
     @classmethod
     def poll(cls, context) -> bool:
@@ -265,6 +272,7 @@ class ERGOREACH_OT_design_check(bpy.types.Operator):
             hand=self.hand,
             check_scene=self.check_scene,
             avoid_body=self.avoid_body,
+            avoid_scene=self.avoid_scene,
         )
         for r in rows:
             reach = "reaches" if r["reached"] else f"stops {r['missing_mm']:.0f} mm short"

@@ -188,6 +188,13 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         description="Where the straight path to the target would take the reaching arm "
         "through its own body, bow the hand's path around it (needs Check the Scene)",
     )
+    avoid_scene: BoolProperty(
+        name="Bow Around the Scene",
+        default=True,
+        description="Where the straight path to the target would take only the reaching arm "
+        "through one of the scene's objects on the way, bow the hand's path around it (needs "
+        "Check the Scene)",
+    )
     mannequin: StringProperty(
         name="Mannequin", description="Empty: the active object", search=_search(_mannequin_names)
     )
@@ -229,6 +236,7 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
             gaze=self.gaze,
             check_scene=self.check_scene,
             avoid_body=self.avoid_body,
+            avoid_scene=self.avoid_scene,
         )
         for w in pred.warnings:
             self.report({"WARNING"}, w)

@@ -80,8 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--straight",
         action="store_true",
-        help="keep each target's path straight where it takes an arm through the body "
-        "(default: bow it around, forward and up or outward and up)",
+        help="keep each target's path straight where it takes an arm through the body, or "
+        "only the arm through a scene object on the way (default: bow it around, forward and "
+        "up or outward and up)",
     )
     b.add_argument("--out", help="save the scene to this .blend")
     b.add_argument("--render", help="frames to render, e.g. 1,25,50 or 'last'")
@@ -207,6 +208,7 @@ def _bake(args) -> int:
             check_scene=not args.no_scene_check,
             check_body=False if args.no_body_check else None,
             avoid_body=not args.straight,
+            avoid_scene=not args.straight,
             **weights,
         )
         print(

@@ -144,8 +144,9 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
         row.prop(settings, "bake_gaze", text="", icon="HIDE_OFF")
         row.prop(settings, "bake_check_scene", text="", icon="PHYSICS")
         sub = row.row(align=True)
-        sub.active = settings.bake_check_scene  # the bow needs the check to see the body
+        sub.active = settings.bake_check_scene  # the bows need the check to see body and scene
         sub.prop(settings, "bake_avoid_body", text="", icon="MOD_CURVE")
+        sub.prop(settings, "bake_avoid_scene", text="", icon="CURVE_PATH")
         row = layout.row(align=True)
         target, curve = settings.bake_target, settings.bake_curve
         ops = []
@@ -164,6 +165,7 @@ class ERGOREACH_PT_bake(_MannequinSidebar, bpy.types.Panel):
             op.hand, op.gaze = settings.bake_hand, settings.bake_gaze
             op.check_scene = settings.bake_check_scene
             op.avoid_body = settings.bake_avoid_body
+            op.avoid_scene = settings.bake_avoid_scene
         if target is None and curve is None:
             row.label(text="Pick a target or a curve")
         row = layout.row(align=True)

@@ -305,6 +305,13 @@ class ERGOREACH_PG_scene(bpy.types.PropertyGroup):
         "through its own body (across the lap, down past the thigh), bow the hand's path "
         "around it (forward and up, or outward and up; needs Check the Scene)",
     )
+    bake_avoid_scene: BoolProperty(
+        name="Bow Around the Scene",
+        default=True,
+        description="Where the straight path to the target would take only the reaching arm "
+        "through one of the scene's objects on the way (the edge of a panel or a shelf), bow "
+        "the hand's path around it as around the body (needs Check the Scene)",
+    )
 
     last_mannequin: StringProperty(
         name="Last Mannequin", description="Name of the mannequin added last"

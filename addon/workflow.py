@@ -521,6 +521,9 @@ class BakeOptions:
     #: a straight path to a target that takes the reaching arm through its own body is bowed
     #: around it (:data:`AVOID_BOWS`, :data:`BOW_DIRECTIONS`)
     avoid_body: bool = True
+    #: and one that takes only the reaching arm through a scene object on the way, out of it
+    #: again before the end, around that (:func:`_around_the_scene`)
+    avoid_scene: bool = True
 
     @classmethod
     def of(cls, options: BakeOptions | None = None, **fields) -> BakeOptions:
@@ -586,7 +589,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     arms against their own body (``check_body``; :func:`own_contacts`); a straight path to a
     target that takes the reaching arm through its own body is bowed around it
     (``avoid_body``, :func:`_around_the_body`; ``bow`` m toward ``bow_toward`` bows it from
-    the start).
+    the start), and one that takes only the reaching arm through a scene object on the way is
+    bowed around that (``avoid_scene``, :func:`_around_the_scene`).
 
     ``grip`` (``'WRIST'``, ``'PALM'``, ``'FINGERTIPS'``) is the point of the hand that follows the
     path and arrives at the target. With ``use_limits`` every baked posture stays within the
@@ -599,8 +603,12 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     opts = BakeOptions.of(options, **fields)
     b = _bake_once(context, mannequin, opts)
     through = {part: c for (part, resting), c in (b.own or {}).items() if not resting}
-    if opts.avoid_body and opts.source == "TARGET" and not opts.bow and through:
-        return _around_the_body(context, opts, b, through)
+    if opts.source == "TARGET" and not opts.bow:
+        if opts.avoid_body and through:
+            return _around_the_body(context, opts, b, through)
+        passes = _arm_passes(b)
+        if opts.avoid_scene and passes:
+            return _around_the_scene(context, opts, b, passes)
     return b.action, b.pred, b.described
 
 
@@ -740,6 +748,8 @@ BOW_DIRECTIONS = {
 BOW_WORDS = {"FORWARD_UP": "forward and up", "OUTWARD_UP": "outward and up"}
 #: How the bow's line says it can be left out.
 STRAIGHT = "Bow Around the Body off, --straight or avoid_body=False keeps it straight"
+#: The same for the bow around the scene's objects.
+STRAIGHT_SCENE = "Bow Around the Scene off, --straight or avoid_scene=False keeps it straight"
 #: A right-arm direction mirrored for the left arm.
 MIRROR_X = np.array([-1.0, 1.0, 1.0])
 #: How far (shares of stature) a straight path that takes the arm through its own body is
@@ -750,13 +760,13 @@ AVOID_BOWS = (0.06, 0.12, 0.18)
 def _what_it_took(through: dict, start: int) -> str:
     """``"the straight path took the right forearm through the torso (frames 9-15, up to 5.0
     cm inside it)"``, each part of the body the reaching arm passed through in turn."""
-    from ..core.assess import frame_runs, listed
+    from ..core.assess import frame_runs
 
-    said = []
-    for part, c in through.items():
-        who = listed(clearance.part_names(c))  # "right forearm"
-        said.append(f"the {who} through the {part} (frames {frame_runs(c.frames, start)}, "
-                    f"up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)")  # fmt: skip
+    said = [
+        f"the {listed_parts(c)} through the {part} (frames {frame_runs(c.frames, start)}, "
+        f"up to {(c.depth_m or 0.0) * 100:.1f} cm inside it)"
+        for part, c in through.items()
+    ]
     return f"{BOWED} " + " and ".join(said)
 
 
@@ -775,18 +785,10 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
     said again."""
     from ..core.assess import listed
 
-    start, size = straight.start, straight.size
-    was = _what_it_took(through, start)
+    search = _BowSearch(context, opts, straight)
+    was = _what_it_took(through, straight.start)
     objects = set(straight.found or {})
     resting = {part for part, rest in straight.own or {} if rest}
-    note = f"; {straight.released}" if straight.released else ""
-    again = dataclass_replace(opts, replace=True, frame_start=start, hand=straight.hand,
-                              avoid_body=False)  # fmt: skip
-    name = straight.obj.name
-
-    def bowed(bow: float, toward: str) -> _Baked:
-        context.scene.frame_set(start)
-        return _bake_once(context, name, dataclass_replace(again, bow=bow, bow_toward=toward))
 
     def no_worse(still: dict) -> bool:  # as deep to 5 mm (the skin's 1.5 cm give, a third)
         return all((c.depth_m or 0.0) <= (through[p].depth_m or 0.0) + 5e-3
@@ -794,54 +796,135 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
                    for p, c in still.items())  # fmt: skip
 
     fewer = None
-    b = straight
-    for share in AVOID_BOWS:
-        for toward in BOW_DIRECTIONS:
-            bow = share * size
-            try:
-                b = bowed(bow, toward)
-            except ErgoReachError:  # out of reach or of the range of motion along this bow
-                continue
-            if b.own is None or b.found is None:  # its check failed: nothing is known
-                continue
-            still = {part: c for (part, rest), c in b.own.items() if not rest}
-            if not ({p for p, rest in b.own if rest} <= resting and set(b.found) <= objects
-                    and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
-                continue
-            if not still:
-                return _kept(b, was, note, bow, toward, " around it instead")
-            rank = ("torso" in still, len(still))  # out of the torso first, then the fewest
-            better = set(still) < set(through) and no_worse(still)
-            if better and (fewer is None or rank < fewer[0]):
-                fewer = (rank, bow, toward, set(still), b)
+    for bow, toward, b in search.each():
+        still = {part: c for (part, rest), c in b.own.items() if not rest}
+        if not ({p for p, rest in b.own if rest} <= resting and set(b.found) <= objects
+                and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
+            continue
+        if not still:
+            return search.kept(b, was, bow, toward, " around it instead", STRAIGHT)
+        rank = ("torso" in still, len(still))  # out of the torso first, then the fewest
+        better = set(still) < set(through) and no_worse(still)
+        if better and (fewer is None or rank < fewer[0]):
+            fewer = (rank, bow, toward, set(still), b)
     if fewer is not None:
         _, bow, toward, still, kept_bake = fewer
-        if kept_bake is not b:  # later bows were baked over it
-            kept_bake = bowed(bow, toward)
+        if kept_bake is not search.last:  # later bows were baked over it
+            kept_bake = search.bake(bow, toward)
         cleared, left = (listed(sorted(x)) for x in (set(through) - still, still))
-        return _kept(kept_bake, was, note, bow, toward,
-                     f", which keeps it out of the {cleared} but not of the {left}")  # fmt: skip
-    if b is not straight:  # a bow's bake is in the frames: the straight path again
-        context.scene.frame_set(start)
-        b = _bake_once(context, name, again)
-    line = (f"{was}; bowing the hand's path up to {AVOID_BOWS[-1] * size:.3f} m "
-            f"{' or '.join(BOW_WORDS.values())} did not keep it out without passing through "
-            "something else or going deeper, or stopping shorter")  # fmt: skip
-    return (
-        b.action,
-        dataclass_replace(b.pred, warnings=(line, *b.pred.warnings)),
-        b.described + note,
-    )
+        return search.kept(kept_bake, was, bow, toward,
+                           f", which keeps it out of the {cleared} but not of the {left}",
+                           STRAIGHT)  # fmt: skip
+    return search.none(f"{was}; {search.up_to} did not keep it out without passing through "
+                       "something else or going deeper, or stopping shorter")  # fmt: skip
 
 
-def _kept(b: _Baked, was: str, note: str, bow: float, toward: str, what: str):
-    """What :func:`bake_reach` returns for the bake ``b`` bowed ``bow`` m ``toward``: its first
-    line says what the straight path did (``was``) and what the bow does (``what``, from its
-    own separator on)."""
-    bowed = f"{bow:.3f} m {BOW_WORDS[toward]}"
-    line = f"{was}; the hand's path bows {bowed}{what} ({STRAIGHT})"
-    pred = dataclass_replace(b.pred, warnings=(line, *b.pred.warnings))
-    return b.action, pred, f"{b.described}{note}; the path bowed {bowed}"
+class _BowSearch:
+    """The bakes of a bow search: the straight bake ``straight`` made again along each bowed
+    path in turn (:data:`AVOID_BOWS` x the body's stature, each share toward each of
+    :data:`BOW_DIRECTIONS`), into the same frames of the same action."""
+
+    def __init__(self, context, opts: BakeOptions, straight: _Baked) -> None:
+        self.context, self.straight = context, straight
+        self.again = dataclass_replace(opts, replace=True, frame_start=straight.start,
+                                       hand=straight.hand, avoid_body=False,
+                                       avoid_scene=False)  # fmt: skip
+        #: the bake now in the frames
+        self.last = straight
+        # what the straight bake said of turning the limits off (the bows' find them off)
+        self.note = f"; {straight.released}" if straight.released else ""
+        self.up_to = (f"bowing the hand's path up to {AVOID_BOWS[-1] * straight.size:.3f} m "
+                      f"{' or '.join(BOW_WORDS.values())}")  # fmt: skip
+
+    def bake(self, bow: float, toward: str) -> _Baked:
+        self.context.scene.frame_set(self.straight.start)
+        opts = dataclass_replace(self.again, bow=bow, bow_toward=toward)
+        self.last = _bake_once(self.context, self.straight.obj.name, opts)
+        return self.last
+
+    def each(self):
+        """``(bow m, toward, bake)`` for each bow in turn whose bake was checked: one refused
+        as out of reach or of the range of motion, or whose check failed, is passed over."""
+        for share in AVOID_BOWS:
+            for toward in BOW_DIRECTIONS:
+                bow = share * self.straight.size
+                try:
+                    b = self.bake(bow, toward)
+                except ErgoReachError:  # out of reach or of the range of motion along this bow
+                    continue
+                if b.own is not None and b.found is not None:  # else nothing is known
+                    yield bow, toward, b
+
+    def kept(self, b: _Baked, was: str, bow: float, toward: str, what: str, straight: str):
+        """What :func:`bake_reach` returns for the bake ``b`` bowed ``bow`` m ``toward``: its
+        first line says what the straight path did (``was``), what the bow does (``what``,
+        from its own separator on) and how to keep it straight (``straight``)."""
+        bowed = f"{bow:.3f} m {BOW_WORDS[toward]}"
+        line = f"{was}; the hand's path bows {bowed}{what} ({straight})"
+        pred = dataclass_replace(b.pred, warnings=(line, *b.pred.warnings))
+        return b.action, pred, f"{b.described}{self.note}; the path bowed {bowed}"
+
+    def none(self, line: str):
+        """What :func:`bake_reach` returns when no bow is kept: the straight bake (made again
+        if a bow's is in the frames), ``line`` first."""
+        b = self.last
+        if b is not self.straight:
+            self.context.scene.frame_set(self.straight.start)
+            b = _bake_once(self.context, self.straight.obj.name, self.again)
+        return (b.action, dataclass_replace(b.pred, warnings=(line, *b.pred.warnings)),
+                b.described + self.note)  # fmt: skip
+
+
+#: The reaching arm's bones, by hand (what a bow around the scene can move out of the way).
+REACHING_ARM = {
+    "RIGHT": {ids.UPPER_ARM, ids.FOREARM, ids.HAND},
+    "LEFT": {ids.UPPER_ARM_L, ids.FOREARM_L, ids.HAND_L},
+}
+
+
+def _arm_passes(b: _Baked) -> dict:
+    """The scene objects that only the reaching arm passes through in the bake ``b``, and out
+    of again before its last frame: on the way, where a bowed path may pass them by (not at
+    the end, where the posture is the target's; not where the torso or head goes too)."""
+    arm = REACHING_ARM[b.hand]
+    return {name: c for name, c in (b.found or {}).items()
+            if c.parts and c.parts <= arm and not c.frames[-1]}  # fmt: skip
+
+
+def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict):
+    """The bake again along the bowed paths of :func:`_around_the_body` (the same shares and
+    directions, in the same order), into the same frames, until the reaching arm passes
+    through none of ``passes`` (object -> the straight path's contact, :func:`_arm_passes`)
+    with nothing new: no other scene object, no part of the body the straight path did not
+    pass through, and the hand no farther from the target. A bow whose check failed, or that
+    is refused as out of reach or of the range of motion, is passed over; when none clears
+    them, the straight path again. The first line says what was done."""
+    from ..core.assess import frame_runs
+
+    search = _BowSearch(context, opts, straight)
+    said = [f"the {listed_parts(c)} through the scene's {name!r} (frames "
+            f"{frame_runs(c.frames, straight.start)}{_depth_words(c)})"
+            for name, c in passes.items()]  # fmt: skip
+    was = f"{BOWED} " + " and ".join(said)
+    allowed = set(straight.found or {}) - set(passes)
+    parts = set(straight.own or {})
+    for bow, toward, b in search.each():
+        if (set(b.found) <= allowed and set(b.own) <= parts
+                and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
+            return search.kept(b, was, bow, toward, " around it instead", STRAIGHT_SCENE)
+    return search.none(f"{was}; {search.up_to} did not pass it by without passing through "
+                       "something else or stopping shorter")  # fmt: skip
+
+
+def _depth_words(contact) -> str:
+    return "" if contact.depth_m is None else f", up to {contact.depth_m * 100:.1f} cm into it"
+
+
+def listed_parts(contact) -> str:
+    """A contact's body parts joined (``"right forearm and right hand"``)."""
+    from ..core.assess import listed
+
+    return listed(clearance.part_names(contact))
 
 
 def _intrusion_lines(pred, linkage, stature: float, hand: str, start: int) -> tuple[str, ...]:

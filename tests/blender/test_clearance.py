@@ -126,6 +126,146 @@ def _panel_across_the_path(scene, moved=False):
     assert not contact_lines(pred, "Panel"), pred.warnings
 
 
+@pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
+def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand):
+    """A small panel (10 x 2 x 10 cm, square to the path) 9 cm below the middle of the
+    straight path's chord, which the hand clips on its way up: the straight bake
+    (``avoid_scene=False``) takes the hand through it in the middle of the reach; by default
+    the path bows around it, the action keeps no contact with it, and the first line says what
+    the straight path did and which bow passes it by. The left hand bows the mirrored way."""
+    from ergoreach.addon import convert, workflow
+
+    obj = mannequin(scene)
+    side = 1.0 if hand == "RIGHT" else -1.0
+    goal = np.array([0.30 * side, 0.50, 0.20])
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand=hand, frame_start=1,
+                                          avoid_scene=False)  # fmt: skip
+    n = len(pred.theta)
+
+    def path_of(action):  # the grip point's path in the mannequin's frame
+        return np.array(action[convert.BAKE_KEY]["path"]).reshape(-1, 3)
+
+    path = path_of(action)
+    chord = path[-1] - path[0]
+    along = (path - path[0]) @ chord / (chord @ chord)
+    middle = path[int(np.argmin(np.abs(along - 0.5)))]
+    up = np.array([0.0, 0.0, 1.0]) - chord[2] / (chord @ chord) * chord
+    size = 1.0 / convert.metres_per_unit(scene)
+    panel = add_box(
+        scene,
+        "Panel",
+        (0.10 * size, 0.02 * size, 0.10 * size),
+        tuple(convert.model_to_world(obj, middle - 0.09 * up / np.linalg.norm(up))),
+    )
+    # square to the path: its thin side along the chord
+    look = convert.vector(convert.model_to_world_matrix(obj)[:3, :3] @ chord)
+    panel.rotation_euler = look.to_track_quat("Y", "Z").to_euler()
+    bpy.context.view_layer.update()
+    action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand=hand, frame_start=1,
+                                          replace=True, avoid_scene=False)  # fmt: skip
+    lines = contact_lines(pred, "Panel")
+    assert len(lines) == 1 and f"{hand.lower()} hand" in lines[0], pred.warnings
+    assert 1 < frames_of(lines[0])[0] and frames_of(lines[0])[-1] < n
+    assert "Panel" in workflow.contacts(action)
+    action, pred, described = workflow.bake_reach(bpy.context, target="Goal", hand=hand,
+                                                  frame_start=1, replace=True)  # fmt: skip
+    first = pred.warnings[0]
+    assert first.startswith(f"the straight path took the {hand.lower()}"), first
+    assert "through the scene's 'Panel' (frames " in first
+    assert "around it instead (Bow Around the Scene off, --straight or avoid_scene=False" in first
+    assert contact_lines(pred, "Panel") == [first]  # the bow's line alone names it
+    assert "Panel" not in workflow.contacts(action)
+    assert pred.final_error < 1e-3 and "the path bowed" in described
+    # the bowed path leaves the chord by the bow named, on the reaching hand's side
+    bow = float(first.split("bows ")[1].split(" m ")[0])
+    toward = next(k for k, w in workflow.BOW_WORDS.items() if f"m {w} around" in first)
+    off = path_of(action) - path[0]
+    off = off - np.outer(off @ chord / (chord @ chord), chord)
+    widest = off[np.argmax(np.linalg.norm(off, axis=1))]
+    want = bow * workflow.BOW_DIRECTIONS[toward] * ((1, 1, 1) if side > 0 else workflow.MIRROR_X)
+    want = want - (want @ chord) / (chord @ chord) * chord
+    np.testing.assert_allclose(widest, want, atol=0.01)
+    # the operator's avoid_scene (the sidebar's Bow Around the Scene) keeps it straight
+    assert bpy.ops.ergoreach.bake_reach(target="Goal", hand=hand, frame_start=1, replace=True,
+                                        avoid_scene=False) == {"FINISHED"}  # fmt: skip
+    assert "Panel" in workflow.contacts(bpy.data.objects[obj.name].animation_data.action)
+
+
+def test_which_bow_passes_the_scene_by(scene, monkeypatch):
+    """The bow around the scene, on checks made up for it: only what the reaching arm alone
+    passes through and leaves before the end calls for it (not a part of the torso, not the
+    end of the path, not the resting arm); a bow through another object, into a part of the
+    body the straight path was clear of, stopping shorter, or whose check failed is passed
+    over; when no bow passes it by, the straight path is baked again and says so."""
+    from dataclasses import replace
+
+    from ergoreach.addon import clearance, convert, ids, workflow
+    from ergoreach.core.errors import ErgoReachError
+
+    obj = mannequin(scene)
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, (0.30, 0.50, 0.20))))
+    opts = workflow.BakeOptions.of(target="Goal", hand="RIGHT")
+    real = workflow._bake_once(bpy.context, None, replace(opts, avoid_scene=False))
+    n = len(real.pred.theta)
+
+    def contact(parts, first, last):
+        on = np.zeros(n, dtype=bool)
+        on[first : last + 1] = True
+        return clearance.Contact(on, set(parts), 0.01)
+
+    panel = contact({ids.HAND, ids.FOREARM}, 8, 12)
+    mid = dict(found={"Panel": panel}, own={})
+    assert workflow._arm_passes(replace(real, **mid)) == {"Panel": panel}
+    for found in ({"Panel": contact({ids.HAND, ids.SPINE}, 8, 12)},  # the torso too
+                  {"Panel": contact({ids.HAND}, 8, n - 1)},  # to the end
+                  {"Panel": contact({ids.HAND_L}, 8, 12)},  # the resting hand
+                  {"Panel": contact(set(), 8, 12)}):  # fmt: skip
+        assert workflow._arm_passes(replace(real, found=found, own={})) == {}, found
+    left = replace(real, hand="LEFT", found={"Panel": contact({ids.FOREARM_L}, 8, 12)}, own={})
+    assert set(workflow._arm_passes(left)) == {"Panel"}
+    straight = replace(real, **mid)
+    calls = []
+
+    def run(bows):
+        calls.clear()
+
+        def fake(context, mannequin, o):
+            key = (round(o.bow / 1.75, 2), o.bow_toward)
+            calls.append(key)
+            if not o.bow:
+                return straight
+            made = bows.get(key, "raise")
+            if made == "raise":
+                raise ErgoReachError("out of reach along this bow")
+            found, own, short = made
+            error = real.pred.hand_error.copy()
+            error[-1] += short
+            pred = replace(real.pred, hand_error=error)
+            return replace(real, found=found, own=own, pred=pred)
+
+        monkeypatch.setattr(workflow, "_bake_once", fake)
+        return workflow._around_the_scene(bpy.context, opts, straight, straight.found)
+
+    FWD, OUT = "FORWARD_UP", "OUTWARD_UP"
+    torso = {("torso", False): contact({ids.FOREARM}, 8, 10)}
+    _, pred, described = run({(0.06, FWD): ({"Shelf": panel}, {}, 0.0),  # another object
+                              (0.06, OUT): ({}, torso, 0.0),  # into the torso
+                              (0.12, FWD): ({}, {}, 0.02),  # 2 cm shorter
+                              (0.12, OUT): (None, None, 0.0),  # the check failed
+                              (0.18, FWD): ({}, {}, 0.0)})  # fmt: skip
+    assert (
+        "through the scene's 'Panel' (frames 9-13, up to 1.0 cm into it); the hand's path "
+        "bows 0.315 m forward and up around it instead"
+    ) in pred.warnings[0], pred.warnings
+    assert calls == [(0.06, FWD), (0.06, OUT), (0.12, FWD), (0.12, OUT), (0.18, FWD)]
+    assert described.endswith("the path bowed 0.315 m forward and up")
+    # none passes it by: the straight path again, and the line says so
+    _, pred, _ = run({(0.06, FWD): ({"Panel": panel}, {}, 0.0)})
+    assert "did not pass it by without passing through something else" in pred.warnings[0]
+    assert len(calls) == 7 and calls[-1] == (0.0, "FORWARD_UP")
+
+
 def test_a_mirrored_panel_and_one_in_a_collection_instance_are_found_too(scene):
     """A panel scaled by -1 (its faces wind inwards) and a panel seen only through a collection
     instance (linked furniture) are tested like any other."""

@@ -195,7 +195,7 @@ def test_a_scene_object_named_like_a_part_of_the_body_stays_apart(scene):
         at = start + share * (np.array(ACROSS) - start)
         add_box(scene, name, (0.06, 0.06, 0.06), tuple(convert.model_to_world(obj, at)))
     action, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT",
-                                          avoid_body=False)  # fmt: skip
+                                          avoid_body=False, avoid_scene=False)  # fmt: skip
     assert sorted(workflow.contacts(action)) == ["own torso", "torso"]
     assert len([w for w in pred.warnings if "the scene's 'torso'" in w]) == 1
     assert len([w for w in pred.warnings if "the scene's 'own torso'" in w]) == 1
