@@ -606,7 +606,7 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     if opts.source == "TARGET" and not opts.bow:
         if opts.avoid_body and through:
             return _around_the_body(context, opts, b, through)
-        passes = _arm_passes(b)
+        passes = _arm_passes(b, bpy.data.objects.get(opts.target) if opts.target else None)
         if opts.avoid_scene and passes:
             return _around_the_scene(context, opts, b, passes)
     return b.action, b.pred, b.described
@@ -790,11 +790,6 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
     objects = set(straight.found or {})
     resting = {part for part, rest in straight.own or {} if rest}
 
-    def no_worse(still: dict) -> bool:  # as deep to 5 mm (the skin's 1.5 cm give, a third)
-        return all((c.depth_m or 0.0) <= (through[p].depth_m or 0.0) + 5e-3
-                   and np.count_nonzero(c.frames) <= np.count_nonzero(through[p].frames)
-                   for p, c in still.items())  # fmt: skip
-
     fewer = None
     for bow, toward, b in search.each():
         still = {part: c for (part, rest), c in b.own.items() if not rest}
@@ -804,7 +799,7 @@ def _around_the_body(context, opts: BakeOptions, straight: _Baked, through: dict
         if not still:
             return search.kept(b, was, bow, toward, " around it instead", STRAIGHT)
         rank = ("torso" in still, len(still))  # out of the torso first, then the fewest
-        better = set(still) < set(through) and no_worse(still)
+        better = set(still) < set(through) and _no_deeper(still, through)
         if better and (fewer is None or rank < fewer[0]):
             fewer = (rank, bow, toward, set(still), b)
     if fewer is not None:
@@ -882,23 +877,51 @@ REACHING_ARM = {
 }
 
 
-def _arm_passes(b: _Baked) -> dict:
-    """The scene objects that only the reaching arm passes through in the bake ``b``, and out
-    of again before its last frame: on the way, where a bowed path may pass them by (not at
-    the end, where the posture is the target's; not where the torso or head goes too)."""
+def _arm_passes(b: _Baked, aim=None) -> dict:
+    """The scene objects that only the reaching arm passes through in the bake ``b``: on the
+    way, where a bowed path may pass them by. Not one it is in at the first frame (a bow
+    starts where the straight path does), nor one it is still in where the hand is no longer
+    tested near the path's end (:data:`clearance.TOUCH_SHARE`; the posture there is the
+    target's), nor ``aim``'s parents (the panel a button is on, which the hand comes close to
+    by design), nor one the torso or head passes through too."""
     arm = REACHING_ARM[b.hand]
-    return {name: c for name, c in (b.found or {}).items()
-            if c.parts and c.parts <= arm and not c.frames[-1]}  # fmt: skip
+    near = np.linalg.norm(b.pred.hand - b.pred.target[-1], axis=1) <= clearance.TOUCH_SHARE * b.size
+    tested = int(np.argmax(near)) if near.any() else len(near)  # the hand's last tested frame + 1
+    parents = set()
+    while aim is not None and aim.parent is not None:
+        aim = aim.parent
+        parents.add(aim.name)
+    out = {}
+    for name, c in (b.found or {}).items():
+        on = np.flatnonzero(c.frames)
+        # clear again in a frame where the hand is still tested
+        if (c.parts and c.parts <= arm and name not in parents and len(on)
+                and on[0] > 0 and on[-1] < tested - 1):  # fmt: skip
+            out[name] = c
+    return out
+
+
+def _no_deeper(new: dict, old: dict) -> bool:
+    """Each contact in ``new`` no deeper (to 5 mm: the skin's 1.5 cm give, a third) and in no
+    more frames than the same one in ``old``."""
+    return all((c.depth_m or 0.0) <= (old[k].depth_m or 0.0) + 5e-3
+               and np.count_nonzero(c.frames) <= np.count_nonzero(old[k].frames)
+               for k, c in new.items())  # fmt: skip
 
 
 def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict):
     """The bake again along the bowed paths of :func:`_around_the_body` (the same shares and
     directions, in the same order), into the same frames, until the reaching arm passes
     through none of ``passes`` (object -> the straight path's contact, :func:`_arm_passes`)
-    with nothing new: no other scene object, no part of the body the straight path did not
-    pass through, and the hand no farther from the target. A bow whose check failed, or that
-    is refused as out of reach or of the range of motion, is passed over; when none clears
-    them, the straight path again. The first line says what was done."""
+    with nothing new or worse: no other scene object, no part of the body the straight path
+    did not pass through, none of those deeper (to 5 mm) or in more frames, and the hand no
+    farther from the target. The bow is kept only if, with the hand tested in every frame
+    (also near the target, where the bake's check spares it), it is in none of ``passes``: a
+    bow that only moved the arm's pass to where the hand is spared passes nothing by. A bow
+    whose check failed, or that is refused as out of reach or of the range of motion, is
+    passed over; when none clears them, the straight path again. The first line says what was
+    done. The body's bow comes first: a path that takes the arm through its own body is bowed
+    around that (:func:`_around_the_body`) and no bow around the scene is sought."""
     from ..core.assess import frame_runs
 
     search = _BowSearch(context, opts, straight)
@@ -906,14 +929,25 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
             f"{frame_runs(c.frames, straight.start)}{_depth_words(c)})"
             for name, c in passes.items()]  # fmt: skip
     was = f"{BOWED} " + " and ".join(said)
-    allowed = set(straight.found or {}) - set(passes)
-    parts = set(straight.own or {})
+    allowed = {k: c for k, c in (straight.found or {}).items() if k not in passes}
+    parts = straight.own or {}
+    aim = bpy.data.objects.get(opts.target) if opts.target else None
     for bow, toward, b in search.each():
-        if (set(b.found) <= allowed and set(b.own) <= parts
+        if not (set(b.found) <= set(allowed) and set(b.own) <= set(parts)
+                and _no_deeper(b.found, allowed) and _no_deeper(b.own, parts)
                 and b.pred.final_error <= straight.pred.final_error + 1e-3):  # fmt: skip
-            return search.kept(b, was, bow, toward, " around it instead", STRAIGHT_SCENE)
+            continue
+        n = len(b.pred.theta)
+        try:  # the hand tested in every frame, near the target too
+            every = clearance.scene_contacts(context, b.obj, straight.start, n, b.hand,
+                                             np.zeros(n, dtype=bool), (aim,))  # fmt: skip
+        except Exception:  # the check of every frame failed: nothing is known
+            continue
+        if not set(every) & set(passes):
+            them = "it" if len(passes) == 1 else "them"
+            return search.kept(b, was, bow, toward, f" around {them} instead", STRAIGHT_SCENE)
     return search.none(f"{was}; {search.up_to} did not pass it by without passing through "
-                       "something else or stopping shorter")  # fmt: skip
+                       "something else or deeper, or stopping shorter")  # fmt: skip
 
 
 def _depth_words(contact) -> str:

@@ -82,10 +82,10 @@ def main() -> None:
 
     demo.build_workstation(scene, obj)
 
-    def bake_at_desk(check_scene=True):
+    def bake_at_desk(check_scene=True):  # the check's cost: no bow is tried
         bpy.ops.ergoreach.bake_reach(
             source="TARGET", target="Target", duration=duration, frame_start=1,
-            check_scene=check_scene,
+            check_scene=check_scene, avoid_body=False, avoid_scene=False,
         )  # fmt: skip
 
     rows += [("bake_reach, 250 frames, at the desk, scene check", *timed(bake_at_desk, 5)),

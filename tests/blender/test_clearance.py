@@ -127,7 +127,7 @@ def _panel_across_the_path(scene, moved=False):
 
 
 @pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
-def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand):
+def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand, capsys):
     """A small panel (10 x 2 x 10 cm, square to the path) 9 cm below the middle of the
     straight path's chord, which the hand clips on its way up: the straight bake
     (``avoid_scene=False``) takes the hand through it in the middle of the reach; by default
@@ -173,13 +173,14 @@ def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand)
     first = pred.warnings[0]
     assert first.startswith(f"the straight path took the {hand.lower()}"), first
     assert "through the scene's 'Panel' (frames " in first
-    assert "around it instead (Bow Around the Scene off, --straight or avoid_scene=False" in first
+    # (the bows tried before it, 0.105 m either way and 0.210 m forward and up, do not)
+    assert ("; the hand's path bows 0.210 m outward and up around it instead (Bow Around the "
+            "Scene off, --straight or avoid_scene=False keeps it straight)") in first  # fmt: skip
     assert contact_lines(pred, "Panel") == [first]  # the bow's line alone names it
     assert "Panel" not in workflow.contacts(action)
-    assert pred.final_error < 1e-3 and "the path bowed" in described
+    assert pred.final_error < 1e-3 and "the path bowed 0.210 m outward and up" in described
     # the bowed path leaves the chord by the bow named, on the reaching hand's side
-    bow = float(first.split("bows ")[1].split(" m ")[0])
-    toward = next(k for k, w in workflow.BOW_WORDS.items() if f"m {w} around" in first)
+    bow, toward = 0.12 * 1.75, "OUTWARD_UP"
     off = path_of(action) - path[0]
     off = off - np.outer(off @ chord / (chord @ chord), chord)
     widest = off[np.argmax(np.linalg.norm(off, axis=1))]
@@ -190,44 +191,71 @@ def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand)
     assert bpy.ops.ergoreach.bake_reach(target="Goal", hand=hand, frame_start=1, replace=True,
                                         avoid_scene=False) == {"FINISHED"}  # fmt: skip
     assert "Panel" in workflow.contacts(bpy.data.objects[obj.name].animation_data.action)
+    # and so does the command line's --straight
+    from ergoreach.addon import command
+
+    world = convert.model_to_world(obj, goal) * convert.metres_per_unit(scene)
+    where = ",".join(f"{v:.4f}" for v in world)
+    for extra, bowed in (([], True), (["--straight"], False)):
+        capsys.readouterr()
+        scene.frame_set(1)
+        args = ["bake", "--target", where, "--hand", hand.lower(), *extra]
+        assert command.main(args) == 0
+        out = capsys.readouterr().out
+        assert ("the straight path took" in out) == bowed, out
+        assert ("passes through the scene's 'Panel'" in out) != bowed, out
 
 
 def test_which_bow_passes_the_scene_by(scene, monkeypatch):
     """The bow around the scene, on checks made up for it: only what the reaching arm alone
-    passes through and leaves before the end calls for it (not a part of the torso, not the
-    end of the path, not the resting arm); a bow through another object, into a part of the
-    body the straight path was clear of, stopping shorter, or whose check failed is passed
-    over; when no bow passes it by, the straight path is baked again and says so."""
+    passes through on the way calls for it (not with the torso, not from the first frame, not
+    into the frames near the end where the hand is spared, not the target's parent, not the
+    resting arm); a bow through another object, into a part of the body the straight path was
+    clear of, deeper (by more than 5 mm) into an object it still passes, stopping shorter,
+    whose check failed, or that is still in the object with the hand tested in every frame
+    is passed over; when no bow passes it by, the straight path is baked again and says so."""
     from dataclasses import replace
 
     from ergoreach.addon import clearance, convert, ids, workflow
     from ergoreach.core.errors import ErgoReachError
 
     obj = mannequin(scene)
-    add_target(scene, "Goal", tuple(convert.model_to_world(obj, (0.30, 0.50, 0.20))))
+    goal = add_target(scene, "Goal", tuple(convert.model_to_world(obj, (0.30, 0.50, 0.20))))
     opts = workflow.BakeOptions.of(target="Goal", hand="RIGHT")
     real = workflow._bake_once(bpy.context, None, replace(opts, avoid_scene=False))
     n = len(real.pred.theta)
+    near = np.linalg.norm(real.pred.hand - real.pred.target[-1], axis=1) <= 0.1 * 1.75
+    spared = int(np.argmax(near))  # the first frame the hand is not tested in
+    assert 10 < spared < n - 1
 
-    def contact(parts, first, last):
+    def contact(parts, first, last, depth_cm=1.0):
         on = np.zeros(n, dtype=bool)
         on[first : last + 1] = True
-        return clearance.Contact(on, set(parts), 0.01)
+        return clearance.Contact(on, set(parts), depth_cm / 100.0)
 
-    panel = contact({ids.HAND, ids.FOREARM}, 8, 12)
+    panel = contact({ids.HAND, ids.FOREARM}, 4, 8)
     mid = dict(found={"Panel": panel}, own={})
     assert workflow._arm_passes(replace(real, **mid)) == {"Panel": panel}
-    for found in ({"Panel": contact({ids.HAND, ids.SPINE}, 8, 12)},  # the torso too
-                  {"Panel": contact({ids.HAND}, 8, n - 1)},  # to the end
-                  {"Panel": contact({ids.HAND_L}, 8, 12)},  # the resting hand
-                  {"Panel": contact(set(), 8, 12)}):  # fmt: skip
+    late = contact({ids.HAND}, 4, spared - 2)  # clear again in the last tested frame
+    assert set(workflow._arm_passes(replace(real, found={"Panel": late}, own={}))) == {"Panel"}
+    for found in ({"Panel": contact({ids.HAND, ids.SPINE}, 4, 8)},  # the torso too
+                  {"Panel": contact({ids.HAND}, 0, 8)},  # from the first frame
+                  {"Panel": contact({ids.HAND}, 4, spared - 1)},  # up to where it is spared
+                  {"Panel": contact({ids.FOREARM}, 4, n - 1)},  # to the end
+                  {"Panel": contact({ids.HAND_L}, 4, 8)},  # the resting hand
+                  {"Panel": contact(set(), 4, 8)}):  # fmt: skip
         assert workflow._arm_passes(replace(real, found=found, own={})) == {}, found
-    left = replace(real, hand="LEFT", found={"Panel": contact({ids.FOREARM_L}, 8, 12)}, own={})
+    holder = add_box(scene, "Holder", (0.1, 0.1, 0.1), (0.0, 0.0, -5.0))
+    goal.parent = holder
+    assert workflow._arm_passes(replace(real, found={"Holder": panel}, own={}), goal) == {}
+    goal.parent = None
+    left = replace(real, hand="LEFT", found={"Panel": contact({ids.FOREARM_L}, 4, 8)}, own={})
     assert set(workflow._arm_passes(left)) == {"Panel"}
-    straight = replace(real, **mid)
+    desk = contact({ids.HAND}, n - 3, n - 1, depth_cm=1.0)  # at the end: allowed, not deeper
+    straight = replace(real, found={"Panel": panel, "Desk": desk}, own={})
     calls = []
 
-    def run(bows):
+    def run(bows, every=lambda found: {}):
         calls.clear()
 
         def fake(context, mannequin, o):
@@ -244,22 +272,37 @@ def test_which_bow_passes_the_scene_by(scene, monkeypatch):
             pred = replace(real.pred, hand_error=error)
             return replace(real, found=found, own=own, pred=pred)
 
+        checked = []
+
+        def every_frame(context, mannequin, start, count, hand, touching, *rest, **kw):
+            assert not np.any(touching)  # the hand tested near the target too
+            checked.append(calls[-1])
+            return every(calls[-1])
+
         monkeypatch.setattr(workflow, "_bake_once", fake)
-        return workflow._around_the_scene(bpy.context, opts, straight, straight.found)
+        monkeypatch.setattr(clearance, "scene_contacts", every_frame)
+        return workflow._around_the_scene(bpy.context, opts, straight, {"Panel": panel})
 
     FWD, OUT = "FORWARD_UP", "OUTWARD_UP"
-    torso = {("torso", False): contact({ids.FOREARM}, 8, 10)}
+    torso = {("torso", False): contact({ids.FOREARM}, 4, 6)}
+    desk_ok = {"Desk": desk}
     _, pred, described = run({(0.06, FWD): ({"Shelf": panel}, {}, 0.0),  # another object
-                              (0.06, OUT): ({}, torso, 0.0),  # into the torso
-                              (0.12, FWD): ({}, {}, 0.02),  # 2 cm shorter
-                              (0.12, OUT): (None, None, 0.0),  # the check failed
-                              (0.18, FWD): ({}, {}, 0.0)})  # fmt: skip
+                              (0.06, OUT): (desk_ok, torso, 0.0),  # into the torso
+                              (0.12, FWD): ({"Desk": contact({ids.HAND}, n - 3, n - 1, 1.6)},
+                                            {}, 0.0),  # 6 mm deeper into the desk
+                              (0.12, OUT): ({}, {}, 0.02),  # 2 cm shorter
+                              (0.18, FWD): (None, None, 0.0),  # the check failed
+                              (0.18, OUT): (desk_ok, {}, 0.0)})  # fmt: skip
     assert (
-        "through the scene's 'Panel' (frames 9-13, up to 1.0 cm into it); the hand's path "
-        "bows 0.315 m forward and up around it instead"
+        "through the scene's 'Panel' (frames 5-9, up to 1.0 cm into it); the hand's path "
+        "bows 0.315 m outward and up around it instead (Bow Around the Scene off"
     ) in pred.warnings[0], pred.warnings
-    assert calls == [(0.06, FWD), (0.06, OUT), (0.12, FWD), (0.12, OUT), (0.18, FWD)]
-    assert described.endswith("the path bowed 0.315 m forward and up")
+    assert calls == [(0.06, FWD), (0.06, OUT), (0.12, FWD), (0.12, OUT), (0.18, FWD), (0.18, OUT)]
+    assert described.endswith("the path bowed 0.315 m outward and up")
+    # the same bows, but with the hand tested in every frame the last is still in the panel
+    _, pred, _ = run({(0.06, FWD): ({}, {}, 0.0), (0.18, OUT): (desk_ok, {}, 0.0)},
+                     every=lambda key: {"Panel": panel} if key == (0.06, FWD) else {})  # fmt: skip
+    assert "bows 0.315 m outward and up around it instead" in pred.warnings[0], pred.warnings
     # none passes it by: the straight path again, and the line says so
     _, pred, _ = run({(0.06, FWD): ({"Panel": panel}, {}, 0.0)})
     assert "did not pass it by without passing through something else" in pred.warnings[0]

@@ -519,11 +519,6 @@ def test_demo_scene(ergoreach, tmp_path):
     scene = bpy.context.scene
     obj = scene.ergoreach.trials[0].mannequin
     assert [b[0] for b in summary["baked"]] == ["button", "shelf", "desk left", "floor right"]
-    # the straight path to the button clips the panel's edge on the way: bowed around it
-    first = summary["baked"][0][5][0]
-    assert first.startswith("the straight path took the right hand through the scene's "
-                            "'Button panel'") and "around it instead" in first, first  # fmt: skip
-    assert not any("passes through the scene's 'Button panel'" in w for w in summary["baked"][0][5])
     L = workflow_linkage(obj)
     for (key, start, end, err, final, _limits), (_k, grip, name) in zip(
         summary["baked"], demo.REACHES
