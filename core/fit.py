@@ -1030,7 +1030,7 @@ DE_ROUNDS = 3
 CONTENDER = 0.1
 #: The cheap global starts: how many (the best distinct screened candidates, equal weights
 #: first) and how many reweighted iterations each takes, all at once.
-BATCH_STARTS, BATCH_ITERATIONS = 16, 6
+BATCH_STARTS, BATCH_ITERATIONS = 24, 6
 BATCH_EPS_START = 50.0
 #: Local solves that end within this fraction of the best count as having found it.
 AGREEMENT = 0.01
@@ -1104,6 +1104,12 @@ def _population_search(
     return best or [np.asarray(res.x, dtype=float)]
 
 
+#: A cheap start's end that fits the full problem more than MISLED times worse than the
+#: sampled copy it was found on shows the copy's basins are not the problem's: the criterion
+#: is then treated as rugged. On real tennis segments such ends fit 1.9-2.2 times worse; on
+#: the synthetic bench's 150-frame reaches at most 1.23 times (most fit better: the copy's
+#: longer steps cost the prediction some accuracy).
+MISLED = 1.5
 #: Problems longer than COARSE_ABOVE frames are screened and take their cheap starts on a
 #: copy sampled every ceil((T - 1) / COARSE_FRAMES) frames (22-31 of them for 51-200 frames):
 #: these cost per frame, and their ends only seed the local solves, which run on every frame.
@@ -1224,11 +1230,19 @@ class _MultiStart:
         # distinct ends are then solved one by one.
         Xb, Vb = glob.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
         order = np.argsort(Vb, kind="stable")
-        self.stopped = self.local(_distinct_seeds(Xb[order], Vb[order], starts))
+        chosen = _distinct_seeds(Xb[order], Vb[order], starts)
+        # The sampled copy misleads when a chosen end fits the full problem far worse than
+        # it (MISLED): its basins are not the problem's (real recordings), so the criterion is
+        # treated as rugged.
+        misled = coarse is not None and any(
+            fo.penalised(x, True) > MISLED * coarse.penalised(x, True) for x in chosen
+        )
+        self.stopped = self.local(chosen)
         if self.stopped:
             return
         self.settle()
-        if search == "global" or (search == "auto" and (self.rugged() or self.flat())):
+        rugged = misled or self.rugged() or self.flat()
+        if search == "global" or (search == "auto" and rugged):
             # A rugged criterion: more of the cheap starts' ends are solved first (the basins
             # are many and narrow), then the population search.
             taken = [x for _, x in self.results]
@@ -1328,7 +1342,8 @@ def fit_fast(
        bound.
     3. The check (``search='auto'``): when another basin competes (a start that ended apart
        from the best within :data:`RUGGED` of its value, or only one start that reached it),
-       the criterion is rugged, as on real recordings whose model error leaves narrow valleys:
+       or a cheap start's end fits the full problem more than :data:`MISLED` times worse than
+       the sampled copy it was found on (below), the criterion is rugged, as on real recordings whose model error leaves narrow valleys:
        a population search (differential evolution, :data:`DE_POPULATION` members for
        :data:`DE_GENERATIONS` generations, each generation evaluated at once, seeded with the
        local solutions and the screen's best) runs, and the local solve continues from its

@@ -75,3 +75,22 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
         if r.value > 1.01 * best:
             assert r.possibly_local, (name, seed, r.value / best)
             assert "rugged" in r.notes[0] and "another may exist" in r.notes[0], r.notes
+
+
+#: (real segment, seed) -> best known C1 (deg): fits that ended 8-43% above it, saying nothing,
+#: until a cheap start's end that fits the full problem far worse than the sampled copy it was
+#: found on (core.fit.MISLED) called for the global search.
+MISLED_BY_THE_COPY = {
+    ("real/tennis/right-default/seg4/25Hz", 3): 21.1475470208485,
+    ("real/tennis/right-default/seg1/50Hz", 7): 27.4908,
+    ("real/tennis/left-default/seg2/25Hz", 7): 14.7952,
+}
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_sampled_copy_that_misleads_calls_for_the_global_search():
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    for (name, seed), best in MISLED_BY_THE_COPY.items():
+        r = fit_fast(problems[name], "C1", rng=seed)
+        assert r.value <= 1.01 * best, (name, seed, r.value / best)
+        assert r.possibly_local and "global search" in r.notes[0], (name, seed, r.notes)
