@@ -11,7 +11,9 @@ The question it answers: how far above the best C1 we know of does the default f
   scattered about the seated one. Paths: the paper's 12 protocol paths for statures 1.5-1.95 m
   of both sexes, and minimum-jerk reaches to random reachable targets. 20-200 frames.
 * :func:`references`: per problem the best C1 of a 30-start fast fit and two 2000-iteration
-  anneals, cached in JSON (key: name and a hash of the data) and written as it goes.
+  anneals, and for the real segments (rugged: those miss basins 10-31% lower) also of the
+  default fit with seeds 0-7, cached in JSON (key: name and a hash of the data) and written as
+  it goes.
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
 
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 480] [--limit N] [--refs-only]
@@ -77,6 +79,9 @@ DEFAULT_CACHE = ROOT / "out" / "fit_corpus_refs.json"
 #: The references fit with ``core/fit.py`` as of this commit (the last before the fit rewrite),
 #: so that they do not move with work in progress; ``None`` would take the working tree's.
 REFERENCE_FIT_REV = "6875e84abd4e33040f16800426b76a0265cd3741"
+#: The real segments' sweep of the default fit over seeds 0 .. REAL_SWEEP_SEEDS - 1, with
+#: ``core/fit.py`` as of this commit (the first that checks the sampled copy).
+REAL_SWEEP_REV, REAL_SWEEP_SEEDS = "460a9f17e6c436b59b4cca234c68ccce78f43e26", 8
 MISMATCHES = {
     "w": ("weights vary", "weights change during the reach"),
     "L": ("links off", "fitting linkage 2-6% off per link"),
@@ -405,6 +410,25 @@ def _reference_one(p: ReachProblem, fit_rev: str | None = REFERENCE_FIT_REV) -> 
     }
 
 
+def _sweep_one(ref: dict, p: ReachProblem) -> dict:
+    """``ref`` with ``seeds8``: the best C1 of the default fit (:data:`REAL_SWEEP_REV`) over
+    seeds 0 .. :data:`REAL_SWEEP_SEEDS` - 1, and its best taken from there when it is lower."""
+    fit_fast = load_fit(REAL_SWEEP_REV).fit_fast
+    t = time.perf_counter()
+    fits = [fit_fast(p, "C1", rng=s) for s in range(REAL_SWEEP_SEEDS)]
+    values = [float(p.criterion("C1", r.weights)) for r in fits]
+    j = int(np.argmin(values))
+    out = {
+        **ref,
+        "seeds8": values[j],
+        "seconds": {**ref["seconds"], "seeds8": time.perf_counter() - t},
+    }
+    if values[j] < ref["best"]:
+        w = np.asarray(fits[j].weights, dtype=float)
+        out.update(best=values[j], best_of=f"seed{j}", weights=[float(v) for v in w / w.min()])
+    return out
+
+
 def _load_cache(cache: Path) -> dict[str, dict]:
     if cache.is_file():
         try:
@@ -457,6 +481,18 @@ def references(
                         f"(eta {el / done * (len(todo) - done):.0f} s)",
                         flush=True,
                     )
+    swept = [
+        p
+        for p in problems
+        if kind_of(p.name).startswith("real") and "seeds8" not in data[key[p.name]]
+    ]
+    if swept:
+        print(
+            f"[refs] the default fit over seeds 0-{REAL_SWEEP_SEEDS - 1} on {len(swept)} real segments"
+        )
+        for p in swept:
+            data[key[p.name]] = _sweep_one(data[key[p.name]], p)
+        _save_cache(cache, data)
     return {p.name: data[key[p.name]] for p in problems}
 
 

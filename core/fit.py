@@ -1201,6 +1201,17 @@ class _MultiStart:
         change = _doubling_changes(fo, best_x, best_v, fo.screen)
         return bool(np.any(change < max(SENSITIVITY_DEG, 0.01 * best_v)))
 
+    def misled(self, chosen: Sequence[NDArray], coarse: _FastObjective | None) -> bool:
+        """The sampled copy the cheap starts ran on misleads: one of their ``chosen`` ends fits
+        the full problem more than :data:`MISLED` times (and :data:`SENSITIVITY_DEG`) worse
+        than the copy. Its basins are then not the problem's (real recordings): the criterion
+        is treated as rugged. Without the prior, which is the same on both."""
+        fo = self.fo
+        return coarse is not None and any(
+            fo.penalised(x, False) > MISLED * coarse.penalised(x, False) + SENSITIVITY_DEG
+            for x in chosen
+        )
+
     def settle(self) -> None:
         """Solve fully the loose starts that ended close in value but apart from the best: one
         of them may lie in a better basin."""
@@ -1231,18 +1242,13 @@ class _MultiStart:
         Xb, Vb = glob.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
         order = np.argsort(Vb, kind="stable")
         chosen = _distinct_seeds(Xb[order], Vb[order], starts)
-        # The sampled copy misleads when a chosen end fits the full problem far worse than
-        # it (MISLED): its basins are not the problem's (real recordings), so the criterion is
-        # treated as rugged.
-        misled = coarse is not None and any(
-            fo.penalised(x, True) > MISLED * coarse.penalised(x, True) for x in chosen
-        )
         self.stopped = self.local(chosen)
         if self.stopped:
             return
         self.settle()
-        rugged = misled or self.rugged() or self.flat()
-        if search == "global" or (search == "auto" and rugged):
+        if search == "global" or (
+            search == "auto" and (self.rugged() or self.flat() or self.misled(chosen, coarse))
+        ):
             # A rugged criterion: more of the cheap starts' ends are solved first (the basins
             # are many and narrow), then the population search.
             taken = [x for _, x in self.results]
@@ -1342,16 +1348,17 @@ def fit_fast(
        bound.
     3. The check (``search='auto'``): when another basin competes (a start that ended apart
        from the best within :data:`RUGGED` of its value, or only one start that reached it),
-       or a cheap start's end fits the full problem more than :data:`MISLED` times worse than
-       the sampled copy it was found on (below), the criterion is rugged, as on real recordings whose model error leaves narrow valleys:
-       a population search (differential evolution, :data:`DE_POPULATION` members for
-       :data:`DE_GENERATIONS` generations, each generation evaluated at once, seeded with the
-       local solutions and the screen's best) runs, and the local solve continues from its
-       best. The result says its optimum may not be global (``possibly_local``, and a note
-       first in the list) when the population search improved on every local start, when
-       other starts ended in other basins :data:`AGREEMENT` to :data:`CONTENDER` above it, or
-       when only one of several starts reached it. ``search='local'`` never runs the population search,
-       ``'global'`` always does.
+       when the best basin is flat (:meth:`_MultiStart.flat`), or when a cheap start's end
+       fits the full problem more than :data:`MISLED` times worse than the sampled copy it
+       was found on (below), the criterion is rugged, as on real recordings whose model error
+       leaves narrow valleys: a population search (differential evolution,
+       :data:`DE_POPULATION` members for :data:`DE_GENERATIONS` generations, each generation
+       evaluated at once, seeded with the local solutions and the screen's best) runs, and the
+       local solve continues from its best. The result says its optimum may not be global
+       (``possibly_local``, and a note first in the list) when the population search improved
+       on every local start, when other starts ended in other basins :data:`AGREEMENT` to
+       :data:`CONTENDER` above it, or when only one of several starts reached it.
+       ``search='local'`` never runs the population search, ``'global'`` always does.
 
     On problems longer than :data:`COARSE_ABOVE` frames the screen and the cheap starts run on
     a copy sampled every few frames (22-31 of them; C1 and C3): they only seed the local

@@ -56,12 +56,15 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
         assert r.possibly_local and "rugged" in r.notes[0]
 
 
-#: (real segment, seed) -> best known C1 (deg): fits that ended 2-3% above it in a sweep of
-#: seeds 0-7 (the criterion is rugged; which seed misses moves with rounding).
+#: (real segment, seed) -> best known C1 (deg; the best of a sweep of seeds 0-7, lower than a
+#: 30-start fit's and two annealings' on these): fits that ended above it in such a sweep (the
+#: criterion is rugged; which seed misses moves with rounding).
 MISSED = {
-    ("real/boxlift/right-gap15/seg3/25Hz", 7): 4.79002434364873,
-    ("real/tennis/right-default/seg1/25Hz", 6): 28.75355719870302,
-    ("real/tennis/right-default/seg4/50Hz", 6): 27.445175690225753,
+    ("real/boxlift/right-gap15/seg3/25Hz", 7): 4.299,
+    ("real/boxlift/right-gap15/seg3/100Hz", 0): 3.951,
+    ("real/tennis/right-default/seg1/25Hz", 6): 19.966,
+    ("real/tennis/right-default/seg2/25Hz", 0): 24.871,
+    ("real/tennis/right-default/seg4/50Hz", 6): 22.977,
 }
 
 
@@ -77,20 +80,32 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
             assert "rugged" in r.notes[0] and "another may exist" in r.notes[0], r.notes
 
 
-#: (real segment, seed) -> best known C1 (deg): fits that ended 8-43% above it, saying nothing,
-#: until a cheap start's end that fits the full problem far worse than the sampled copy it was
-#: found on (core.fit.MISLED) called for the global search.
+#: (real segment, seed) -> (C1 the fit ended at, saying nothing, before the check of the
+#: sampled copy, best known C1), deg: a cheap start's end that fits the whole segment far worse
+#: than the sampled copy it was found on (core.fit.MISLED) now calls for the population search.
 MISLED_BY_THE_COPY = {
-    ("real/tennis/right-default/seg4/25Hz", 3): 21.1475470208485,
-    ("real/tennis/right-default/seg1/50Hz", 7): 27.4908,
-    ("real/tennis/left-default/seg2/25Hz", 7): 14.7952,
+    ("real/tennis/right-default/seg4/25Hz", 3): (30.28, 20.919),
+    ("real/tennis/right-default/seg1/50Hz", 7): (29.98, 23.386),
+    ("real/tennis/left-default/seg2/25Hz", 7): (15.92, 14.795),
 }
 
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
-def test_a_sampled_copy_that_misleads_calls_for_the_global_search():
+def test_a_sampled_copy_that_misleads_calls_for_the_global_search(monkeypatch):
+    import core.fit
+
     problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
-    for (name, seed), best in MISLED_BY_THE_COPY.items():
+    searched = []
+    real_search = core.fit._population_search
+
+    def spy(*args, **kwargs):
+        searched.append(1)
+        return real_search(*args, **kwargs)
+
+    monkeypatch.setattr(core.fit, "_population_search", spy)
+    for (name, seed), (before, best) in MISLED_BY_THE_COPY.items():
+        searched.clear()
         r = fit_fast(problems[name], "C1", rng=seed)
-        assert r.value <= 1.01 * best, (name, seed, r.value / best)
-        assert r.possibly_local and "global search" in r.notes[0], (name, seed, r.notes)
+        assert searched, (name, seed)
+        assert r.value < 0.95 * before, (name, seed, r.value)
+        assert r.value <= 1.01 * best or r.possibly_local, (name, seed, r.value / best)
