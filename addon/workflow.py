@@ -920,8 +920,9 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
     bow that only moved the arm's pass to where the hand is spared passes nothing by. A bow
     whose check failed, or that is refused as out of reach or of the range of motion, is
     passed over; when none clears them, the straight path again. The first line says what was
-    done. The body's bow comes first: a path that takes the arm through its own body is bowed
-    around that (:func:`_around_the_body`) and no bow around the scene is sought."""
+    done. The body's bow comes first: with ``avoid_body``, a path that takes the arm through
+    its own body is bowed around that (:func:`_around_the_body`) and no bow around the scene
+    is sought."""
     from ..core.assess import frame_runs
 
     search = _BowSearch(context, opts, straight)
@@ -932,6 +933,7 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
     allowed = {k: c for k, c in (straight.found or {}).items() if k not in passes}
     parts = straight.own or {}
     aim = bpy.data.objects.get(opts.target) if opts.target else None
+    them = "it" if len(passes) == 1 else "them"
     for bow, toward, b in search.each():
         if not (set(b.found) <= set(allowed) and set(b.own) <= set(parts)
                 and _no_deeper(b.found, allowed) and _no_deeper(b.own, parts)
@@ -944,9 +946,8 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
         except Exception:  # the check of every frame failed: nothing is known
             continue
         if not set(every) & set(passes):
-            them = "it" if len(passes) == 1 else "them"
             return search.kept(b, was, bow, toward, f" around {them} instead", STRAIGHT_SCENE)
-    return search.none(f"{was}; {search.up_to} did not pass it by without passing through "
+    return search.none(f"{was}; {search.up_to} did not pass {them} by without passing through "
                        "something else or deeper, or stopping shorter")  # fmt: skip
 
 

@@ -11,7 +11,7 @@ The question it answers: how far above the best C1 we know of does the default f
   scattered about the seated one. Paths: the paper's 12 protocol paths for statures 1.5-1.95 m
   of both sexes, and minimum-jerk reaches to random reachable targets. 20-200 frames.
 * :func:`references`: per problem the best C1 of a 30-start fast fit and two 2000-iteration
-  anneals, and for the real segments (rugged: those miss basins 10-31% lower) also of the
+  anneals, and for the real segments (rugged: those miss basins 7-31% lower) also of the
   default fit with seeds 0-7, cached in JSON (key: name and a hash of the data) and written as
   it goes.
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
@@ -411,22 +411,27 @@ def _reference_one(p: ReachProblem, fit_rev: str | None = REFERENCE_FIT_REV) -> 
 
 
 def _sweep_one(ref: dict, p: ReachProblem) -> dict:
-    """``ref`` with ``seeds8``: the best C1 of the default fit (:data:`REAL_SWEEP_REV`) over
-    seeds 0 .. :data:`REAL_SWEEP_SEEDS` - 1, and its best taken from there when it is lower."""
+    """``ref`` with ``sweep``: the best C1 of the default fit (``core/fit.py`` as of
+    :data:`REAL_SWEEP_REV`) over seeds 0 .. :data:`REAL_SWEEP_SEEDS` - 1, and its best taken
+    from there when it is lower."""
     fit_fast = load_fit(REAL_SWEEP_REV).fit_fast
     t = time.perf_counter()
     fits = [fit_fast(p, "C1", rng=s) for s in range(REAL_SWEEP_SEEDS)]
     values = [float(p.criterion("C1", r.weights)) for r in fits]
     j = int(np.argmin(values))
-    out = {
-        **ref,
-        "seeds8": values[j],
-        "seconds": {**ref["seconds"], "seeds8": time.perf_counter() - t},
-    }
+    out = {k: v for k, v in ref.items() if k != "seeds8"}  # (the sweep's first form)
+    out["sweep"] = {"source": REAL_SWEEP_REV[:12], "seeds": REAL_SWEEP_SEEDS,
+                    "best": values[j], "seconds": time.perf_counter() - t}  # fmt: skip
     if values[j] < ref["best"]:
         w = np.asarray(fits[j].weights, dtype=float)
         out.update(best=values[j], best_of=f"seed{j}", weights=[float(v) for v in w / w.min()])
     return out
+
+
+def _swept(ref: dict) -> bool:
+    """Whether ``ref`` has the sweep of :data:`REAL_SWEEP_REV` over :data:`REAL_SWEEP_SEEDS`."""
+    sweep = ref.get("sweep") or {}
+    return sweep.get("source") == REAL_SWEEP_REV[:12] and sweep.get("seeds") == REAL_SWEEP_SEEDS
 
 
 def _load_cache(cache: Path) -> dict[str, dict]:
@@ -455,7 +460,9 @@ def references(
     """``{name: reference}`` for each problem (see :func:`_reference_one`; the fits from
     ``core/fit.py`` at git revision ``fit_rev``), computed only for problems not in ``cache``
     under the same name and data hash; the cache is rewritten every ``save_every`` new results
-    and at the end."""
+    and at the end. The real segments' sweep (:func:`_sweep_one`, always with
+    :data:`REAL_SWEEP_REV`, in this process) is added where the cache lacks it, saved after
+    each."""
     cache = Path(cache)
     problems = list(problems)
     data = _load_cache(cache)
@@ -481,18 +488,15 @@ def references(
                         f"(eta {el / done * (len(todo) - done):.0f} s)",
                         flush=True,
                     )
-    swept = [
-        p
-        for p in problems
-        if kind_of(p.name).startswith("real") and "seeds8" not in data[key[p.name]]
-    ]
+    swept = [p for p in problems
+             if kind_of(p.name).startswith("real") and not _swept(data[key[p.name]])]  # fmt: skip
     if swept:
-        print(
-            f"[refs] the default fit over seeds 0-{REAL_SWEEP_SEEDS - 1} on {len(swept)} real segments"
-        )
-        for p in swept:
+        print(f"[refs] the default fit over seeds 0-{REAL_SWEEP_SEEDS - 1} on {len(swept)} "
+              "real segments, in this process")  # fmt: skip
+        for done, p in enumerate(swept, start=1):
             data[key[p.name]] = _sweep_one(data[key[p.name]], p)
-        _save_cache(cache, data)
+            _save_cache(cache, data)
+            print(f"[refs] swept {done}/{len(swept)}", flush=True)
     return {p.name: data[key[p.name]] for p in problems}
 
 
@@ -614,7 +618,8 @@ def main(argv: list[str] | None = None) -> None:
     print(
         f"\ndefault fit: fit_fast(problem, 'C1') (3 starts) of core/fit.py at "
         f"{_source_id(args.fit_rev)}, against the best reference C1 (references: "
-        f"{', '.join(sorted({r.get('fit_source', '?') for r in refs.values()}))})\n"
+        f"{', '.join(sorted({r.get('fit_source', '?') for r in refs.values()}))}; the real "
+        f"segments' sweep over seeds: {REAL_SWEEP_REV[:12]})\n"
     )
     print(table(rows))
 
