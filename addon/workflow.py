@@ -606,8 +606,8 @@ def bake_reach(context, mannequin: str | None = None, options: BakeOptions | Non
     if opts.source == "TARGET" and not opts.bow:
         if opts.avoid_body and through:
             return _around_the_body(context, opts, b, through)
-        passes = _arm_passes(b, bpy.data.objects.get(opts.target) if opts.target else None)
-        if opts.avoid_scene and passes:
+        passes = _arm_passes(b, _aim(opts)) if opts.avoid_scene else {}
+        if passes:
             return _around_the_scene(context, opts, b, passes)
     return b.action, b.pred, b.described
 
@@ -885,7 +885,7 @@ def _arm_passes(b: _Baked, aim=None) -> dict:
     target's), nor ``aim``'s parents (the panel a button is on, which the hand comes close to
     by design), nor one the torso or head passes through too."""
     arm = REACHING_ARM[b.hand]
-    near = np.linalg.norm(b.pred.hand - b.pred.target[-1], axis=1) <= clearance.TOUCH_SHARE * b.size
+    near = _near(b.pred, b.size, -1)
     tested = int(np.argmax(near)) if near.any() else len(near)  # the hand's last tested frame + 1
     parents = set()
     while aim is not None and aim.parent is not None:
@@ -932,7 +932,7 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
     was = f"{BOWED} " + " and ".join(said)
     allowed = {k: c for k, c in (straight.found or {}).items() if k not in passes}
     parts = straight.own or {}
-    aim = bpy.data.objects.get(opts.target) if opts.target else None
+    aim = _aim(opts)
     them = "it" if len(passes) == 1 else "them"
     for bow, toward, b in search.each():
         if not (set(b.found) <= set(allowed) and set(b.own) <= set(parts)
@@ -949,6 +949,20 @@ def _around_the_scene(context, opts: BakeOptions, straight: _Baked, passes: dict
             return search.kept(b, was, bow, toward, f" around {them} instead", STRAIGHT_SCENE)
     return search.none(f"{was}; {search.up_to} did not pass {them} by without passing through "
                        "something else or deeper, or stopping shorter")  # fmt: skip
+
+
+def _aim(opts: BakeOptions):
+    """The object a bake reaches for (its target, or the object or curve it follows), which
+    the scene check does not test; None for a trial's path."""
+    return bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
+
+
+def _near(pred, size: float, end: int) -> np.ndarray:
+    """Per frame, whether the grip point of ``pred`` lies within :data:`clearance.TOUCH_SHARE`
+    of the body's stature ``size`` (m) of its path's end (``end`` -1) or start (0): where the
+    scene check spares the reaching hand."""
+    reach = clearance.TOUCH_SHARE * size
+    return np.linalg.norm(pred.hand - pred.target[end], axis=1) <= reach
 
 
 def _depth_words(contact) -> str:
@@ -980,10 +994,8 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     None)`` when the check failed."""
     import dataclasses
 
-    aim = bpy.data.objects.get(opts.target) if opts.source != "TRIAL" and opts.target else None
-    reach = clearance.TOUCH_SHARE * size
-    touching = np.linalg.norm(pred.hand - pred.target[-1], axis=1) <= reach
-    leaving = np.linalg.norm(pred.hand - pred.target[0], axis=1) <= reach
+    aim = _aim(opts)
+    touching, leaving = _near(pred, size, -1), _near(pred, size, 0)
     try:
         own: dict | None = {} if body else None
         found = clearance.scene_contacts(context, obj, start, len(pred.theta), hand, touching,

@@ -419,7 +419,7 @@ def _sweep_one(ref: dict, p: ReachProblem) -> dict:
     fits = [fit_fast(p, "C1", rng=s) for s in range(REAL_SWEEP_SEEDS)]
     values = [float(p.criterion("C1", r.weights)) for r in fits]
     j = int(np.argmin(values))
-    out = {k: v for k, v in ref.items() if k != "seeds8"}  # (the sweep's first form)
+    out = dict(ref)
     out["sweep"] = {"source": REAL_SWEEP_REV[:12], "seeds": REAL_SWEEP_SEEDS,
                     "best": values[j], "seconds": time.perf_counter() - t}  # fmt: skip
     if values[j] < ref["best"]:
