@@ -3,11 +3,34 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import bpy
 
 from ..core.errors import ErgoReachError
 from . import convert, ids
+
+#: A rough mean width of a label's character, in pixels at a UI scale of 1.
+CHAR_PX = 7.0
+
+
+def wrap_lines(text: str, chars: int) -> list[list[str]]:
+    """Each line of ``text`` (one note or warning each) in pieces of at most ``chars`` (20 or
+    more) characters, broken between words: a label does not wrap, the sidebar is narrow and
+    the notes are sentences."""
+    return [textwrap.wrap(line, max(chars, 20)) or [""] for line in text.splitlines()]
+
+
+def _wrapped(layout, context, text: str, icon: str, most: int) -> None:
+    """The first ``most`` lines of ``text`` as labels wrapped to the sidebar's width, the icon
+    on each line's first piece."""
+    region = getattr(context, "region", None)
+    width = region.width if region is not None else 300
+    chars = int(width / (CHAR_PX * context.preferences.system.ui_scale)) - 4
+    for first, *rest in wrap_lines(text, chars)[:most]:
+        layout.label(text=first, icon=icon)
+        for piece in rest:
+            layout.label(text=piece, icon="BLANK1")
 
 
 class _Sidebar:
@@ -110,16 +133,14 @@ class ERGOREACH_PT_trials(_Sidebar, bpy.types.Panel):
         row.column(align=True).operator(ids.REMOVE_TRIAL, text="", icon="REMOVE").trial = item.name
         box = layout.box()
         box.label(text=f"{item.name}: {item.frames} frames at {item.rate:g} fps ({item.preset})")
-        for line in item.warnings.splitlines()[:4]:
-            box.label(text=line, icon="ERROR")
+        _wrapped(box, context, item.warnings, icon="ERROR", most=4)
         op = box.operator(ids.FIT_WEIGHTS, icon="PLAY")
         op.trial = item.name
         if item.fitted:
             col = box.column(align=True)
             col.label(text=f"C1 {item.c1:.2f}°  C2 {item.c2:.2f}°/frame  C3 {item.c3:.2f}°")
             col.label(text="Shares: " + ", ".join(f"{v:.0f}%" for v in item.segment_percent))
-            for line in item.fit_notes.splitlines()[:3]:
-                col.label(text=line, icon="INFO")
+            _wrapped(col, context, item.fit_notes, icon="INFO", most=3)
             row = box.row(align=True)
             for which in ("MEASURED", "PREDICTED"):
                 o = row.operator(ids.SHOW_ACTION, text=which.title())

@@ -49,6 +49,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from core.cleaning import lowpass
 from core.criteria import ReachProblem
 from core.errors import ErgoReachError
+from core.fit import chaotic
 from core.kinematics import forward_kinematics, safe_step, wrist_and_jacobian_scalar
 from core.linkage import SEXES, Linkage
 from core.paths import PROTOCOL_TRIALS, SEATED_POSTURE, minimum_jerk_path, protocol_paths
@@ -79,9 +80,12 @@ DEFAULT_CACHE = ROOT / "out" / "fit_corpus_refs.json"
 #: The references fit with ``core/fit.py`` as of this commit (the last before the fit rewrite),
 #: so that they do not move with work in progress; ``None`` would take the working tree's.
 REFERENCE_FIT_REV = "6875e84abd4e33040f16800426b76a0265cd3741"
-#: The real segments' sweep of the default fit over seeds 0 .. REAL_SWEEP_SEEDS - 1, with
-#: ``core/fit.py`` as of this commit (the first that checks the sampled copy).
-REAL_SWEEP_REV, REAL_SWEEP_SEEDS = "460a9f17e6c436b59b4cca234c68ccce78f43e26", 8
+#: The real segments' sweep, with ``core/fit.py`` as of REAL_SWEEP_REV: the default fit over
+#: seeds 0 .. REAL_SWEEP_SEEDS - 1, and the fit with ``search='global', starts=20`` over seeds
+#: 100 .. 100 + REAL_GLOBAL_SEEDS - 1 (on the tennis serves either finds optima the other and
+#: the 30-start fit miss).
+REAL_SWEEP_REV = "52a680c1b530f9c68ce70f0fd30f70840fb1fbf8"
+REAL_SWEEP_SEEDS, REAL_GLOBAL_SEEDS = 8, 6
 MISMATCHES = {
     "w": ("weights vary", "weights change during the reach"),
     "L": ("links off", "fitting linkage 2-6% off per link"),
@@ -412,26 +416,35 @@ def _reference_one(p: ReachProblem, fit_rev: str | None = REFERENCE_FIT_REV) -> 
 
 def _sweep_one(ref: dict, p: ReachProblem) -> dict:
     """``ref`` with ``sweep``: the best C1 of the default fit (``core/fit.py`` as of
-    :data:`REAL_SWEEP_REV`) over seeds 0 .. :data:`REAL_SWEEP_SEEDS` - 1, and its best taken
-    from there when it is lower."""
+    :data:`REAL_SWEEP_REV`) over seeds 0 .. :data:`REAL_SWEEP_SEEDS` - 1 and of the global
+    20-start fit over :data:`REAL_GLOBAL_SEEDS` seeds from 100, and its best taken from there
+    when it is lower."""
     fit_fast = load_fit(REAL_SWEEP_REV).fit_fast
     t = time.perf_counter()
-    fits = [fit_fast(p, "C1", rng=s) for s in range(REAL_SWEEP_SEEDS)]
-    values = [float(p.criterion("C1", r.weights)) for r in fits]
-    j = int(np.argmin(values))
+    fits = {f"seed{s}": fit_fast(p, "C1", rng=s) for s in range(REAL_SWEEP_SEEDS)}
+    for s in range(100, 100 + REAL_GLOBAL_SEEDS):
+        fits[f"global{s}"] = fit_fast(p, "C1", rng=s, search="global", starts=20)
+    values = {k: float(p.criterion("C1", r.weights)) for k, r in fits.items()}
+    j = min(values, key=values.__getitem__)
     out = dict(ref)
     out["sweep"] = {"source": REAL_SWEEP_REV[:12], "seeds": REAL_SWEEP_SEEDS,
-                    "best": values[j], "seconds": time.perf_counter() - t}  # fmt: skip
+                    "global_seeds": REAL_GLOBAL_SEEDS, "best": values[j],
+                    "seconds": time.perf_counter() - t}  # fmt: skip
     if values[j] < ref["best"]:
         w = np.asarray(fits[j].weights, dtype=float)
-        out.update(best=values[j], best_of=f"seed{j}", weights=[float(v) for v in w / w.min()])
+        out.update(best=values[j], best_of=j, weights=[float(v) for v in w / w.min()])
     return out
 
 
 def _swept(ref: dict) -> bool:
-    """Whether ``ref`` has the sweep of :data:`REAL_SWEEP_REV` over :data:`REAL_SWEEP_SEEDS`."""
+    """Whether ``ref`` has the sweep of :data:`REAL_SWEEP_REV` over :data:`REAL_SWEEP_SEEDS` and
+    :data:`REAL_GLOBAL_SEEDS`."""
     sweep = ref.get("sweep") or {}
-    return sweep.get("source") == REAL_SWEEP_REV[:12] and sweep.get("seeds") == REAL_SWEEP_SEEDS
+    return (sweep.get("source"), sweep.get("seeds"), sweep.get("global_seeds")) == (
+        REAL_SWEEP_REV[:12],
+        REAL_SWEEP_SEEDS,
+        REAL_GLOBAL_SEEDS,
+    )
 
 
 def _load_cache(cache: Path) -> dict[str, dict]:
@@ -491,8 +504,8 @@ def references(
     swept = [p for p in problems
              if kind_of(p.name).startswith("real") and not _swept(data[key[p.name]])]  # fmt: skip
     if swept:
-        print(f"[refs] the default fit over seeds 0-{REAL_SWEEP_SEEDS - 1} on {len(swept)} "
-              "real segments, in this process")  # fmt: skip
+        print(f"[refs] the default fit over seeds 0-{REAL_SWEEP_SEEDS - 1} and the global one "
+              f"over {REAL_GLOBAL_SEEDS} seeds on {len(swept)} real segments, in this process")  # fmt: skip
         for done, p in enumerate(swept, start=1):
             data[key[p.name]] = _sweep_one(data[key[p.name]], p)
             _save_cache(cache, data)
@@ -511,10 +524,12 @@ def evaluate(
     rows = []
     for p in problems:
         t = time.perf_counter()
-        error = ""
+        error, flagged, sharpness = "", False, math.nan
         try:
             res = fitter(p)
             value = float(p.criterion("C1", res.weights))  # type: ignore[attr-defined]
+            flagged = bool(getattr(res, "possibly_local", False))
+            sharpness = float(getattr(res, "sharpness", math.nan))
         except Exception as e:  # a fitter that fails on a problem scores inf, and says why
             value, error = math.inf, f"{type(e).__name__}: {e}"
         ms = (time.perf_counter() - t) * 1e3
@@ -524,22 +539,32 @@ def evaluate(
             "frames": p.frames, "value": value, "best": best,
             "ratio": value / best if best > 0 else (1.0 if value <= 0 else math.inf),
             "ms": ms, "best_of": refs[p.name].get("best_of", ""), "error": error,
+            "flagged": flagged, "sharpness": sharpness,
         })  # fmt: skip
     return rows
 
 
 def _summary_line(label: str, rows: list[dict]) -> str:
     r = [x["ratio"] for x in rows]
+    silent = sum(x["ratio"] > 1.01 and not x["flagged"] for x in rows)
     return (
         f"{label:<26} {len(rows):>5} {statistics.median(r):>8.4f} {max(r):>8.3f} "
-        f"{sum(v > 1.01 for v in r):>6} {statistics.median(x['ms'] for x in rows):>9.0f}"
+        f"{sum(v > 1.01 for v in r):>6} {silent:>7} {sum(_needle(x) for x in rows):>7} "
+        f"{statistics.median(x['ms'] for x in rows):>9.0f}"
     )
+
+
+def _needle(row: dict) -> bool:
+    """The fit's optimum is a needle of a chaotic criterion (:func:`core.fit.chaotic`)."""
+    return chaotic(row["sharpness"], row["value"])
 
 
 def table(rows: list[dict], worst: int = 10) -> str:
     """Per kind (and per synthetic mismatch letter): count, median and worst ratio value/best,
-    count above 1.01, median ms per fit; then the ``worst`` problems."""
-    head = f"{'kind':<26} {'count':>5} {'median':>8} {'worst':>8} {'>1.01':>6} {'ms/fit':>9}"
+    count above 1.01, of them not flagged ``possibly_local`` (silent), fits whose optimum is a
+    needle (chaotic), median ms per fit; then the ``worst`` problems."""
+    head = (f"{'kind':<26} {'count':>5} {'median':>8} {'worst':>8} {'>1.01':>6} {'silent':>7} "
+            f"{'chaotic':>7} {'ms/fit':>9}")  # fmt: skip
     lines = [head, "-" * len(head)]
     for kind in sorted({x["kind"] for x in rows}):
         lines.append(_summary_line(kind, [x for x in rows if x["kind"] == kind]))
@@ -550,11 +575,13 @@ def table(rows: list[dict], worst: int = 10) -> str:
     lines.append(_summary_line("all", rows))
     lines += ["", "mismatches: " + "; ".join(f"{k} {v[1]}" for k, v in MISMATCHES.items())]
     lines += ["", f"{worst} worst (ratio value/best):"]
-    lines.append(f"{'name':<60} {'frames':>6} {'value':>8} {'best':>8} {'ratio':>7} {'best by':>8}")
+    lines.append(f"{'name':<60} {'frames':>6} {'value':>8} {'best':>8} {'ratio':>7} "
+                 f"{'best by':>9} {'flagged':>7} {'2% rise':>7}")  # fmt: skip
     for x in sorted(rows, key=lambda x: -x["ratio"])[:worst]:
         lines.append(
             f"{x['name']:<60} {x['frames']:>6} {x['value']:>8.4f} {x['best']:>8.4f} "
-            f"{x['ratio']:>7.3f} {x['best_of']:>8}"
+            f"{x['ratio']:>7.3f} {x['best_of']:>9} {'yes' if x['flagged'] else 'no':>7} "
+            f"{x['sharpness']:>7.0%}"
         )
     failed = [x for x in rows if x["error"]]
     if failed:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -182,6 +182,10 @@ class FitResult:
     history: dict[str, NDArray[np.float64]] | None = None
     #: Only one of several starts reached the optimum: a better one may exist.
     possibly_local: bool = False
+    #: How much moving one weight by about 2% raises the criterion, relative to it (the
+    #: largest over the free weights, either way; :data:`SHARP_STEP`); NaN where not measured.
+    #: Above :data:`SHARP` the optimum is a needle of a chaotic criterion (see fit_fast).
+    sharpness: float = math.nan
 
     @classmethod
     def from_weights(
@@ -241,6 +245,7 @@ class FitResult:
             "unidentified": list(self.unidentified),
             "notes": list(self.notes),
             "possibly_local": self.possibly_local,
+            "sharpness": self.sharpness,
         }
         if self.starts:
             out["starts"] = list(self.starts)
@@ -924,6 +929,7 @@ class _Diagnosis:
     spread_percent: NDArray[np.float64]
     starts: tuple[dict, ...]
     notes: tuple[str, ...]
+    sharpness: float = math.nan
 
 
 def _segment_shares(fo: _FastObjective, x: NDArray) -> NDArray:
@@ -942,12 +948,37 @@ def _share_spread(shares: Sequence[NDArray]) -> NDArray:
     )
 
 
-def _doubling_changes(fo: _FastObjective, x: NDArray, value: float, evaluate) -> NDArray:
-    """Per free weight, how much doubling or halving it (within the box) raises the criterion
-    from ``value``, whichever raises it more; ``evaluate`` maps candidates (M, k) to values."""
-    steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * math.log(2.0)
+def _doubling_changes(
+    fo: _FastObjective, x: NDArray, value: float, evaluate, step: float = math.log(2.0)
+) -> NDArray:
+    """Per free weight, how much doubling or halving it (within the box; ``step`` the change
+    of its log) raises the criterion from ``value``, whichever raises it more; ``evaluate``
+    maps candidates (M, k) to values."""
+    steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * step
     moved = np.clip(x + steps, fo.lo, fo.hi)
     return (np.asarray(evaluate(moved)) - value).reshape(2, fo.k).max(axis=0)
+
+
+#: The chaos check at the optimum: each free weight moved by SHARP_STEP (a change of its log:
+#: about 2%) either way. On a smooth criterion that raises it by 1% or less (the synthetic
+#: corpus, most real segments); where the predicted movement is unstable (fast real
+#: movements sampled coarsely, the arm stretched: steps of 60-100 deg in one frame), by
+#: 50-180%: the criterion is a field of needles there, the lowest one a lottery and its
+#: weights meaningless for other reaches. Above SHARP (relative) and SHARP_FLOOR_DEG the
+#: result says so.
+SHARP_STEP, SHARP, SHARP_FLOOR_DEG = 0.02, 0.25, 0.5
+
+
+def _sharpness(fo: _FastObjective, x: NDArray, value: float, evaluate) -> float:
+    """:attr:`FitResult.sharpness` of the solution ``x`` of criterion ``value``."""
+    rise = float(np.max(_doubling_changes(fo, x, value, evaluate, SHARP_STEP)))
+    return rise / max(value, 1e-12)
+
+
+def chaotic(sharpness: float, value: float) -> bool:
+    """A needle: moving one weight by about 2% raises the criterion by more than SHARP and
+    SHARP_FLOOR_DEG."""
+    return sharpness > SHARP and sharpness * value > SHARP_FLOOR_DEG
 
 
 def _diagnose(
@@ -976,9 +1007,11 @@ def _diagnose(
     identifiable = bool(np.nanmax(spread) <= 5.0)
     notes = []
     threshold = max(SENSITIVITY_DEG, 0.01 * value)
-    change = _doubling_changes(
-        fo, best_x, value, lambda X: np.array([fo.obj.value(fo.weights(x)) for x in X])
-    )
+
+    def value_of(X: NDArray) -> NDArray:
+        return np.array([fo.obj.value(fo.weights(x)) for x in X])
+
+    change = _doubling_changes(fo, best_x, value, value_of)
     unidentified = [sc.names[g] for g, c in zip(free, change) if c < threshold]
     if unidentified:
         identifiable = False
@@ -1004,8 +1037,37 @@ def _diagnose(
             "those weights are not identified, only that they are extreme"
         )
     return _Diagnosis(
-        identifiable, tuple(unidentified), tuple(on_bound), spread, tuple(start_rows), tuple(notes)
+        identifiable,
+        tuple(unidentified),
+        tuple(on_bound),
+        spread,
+        tuple(start_rows),
+        tuple(notes),
+        _sharpness(fo, best_x, value, value_of),
     )
+
+
+def _chaos_note(sharpness: float, criterion: str, jump_deg: float, measured_deg: float) -> str:
+    """The note of a chaotic criterion: the rise, and the largest one-frame turn of a joint
+    predicted and measured."""
+    return (
+        f"the criterion is chaotic here: moving one weight by 2% raises {criterion} by "
+        f"{sharpness:.0%}. The predicted movement is unstable (a joint turns by up to "
+        f"{jump_deg:.0f} deg in one frame, measured {measured_deg:.0f}), so this optimum is one "
+        "narrow needle among many; another may exist, and these weights will not predict "
+        "other reaches: fit a shorter segment (the reach alone), or compare several seeds"
+    )
+
+
+def _largest_turns(problems: Sequence[ReachProblem], q: tuple[float, ...]) -> tuple[float, float]:
+    """The largest one-frame change of an angle (deg) in the open-loop prediction with ``q``
+    and in the measured angles, over ``problems``."""
+
+    def largest(paths: Iterable[NDArray]) -> float:
+        return max(float(np.max(np.abs(np.diff(th, axis=0)), initial=0.0)) for th in paths) * _DEG
+
+    return (largest(np.array(p.open_loop_q(q)) for p in problems),
+            largest(p.theta for p in problems))  # fmt: skip
 
 
 #: Candidates the fast fitter screens (all at once) before its local solves.
@@ -1359,6 +1421,11 @@ def fit_fast(
        on every local start, when other starts ended in other basins :data:`AGREEMENT` to
        :data:`CONTENDER` above it, or when only one of several starts reached it.
        ``search='local'`` never runs the population search, ``'global'`` always does.
+    4. The chaos check: each free weight moved by about 2% either way (:data:`SHARP_STEP`). An
+       optimum that this raises by more than :data:`SHARP` (and :data:`SHARP_FLOOR_DEG`) is a
+       needle in a field of them, where the predicted movement is unstable: the result says
+       so (``sharpness``, ``possibly_local``, a note), since no number of starts makes the
+       lowest needle certain and its weights predict nothing else.
 
     On problems longer than :data:`COARSE_ABOVE` frames the screen and the cheap starts run on
     a copy sampled every few frames (22-31 of them; C1 and C3): they only seed the local
@@ -1421,7 +1488,12 @@ def fit_fast(
     results = ms.results
     value = obj.value(fo.weights(best_x))
     diag = _diagnose(fo, results, best_x, value, criterion, ratio_range, equal_tolerance)
-    notes = ms.notes(best_v, possibly_local) + list(diag.notes)
+    notes = ms.notes(best_v, possibly_local)
+    if chaotic(diag.sharpness, value):
+        possibly_local = True
+        turns = _largest_turns(obj.problems, sc.q(fo.weights(best_x)))
+        notes.append(_chaos_note(diag.sharpness, criterion, *turns))
+    notes += list(diag.notes)
     if fo.prior_log is not None:
         if fo.exact:
             x_free, _, _ = fo.descend(best_x, False, 60)
@@ -1451,6 +1523,7 @@ def fit_fast(
         unidentified=diag.unidentified,
         notes=tuple(notes),
         possibly_local=possibly_local,
+        sharpness=diag.sharpness,
     )
 
 

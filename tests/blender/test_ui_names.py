@@ -55,3 +55,16 @@ def test_the_sidebar_hand_keeps_the_numbers_saved_files_hold(ergoreach):
     2) before the bake operator's list was shared, so those stay the numbers."""
     items = bpy.context.scene.ergoreach.bl_rna.properties["bake_hand"].enum_items
     assert {i.identifier: i.value for i in items} == {"AUTO": 0, "RIGHT": 1, "LEFT": 2}
+
+
+def test_a_long_note_is_wrapped_to_the_sidebar_between_words(ergoreach):
+    """A label does not wrap: the fit's notes are sentences, the sidebar about 40 characters."""
+    from ergoreach.addon import panels
+    from ergoreach.core.fit import _chaos_note
+
+    text = "\n".join([_chaos_note(0.94, "C1", 93.0, 12.0), "", "short"])
+    lines = panels.wrap_lines(text, 40)
+    assert len(lines) == 3 and lines[1:] == [[""], ["short"]]
+    assert len(lines[0]) >= 5 and all(len(piece) <= 40 for piece in lines[0])
+    assert " ".join(lines[0]) == text.splitlines()[0]
+    assert all(len(piece) <= 20 for piece in panels.wrap_lines(text, 3)[0])

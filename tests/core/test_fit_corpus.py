@@ -9,6 +9,7 @@ are the problems where the fit before the exact-derivative rewrite ended far abo
 ``python bench/fit_corpus.py``.
 """
 
+import math
 import sys
 from pathlib import Path
 
@@ -111,3 +112,57 @@ def test_a_sampled_copy_that_misleads_calls_for_the_global_search(monkeypatch):
         assert searched, (name, seed)
         assert r.value < 0.95 * before, (name, seed, r.value)
         assert r.value <= 1.01 * best or r.possibly_local, (name, seed, r.value / best)
+
+
+#: Real segments whose optimum is a needle (a field of them: the predicted serve is unstable,
+#: steps of 60-100 deg in one frame) and segments whose criterion is smooth at the optimum.
+CHAOTIC = ("real/tennis/right-default/seg2/25Hz", "real/tennis/right-default/seg4/50Hz")
+SMOOTH = ("real/boxlift/right-gap15/seg1/25Hz", "real/tennis/right-default/seg3/25Hz")
+
+
+def _rise_of_one_segment(problem, weights, value, step):
+    """From outside the fit: the largest relative rise of C1 when one segment's weight is
+    multiplied by exp(+-step)."""
+    from core.kinematics import SEGMENT_OF_ANGLE
+
+    rises = []
+    for segment in range(4):
+        for sign in (-1, 1):
+            moved = [w * (math.exp(sign * step) if SEGMENT_OF_ANGLE[i] == segment else 1.0)
+                     for i, w in enumerate(weights)]  # fmt: skip
+            rises.append(problem.criterion("C1", moved) / value - 1)
+    return max(rises)
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_needle_optimum_is_called_chaotic_and_a_smooth_one_is_not():
+    from core.fit import SHARP, SHARP_STEP, chaotic
+
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    for name in CHAOTIC + SMOOTH:
+        p = problems[name]
+        r = fit_fast(p, "C1")
+        rise = _rise_of_one_segment(p, r.weights, r.value, SHARP_STEP)
+        assert r.sharpness == pytest.approx(rise, rel=1e-6, abs=1e-9), name
+        said = [n for n in r.notes if "chaotic" in n]
+        if name in CHAOTIC:
+            assert rise > 2 * SHARP and chaotic(r.sharpness, r.value), (name, rise)
+            assert r.possibly_local and said and "another may exist" in said[0], r.notes
+            assert "another may exist" in r.notes[0], r.notes
+        else:
+            assert rise < 0.02 and not said, (name, rise, r.notes)
+
+
+def test_a_near_exact_fit_is_not_chaotic_however_steep_its_valley():
+    """C1 is a mean of absolute errors: at an exact optimum any step raises it from nearly 0,
+    by a huge factor; the floor in degrees keeps that from reading as chaos."""
+    from core import Linkage, protocol_paths
+    from core.fit import chaotic
+    from core.synthetic import synthetic_reach
+
+    linkage = Linkage.from_stature(1.75)
+    p = synthetic_reach(linkage, protocol_paths(linkage)[0].path, [3.0, 20.0, 1.5, 1.0], rng=1)
+    r = fit_fast(p, "C1")
+    assert r.value < 1e-6 and r.sharpness > 1e3
+    assert not chaotic(r.sharpness, r.value) and not r.possibly_local
+    assert not any("chaotic" in n for n in r.notes)
