@@ -573,6 +573,7 @@ def scene_contacts(
     still: bool = False,
     own: dict | None = None,
     objects: bool = True,
+    held: dict | None = None,
 ) -> dict[str, Contact]:
     """The scene's objects the mannequin's skin passes through in frames ``start`` ..
     ``start + count - 1``, by name (see the module docstring). ``hand`` is the reaching hand
@@ -588,7 +589,10 @@ def scene_contacts(
     has no body, so a reach across the lap can take the forearm through the belly) and is
     filled with those contacts: ``(part name, whether of the resting arm)`` -> Contact (the
     reaching hand spared as for the scene's objects). ``objects=False`` tests no scene
-    object (only the body, with ``own``)."""
+    object (only the body, with ``own``). ``held``, a dict, is filled with the scene's objects
+    the reaching hand reaches into where it is spared at the path's end (``touching``): name
+    -> Contact of the hand alone, which is no pass but shows in a render (a fingertip grip
+    that takes the hand into the panel around a button)."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -674,6 +678,8 @@ def scene_contacts(
                         if c is not None and hand_bone in c[0]:
                             started_in.add(obs.name)
                     free = bool(touching[k] or (leaving[k] and obs.name in started_in))
+                    if held is not None and touching[k]:
+                        _hold(held, obs.name, _test(skins[False], obs, metres), hand_bone, k, count)
                     c = _test(skins[free], obs, metres)
                     if c is None:
                         continue
@@ -746,6 +752,25 @@ def part_names(contact: Contact) -> list[str]:
     """A contact's body parts by name, from the head down (the order of :data:`PARTS`)."""
     order = list(PARTS)
     return [PARTS[b] for b in sorted(contact.parts, key=order.index)]
+
+
+def _hold(held: dict, name: str, c, hand_bone: str, k: int, count: int) -> None:
+    """Frame ``k`` of ``held[name]`` (see :func:`scene_contacts`) from a test ``c`` of the skin
+    with the reaching hand: its hand in the object, how deep."""
+    if c is None or hand_bone not in c[0]:
+        return
+    hit = held.setdefault(name, Contact(np.zeros(count, dtype=bool)))
+    hit.frames[k] = True
+    hit.parts.add(hand_bone)
+    if c[1]:
+        hit.depth_m = max(hit.depth_m or 0.0, c[1])
+
+
+def describe_held(held: dict[str, Contact], first_frame: int) -> list[str]:
+    """A line per object of ``held`` (:func:`scene_contacts`): ``core.assess.describe_held``."""
+    from ..core.assess import describe_held as say
+
+    return [say(name, part_names(c), c.frames, c.depth_m, first_frame) for name, c in held.items()]
 
 
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:

@@ -990,21 +990,25 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     """``(pred with a warning per object of the scene the baked body passes through and, with
     ``body``, per part of its own body an arm passes through, the scene's contacts, the
     body's)`` (:func:`clearance.scene_contacts`; no scene object tested without
-    ``opts.check_scene``; none of the body's without ``body``); ``(pred with a warning, None,
-    None)`` when the check failed."""
+    ``opts.check_scene``; none of the body's without ``body``; and a line per object the
+    reaching hand ends inside as it arrives, :func:`clearance.describe_held`); ``(pred with a
+    warning, None, None)`` when the check failed."""
     import dataclasses
 
     aim = _aim(opts)
     touching, leaving = _near(pred, size, -1), _near(pred, size, 0)
+    held: dict = {}
     try:
         own: dict | None = {} if body else None
         found = clearance.scene_contacts(context, obj, start, len(pred.theta), hand, touching,
-                                         (aim,), leaving, own=own, objects=opts.check_scene)  # fmt: skip
+                                         (aim,), leaving, own=own, objects=opts.check_scene,
+                                         held=held)  # fmt: skip
     except Exception as err:  # the reach is baked: a failed check must not undo it
         line = f"{CHECK_FAILED} ({type(err).__name__}: {err}); the reach is baked unchecked"
         return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None, None
     own = own if own is not None else {}  # the body not checked: nothing found (not failed)
-    lines = clearance.describe(found, start) + clearance.describe_own(own, start)
+    lines = (clearance.describe(found, start) + clearance.describe_own(own, start)
+             + clearance.describe_held(held, start))  # fmt: skip
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found, own
 
 

@@ -287,6 +287,29 @@ def describe_contact(
     )
 
 
+#: What :func:`describe_held` says: the hand at the target is no pass.
+HELD = "not counted as passing through (a hand holds or presses what it reaches)"
+
+
+def describe_held(
+    obstacle: str,
+    parts: Sequence[str],
+    frames: ArrayLike,
+    depth_m: float | None = None,
+    first_frame: int = 1,
+) -> str:
+    """A line saying that the reaching hand (``parts``, e.g. ``["right hand"]``) is inside the
+    scene's object ``obstacle`` where it arrives at the target (frames where ``frames`` (T,) is
+    true, numbered from ``first_frame``), ``depth_m`` deep (None when the object is not
+    closed): the scene check spares the hand there, but a render shows it."""
+    deep = f" up to {depth_m * 100:.1f} cm" if depth_m is not None else ""
+    return (
+        f"the {listed(list(parts))} ends{deep} inside {obstacle!r} in {_when(frames, first_frame)}"
+        f" as it arrives: {HELD}, but a render shows it; move the target out of the surface or "
+        "try another Grip Point"
+    )
+
+
 def _when(frames: ArrayLike, first_frame: int) -> str:
     """``"frame 4"`` or ``"frames 3-7, 12"`` for the frames where ``frames`` (T,) is true."""
     mask = np.asarray(frames, dtype=bool)

@@ -36,7 +36,7 @@ def contact_lines(pred, name):
 
 def frames_of(line):
     """The frame numbers a warning line names ("in frames 12-14, 20 (...").)"""
-    runs = line.split(" in frame")[1].lstrip("s ").split(" (")[0].split(":")[0]
+    runs = line.split(" in frame")[1].lstrip("s ").split(" (")[0].split(":")[0].split(" as ")[0]
     out = []
     for run in runs.split(", "):
         a, _, b = run.partition("-")
@@ -966,3 +966,43 @@ def test_far_objects_are_skipped_by_their_bounding_box(scene, monkeypatch):
     lines = workflow.standing_in(bpy.context, obj)
     assert "Far" not in seen and "Near" in seen
     assert len(lines) == 1 and "'Near'" in lines[0]
+
+
+def held_lines(pred, name):
+    return [w for w in pred.warnings if f"inside {name!r} in frame" in w]
+
+
+def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pass(scene):
+    """A target on the face of a wall, grasped with the palm: the check spares the hand where
+    it arrives (it holds or presses what it reaches), so no pass is said; but the fingers end
+    inside the wall, which a render shows, so a line says how deep and when. Pressed with the
+    fingertips, the hand stays in front of the wall; the wall 0.2 m farther back, nothing."""
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.assess import HELD
+
+    obj = mannequin(scene)
+    goal = np.array([0.30, 0.55, 0.25])
+    add_target(scene, "Goal", tuple(convert.model_to_world(obj, goal)))
+    wall = add_box(scene, "Wall", (0.4, 0.06, 0.4),
+                   tuple(convert.model_to_world(obj, goal + [0, 0.03, 0])))  # fmt: skip
+    wall.rotation_euler = obj.matrix_world.to_euler()
+
+    def bake(grip):
+        scene.frame_set(1)
+        _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
+                                         grip=grip, replace=True)  # fmt: skip
+        return pred
+
+    pred = bake("PALM")
+    held = held_lines(pred, "Wall")
+    assert len(held) == 1 and held[0].startswith("the right hand ends up to "), pred.warnings
+    assert HELD in held[0] and not contact_lines(pred, "Wall"), pred.warnings
+    frames = frames_of(held[0])
+    assert frames[-1] == len(pred.theta) and frames[0] > len(pred.theta) // 2
+    depth = float(held[0].split("ends up to ")[1].split(" cm")[0])
+    assert 1.0 <= depth <= 6.0  # inside the 6 cm wall
+    pred = bake("FINGERTIPS")
+    assert not held_lines(pred, "Wall") and not contact_lines(pred, "Wall"), pred.warnings
+    wall.location = tuple(convert.model_to_world(obj, goal + [0, 0.23, 0]))
+    pred = bake("PALM")
+    assert not held_lines(pred, "Wall") and not contact_lines(pred, "Wall"), pred.warnings
