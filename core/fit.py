@@ -948,14 +948,16 @@ def _share_spread(shares: Sequence[NDArray]) -> NDArray:
     )
 
 
-def _doubling_changes(
-    fo: _FastObjective, x: NDArray, value: float, evaluate, step: float = math.log(2.0)
-) -> NDArray:
-    """Per free weight, how much doubling or halving it (within the box; ``step`` the change
-    of its log) raises the criterion from ``value``, whichever raises it more; ``evaluate``
-    maps candidates (M, k) to values."""
-    steps = np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * step
-    moved = np.clip(x + steps, fo.lo, fo.hi)
+def _moved(fo: _FastObjective, x: NDArray, step: float) -> NDArray:
+    """``x`` with each free log-weight moved by ``step`` up (the first k rows) and down (the
+    next k), within the box."""
+    return np.clip(x + np.vstack([np.eye(fo.k), -np.eye(fo.k)]) * step, fo.lo, fo.hi)
+
+
+def _doubling_changes(fo: _FastObjective, x: NDArray, value: float, evaluate) -> NDArray:
+    """Per free weight, how much doubling or halving it (within the box) raises the criterion
+    from ``value``, whichever raises it more; ``evaluate`` maps candidates (M, k) to values."""
+    moved = _moved(fo, x, math.log(2.0))
     return (np.asarray(evaluate(moved)) - value).reshape(2, fo.k).max(axis=0)
 
 
@@ -969,10 +971,6 @@ def _doubling_changes(
 SHARP_STEP, SHARP, SHARP_FLOOR_DEG = 0.02, 0.25, 0.5
 
 
-def _sharpness(fo: _FastObjective, x: NDArray, value: float, evaluate) -> float:
-    """:attr:`FitResult.sharpness` of the solution ``x`` of criterion ``value``."""
-    rise = float(np.max(_doubling_changes(fo, x, value, evaluate, SHARP_STEP)))
-    return rise / max(value, 1e-12)
 
 
 def chaotic(sharpness: float, value: float) -> bool:
@@ -1007,11 +1005,12 @@ def _diagnose(
     identifiable = bool(np.nanmax(spread) <= 5.0)
     notes = []
     threshold = max(SENSITIVITY_DEG, 0.01 * value)
-
-    def value_of(X: NDArray) -> NDArray:
-        return np.array([fo.obj.value(fo.weights(x)) for x in X])
-
-    change = _doubling_changes(fo, best_x, value, value_of)
+    # Each weight doubled and halved (identified?) and moved by SHARP_STEP (chaotic?), one by
+    # one: for 16 or fewer the scalar recursion costs less than the stacked one.
+    moved = np.vstack([_moved(fo, best_x, math.log(2.0)), _moved(fo, best_x, SHARP_STEP)])
+    values = np.array([fo.obj.value(fo.weights(x)) for x in moved])
+    change = (values[: 2 * fo.k] - value).reshape(2, fo.k).max(axis=0)
+    sharpness = float(np.max(values[2 * fo.k :]) - value) / max(value, 1e-12)
     unidentified = [sc.names[g] for g, c in zip(free, change) if c < threshold]
     if unidentified:
         identifiable = False
@@ -1043,7 +1042,7 @@ def _diagnose(
         spread,
         tuple(start_rows),
         tuple(notes),
-        _sharpness(fo, best_x, value, value_of),
+        sharpness,
     )
 
 
