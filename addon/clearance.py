@@ -589,10 +589,11 @@ def scene_contacts(
     has no body, so a reach across the lap can take the forearm through the belly) and is
     filled with those contacts: ``(part name, whether of the resting arm)`` -> Contact (the
     reaching hand spared as for the scene's objects). ``objects=False`` tests no scene
-    object (only the body, with ``own``). ``held``, a dict, is filled with the scene's objects
-    the reaching hand reaches into where it is spared at the path's end (``touching``): name
-    -> Contact of the hand alone, which is no pass but shows in a render (a fingertip grip
-    that takes the hand into the panel around a button)."""
+    object (only the body, with ``own``). ``held``, a dict, is filled with the scene's closed
+    objects the reaching hand ends inside where it is spared at the path's end
+    (``touching``): name -> Contact of the hand alone, its depth the hand's, which is no pass
+    but shows in a render (a fingertip grip that takes the hand into the panel around a
+    button)."""
     from . import convert
 
     found: dict[str, Contact] = {}
@@ -672,14 +673,17 @@ def scene_contacts(
                     skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, polygons,
                                          seated_p | (hand_p & free), stature, islands, cache)
                              for free in (False, True)}  # fmt: skip
+                    if held is not None and touching[k]:  # the spared hand alone
+                        skins["hand"] = _Skin(tree, co, hand_v, bones, polygons, ~hand_p,
+                                              stature, islands, cache)  # fmt: skip
                 for obs in things:
                     if k == 0:
                         c = _test(skins[False], obs, metres)
                         if c is not None and hand_bone in c[0]:
                             started_in.add(obs.name)
                     free = bool(touching[k] or (leaving[k] and obs.name in started_in))
-                    if held is not None and touching[k]:
-                        _hold(held, obs.name, _test(skins[False], obs, metres), hand_bone, k, count)
+                    if held is not None and touching[k] and obs.closed:
+                        _hold(held, obs.name, _test(skins["hand"], obs, metres), k, count)
                     c = _test(skins[free], obs, metres)
                     if c is None:
                         continue
@@ -754,23 +758,26 @@ def part_names(contact: Contact) -> list[str]:
     return [PARTS[b] for b in sorted(contact.parts, key=order.index)]
 
 
-def _hold(held: dict, name: str, c, hand_bone: str, k: int, count: int) -> None:
-    """Frame ``k`` of ``held[name]`` (see :func:`scene_contacts`) from a test ``c`` of the skin
-    with the reaching hand: its hand in the object, how deep."""
-    if c is None or hand_bone not in c[0]:
+def _hold(held: dict, name: str, c, k: int, count: int) -> None:
+    """Frame ``k`` of ``held[name]`` (see :func:`scene_contacts`) from a test ``c`` of the
+    reaching hand alone in a closed object (an open one has no inside to end in): how deep."""
+    if c is None or not c[1]:
         return
     hit = held.setdefault(name, Contact(np.zeros(count, dtype=bool)))
     hit.frames[k] = True
-    hit.parts.add(hand_bone)
-    if c[1]:
-        hit.depth_m = max(hit.depth_m or 0.0, c[1])
+    hit.parts |= c[0]
+    hit.depth_m = max(hit.depth_m or 0.0, c[1])
 
 
-def describe_held(held: dict[str, Contact], first_frame: int) -> list[str]:
-    """A line per object of ``held`` (:func:`scene_contacts`): ``core.assess.describe_held``."""
+def describe_held(
+    held: dict[str, Contact], first_frame: int, passed: dict | None = None
+) -> list[str]:
+    """A line per object of ``held`` (:func:`scene_contacts`) not also among the objects
+    ``passed`` through (whose line says more): ``core.assess.describe_held``."""
     from ..core.assess import describe_held as say
 
-    return [say(name, part_names(c), c.frames, c.depth_m, first_frame) for name, c in held.items()]
+    return [say(name, part_names(c), c.frames, c.depth_m or 0.0, first_frame)
+            for name, c in held.items() if name not in (passed or {})]  # fmt: skip
 
 
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:

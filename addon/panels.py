@@ -21,15 +21,32 @@ def wrap_lines(text: str, chars: int) -> list[list[str]]:
     return [textwrap.wrap(line, max(chars, 20)) or [""] for line in text.splitlines()]
 
 
+#: The most labels the wrapped notes (or warnings) of one trial take in the sidebar.
+WRAPPED_LABELS = 12
+
+
+def sidebar_labels(text: str, chars: int, most: int) -> list[tuple[str, bool]]:
+    """The labels of the first ``most`` lines of ``text`` wrapped to ``chars`` characters
+    (:func:`wrap_lines`): ``(text, whether it starts a line)``, at most
+    :data:`WRAPPED_LABELS`, the last then ending in an ellipsis (the operator's report has
+    every line whole)."""
+    labels = [(piece, j == 0) for pieces in wrap_lines(text, chars)[:most]
+              for j, piece in enumerate(pieces)]  # fmt: skip
+    if len(labels) > WRAPPED_LABELS:
+        labels = labels[:WRAPPED_LABELS]
+        labels[-1] = (labels[-1][0] + " …", labels[-1][1])
+    return labels
+
+
 def _wrapped(layout, context, text: str, icon: str, most: int) -> None:
-    """The first ``most`` lines of ``text`` as labels wrapped to the sidebar's width, the icon
-    on each line's first piece."""
+    """:func:`sidebar_labels` at the sidebar's width, the icon on each line's first label."""
     region = getattr(context, "region", None)
     width = region.width if region is not None else 300
     chars = int(width / (CHAR_PX * context.preferences.system.ui_scale)) - 4
-    for first, *rest in wrap_lines(text, chars)[:most]:
-        layout.label(text=first, icon=icon)
-        for piece in rest:
+    for piece, first in sidebar_labels(text, chars, most):
+        if first:
+            layout.label(text=piece, icon=icon)
+        else:
             layout.label(text=piece, icon="BLANK1")
 
 

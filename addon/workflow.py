@@ -1008,7 +1008,7 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
         return dataclasses.replace(pred, warnings=tuple(pred.warnings) + (line,)), None, None
     own = own if own is not None else {}  # the body not checked: nothing found (not failed)
     lines = (clearance.describe(found, start) + clearance.describe_own(own, start)
-             + clearance.describe_held(held, start))  # fmt: skip
+             + clearance.describe_held(held, start, found))  # fmt: skip
     return dataclasses.replace(pred, warnings=tuple(pred.warnings) + tuple(lines)), found, own
 
 

@@ -138,9 +138,18 @@ def _same_data(a: ReachProblem, b: ReachProblem, tol: float = 1e-4) -> bool:
     )
 
 
+#: Decimals the real segments' angles (rad) and hand paths (m) are rounded to. The same file
+#: read in another process can give angles one rounding apart (about 1 run in 5-20, 4e-16
+#: rad, with the same joint centres), and on the chaotic tennis serves that moves the fit by
+#: a sixth and the data hash the references are cached under: rounded, every process builds
+#: the same problems.
+ROUND_TO = 9
+
+
 def real_problems(verbose: bool = True) -> list[ReachProblem]:
     """Every reach segment of :data:`REAL_TRIALS`, at 25 Hz and at the file's rate (kept when
-    20-200 frames), both sides; duplicates (same data under another file or loader) dropped."""
+    20-200 frames), both sides; duplicates (same data under another file or loader) dropped;
+    the data rounded to :data:`ROUND_TO` decimals."""
 
     def say(msg: str) -> None:
         if verbose:
@@ -174,7 +183,8 @@ def real_problems(verbose: bool = True) -> list[ReachProblem]:
                         try:
                             opts = TrialOptions(side=side, segment=seg.index, rate=rate, **extra)
                             r = prepare_trial(trial, opts).reach
-                            p = ReachProblem(r.linkage, r.theta, r.hand_path, name=name)
+                            p = ReachProblem(r.linkage, np.round(r.theta, ROUND_TO),
+                                             np.round(r.hand_path, ROUND_TO), name=name)  # fmt: skip
                         except ErgoReachError as e:
                             say(f"skip {name}: {e}")
                             continue

@@ -292,21 +292,17 @@ HELD = "not counted as passing through (a hand holds or presses what it reaches)
 
 
 def describe_held(
-    obstacle: str,
-    parts: Sequence[str],
-    frames: ArrayLike,
-    depth_m: float | None = None,
-    first_frame: int = 1,
+    obstacle: str, parts: Sequence[str], frames: ArrayLike, depth_m: float, first_frame: int = 1
 ) -> str:
-    """A line saying that the reaching hand (``parts``, e.g. ``["right hand"]``) is inside the
-    scene's object ``obstacle`` where it arrives at the target (frames where ``frames`` (T,) is
-    true, numbered from ``first_frame``), ``depth_m`` deep (None when the object is not
-    closed): the scene check spares the hand there, but a render shows it."""
-    deep = f" up to {depth_m * 100:.1f} cm" if depth_m is not None else ""
+    """A line saying that the reaching hand (``parts``, e.g. ``["right hand"]``) is up to
+    ``depth_m`` inside the scene's object ``obstacle`` as it arrives at the target (frames
+    where ``frames`` (T,) is true, numbered from ``first_frame``): the scene check spares the
+    hand there, but a render shows it."""
+    cm = depth_m * 100
     return (
-        f"the {listed(list(parts))} ends{deep} inside {obstacle!r} in {_when(frames, first_frame)}"
-        f" as it arrives: {HELD}, but a render shows it; move the target out of the surface or "
-        "try another Grip Point"
+        f"the {listed(list(parts))} is up to {cm:.1f} cm inside {obstacle!r} as it arrives "
+        f"({_when(frames, first_frame)}): {HELD}, but a render shows it; move the target about "
+        f"{max(cm, 1.0):.0f} cm out of the surface, or try another Grip Point"
     )
 
 

@@ -962,21 +962,20 @@ def _doubling_changes(fo: _FastObjective, x: NDArray, value: float, evaluate) ->
 
 
 #: The chaos check at the optimum: each free weight moved by SHARP_STEP (a change of its log:
-#: about 2%) either way. On a smooth criterion that raises it by 1% or less (the synthetic
-#: corpus, most real segments); where the predicted movement is unstable (fast real
-#: movements sampled coarsely, the arm stretched: steps of 60-100 deg in one frame), by
-#: 50-180%: the criterion is a field of needles there, the lowest one a lottery and its
-#: weights meaningless for other reaches. Above SHARP (relative) and SHARP_FLOOR_DEG the
-#: result says so.
+#: about 2%) either way. On the smooth real segments that raises C1 by 0-6%; on synthetic
+#: fits near the noise floor (a fraction of a degree: C1 is a mean of absolute errors, steep
+#: at its minimum) by up to about 40%, which SHARP_FLOOR_DEG keeps from counting; on the
+#: tennis serves and a box lift, whose open-loop predictions are unstable, by 50-180%: the
+#: criterion is a field of needles there, the lowest one a lottery and its weights
+#: meaningless for other reaches. Above SHARP (relative) and SHARP_FLOOR_DEG the result says
+#: so (C1 and C3: C2 has no recursion to be unstable).
 SHARP_STEP, SHARP, SHARP_FLOOR_DEG = 0.02, 0.25, 0.5
 
 
-
-
 def chaotic(sharpness: float, value: float) -> bool:
-    """A needle: moving one weight by about 2% raises the criterion by more than SHARP and
-    SHARP_FLOOR_DEG."""
-    return sharpness > SHARP and sharpness * value > SHARP_FLOOR_DEG
+    """A needle: moving one weight by about 2% raises the criterion from ``value`` by more than
+    SHARP (relative, ``sharpness``) and SHARP_FLOOR_DEG (deg). False for NaN (not measured)."""
+    return bool(sharpness > SHARP and sharpness * max(value, 1e-12) > SHARP_FLOOR_DEG)
 
 
 def _diagnose(
@@ -1048,13 +1047,16 @@ def _diagnose(
 
 def _chaos_note(sharpness: float, criterion: str, jump_deg: float, measured_deg: float) -> str:
     """The note of a chaotic criterion: the rise, and the largest one-frame turn of a joint
-    predicted and measured."""
+    predicted when it is more than twice the largest measured."""
+    rise = (f"raises {criterion} by {sharpness:.0%}" if math.isfinite(sharpness)
+            else "makes the prediction diverge")  # fmt: skip
+    turns = (f" (it turns a joint by up to {jump_deg:.0f} deg in one frame, the measured "
+             f"movement by up to {measured_deg:.0f})" if jump_deg > 2 * measured_deg else "")  # fmt: skip
     return (
-        f"the criterion is chaotic here: moving one weight by 2% raises {criterion} by "
-        f"{sharpness:.0%}. The predicted movement is unstable (a joint turns by up to "
-        f"{jump_deg:.0f} deg in one frame, measured {measured_deg:.0f}), so this optimum is one "
-        "narrow needle among many; another may exist, and these weights will not predict "
-        "other reaches: fit a shorter segment (the reach alone), or compare several seeds"
+        f"the criterion is chaotic here: moving one weight by 2% {rise}. The predicted movement "
+        f"is unstable{turns}, so this optimum is one narrow needle among many; another may "
+        "exist, and these weights will not predict other reaches: fit a shorter segment (the "
+        "reach alone), or compare several seeds"
     )
 
 
@@ -1488,7 +1490,7 @@ def fit_fast(
     value = obj.value(fo.weights(best_x))
     diag = _diagnose(fo, results, best_x, value, criterion, ratio_range, equal_tolerance)
     notes = ms.notes(best_v, possibly_local)
-    if chaotic(diag.sharpness, value):
+    if criterion != "C2" and chaotic(diag.sharpness, value):
         possibly_local = True
         turns = _largest_turns(obj.problems, sc.q(fo.weights(best_x)))
         notes.append(_chaos_note(diag.sharpness, criterion, *turns))

@@ -36,7 +36,7 @@ def contact_lines(pred, name):
 
 def frames_of(line):
     """The frame numbers a warning line names ("in frames 12-14, 20 (...").)"""
-    runs = line.split(" in frame")[1].lstrip("s ").split(" (")[0].split(":")[0].split(" as ")[0]
+    runs = line.split(" in frame")[1].lstrip("s ").split(" (")[0].split(":")[0]
     out = []
     for run in runs.split(", "):
         a, _, b = run.partition("-")
@@ -969,7 +969,11 @@ def test_far_objects_are_skipped_by_their_bounding_box(scene, monkeypatch):
 
 
 def held_lines(pred, name):
-    return [w for w in pred.warnings if f"inside {name!r} in frame" in w]
+    return [w for w in pred.warnings if f"inside {name!r} as it arrives" in w]
+
+
+def held_frames(line):
+    return frames_of(" in " + line.split("as it arrives (")[1].split(")")[0])
 
 
 def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pass(scene):
@@ -991,18 +995,33 @@ def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pas
         scene.frame_set(1)
         _, pred, _ = workflow.bake_reach(bpy.context, target="Goal", hand="RIGHT", frame_start=1,
                                          grip=grip, replace=True)  # fmt: skip
+        assert not [w for w in pred.warnings if workflow.CHECK_FAILED in w], pred.warnings
         return pred
 
     pred = bake("PALM")
     held = held_lines(pred, "Wall")
-    assert len(held) == 1 and held[0].startswith("the right hand ends up to "), pred.warnings
+    assert len(held) == 1 and held[0].startswith("the right hand is up to "), pred.warnings
     assert HELD in held[0] and not contact_lines(pred, "Wall"), pred.warnings
-    frames = frames_of(held[0])
+    frames = held_frames(held[0])
     assert frames[-1] == len(pred.theta) and frames[0] > len(pred.theta) // 2
-    depth = float(held[0].split("ends up to ")[1].split(" cm")[0])
+    depth = float(held[0].split("is up to ")[1].split(" cm")[0])
     assert 1.0 <= depth <= 6.0  # inside the 6 cm wall
+    assert f"move the target about {depth:.0f} cm out" in held[0]
     pred = bake("FINGERTIPS")
     assert not held_lines(pred, "Wall") and not contact_lines(pred, "Wall"), pred.warnings
     wall.location = tuple(convert.model_to_world(obj, goal + [0, 0.23, 0]))
     pred = bake("PALM")
     assert not held_lines(pred, "Wall") and not contact_lines(pred, "Wall"), pred.warnings
+    # A plane through the target has no inside to end in; a block around it is passed
+    # through on the way in, which its own line says (not twice).
+    bpy.data.objects.remove(wall)
+    bpy.ops.mesh.primitive_plane_add(size=0.4, location=convert.model_to_world(obj, goal),
+                                     rotation=(math.pi / 2, 0.0, 0.0))  # fmt: skip
+    bpy.context.object.name = "Face"
+    bpy.context.view_layer.objects.active = obj
+    pred = bake("FINGERTIPS")
+    assert not held_lines(pred, "Face"), pred.warnings
+    bpy.data.objects.remove(bpy.data.objects["Face"])
+    add_box(scene, "Block", (0.3, 0.3, 0.3), tuple(convert.model_to_world(obj, goal)))
+    pred = bake("PALM")
+    assert len(contact_lines(pred, "Block")) == 1 and not held_lines(pred, "Block"), pred.warnings

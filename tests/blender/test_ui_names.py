@@ -68,3 +68,9 @@ def test_a_long_note_is_wrapped_to_the_sidebar_between_words(ergoreach):
     assert len(lines[0]) >= 5 and all(len(piece) <= 40 for piece in lines[0])
     assert " ".join(lines[0]) == text.splitlines()[0]
     assert all(len(piece) <= 20 for piece in panels.wrap_lines(text, 3)[0])
+    labels = panels.sidebar_labels(text, 40, 3)
+    assert [first for _, first in labels].count(True) == 3 and len(labels) == len(lines[0]) + 2
+    three = "\n".join([text.splitlines()[0]] * 3)
+    labels = panels.sidebar_labels(three, 40, 3)
+    assert len(labels) == panels.WRAPPED_LABELS and labels[-1][0].endswith(" …")
+    assert len(panels.sidebar_labels(three, 40, 1)) == len(lines[0])

@@ -166,3 +166,24 @@ def test_a_near_exact_fit_is_not_chaotic_however_steep_its_valley():
     assert r.value < 1e-6 and r.sharpness > 1e3
     assert not chaotic(r.sharpness, r.value) and not r.possibly_local
     assert not any("chaotic" in n for n in r.notes)
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_the_chaos_check_alone_flags_the_result_and_says_so_first(monkeypatch):
+    """On the chaotic segments the multi-start checks flag the result too; with them silenced,
+    the chaos check alone must mark it possibly local and put its note first."""
+    import core.fit
+
+    real_finish = core.fit._MultiStart.finish
+
+    def silent_finish(self):
+        x, v, _ = real_finish(self)
+        self.improved, self.rivals = False, 0
+        return x, v, False
+
+    monkeypatch.setattr(core.fit._MultiStart, "finish", silent_finish)
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    r = fit_fast(problems[CHAOTIC[0]], "C1")
+    assert r.possibly_local and r.notes[0].startswith("the criterion is chaotic here"), r.notes
+    r = fit_fast(problems[SMOOTH[0]], "C1")
+    assert not r.possibly_local and not any("chaotic" in n for n in r.notes), r.notes
