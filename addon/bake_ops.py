@@ -288,6 +288,8 @@ class ERGOREACH_OT_save_strategy(bpy.types.Operator):
             raise ErgoReachError("a strategy needs a name")
         workflow.save_strategy(Strategy(self.name.strip(), w, described))
         self.report({"INFO"}, f"Saved strategy {self.name!r} ({described})")
+        if mode == "TRIAL" and (caveat := workflow.chaos_caveat(context.scene, self.trial or None)):
+            self.report({"WARNING"}, f"{self.name.strip()!r}: {caveat}")
         return {"FINISHED"}
 
 

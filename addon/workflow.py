@@ -391,6 +391,18 @@ def mannequin_linkage(obj) -> Linkage:
     return Linkage(p.l1 * k, p.l2 * k, p.l3 * k, p.l4 * k, p.alpha)
 
 
+def chaos_caveat(scene, trial: str | None = None) -> str | None:
+    """What to know before saving the weights of fitted ``trial`` (default: the most recent)
+    as a strategy: its fit's criterion was chaotic (``core.fit.CHAOS_NOTE``), so the weights
+    predict no other reach; None otherwise."""
+    from ..core.fit import CHAOS_NOTE
+
+    if CHAOS_NOTE not in find_trial(scene, trial).fit_notes:
+        return None
+    return (f"{CHAOS_NOTE} (see the trial's notes): these weights will not predict other "
+            "reaches; fit a shorter segment of the trial")  # fmt: skip
+
+
 def resolve_weights(
     scene,
     weights: str = "PRESET",

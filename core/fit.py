@@ -1045,6 +1045,10 @@ def _diagnose(
     )
 
 
+#: How the note of a chaotic criterion begins (:func:`_chaos_note`).
+CHAOS_NOTE = "the criterion is chaotic here"
+
+
 def _chaos_note(sharpness: float, criterion: str, jump_deg: float, measured_deg: float) -> str:
     """The note of a chaotic criterion: the rise, and the largest one-frame turn of a joint
     predicted when it is more than twice the largest measured."""
@@ -1053,7 +1057,7 @@ def _chaos_note(sharpness: float, criterion: str, jump_deg: float, measured_deg:
     turns = (f" (it turns a joint by up to {jump_deg:.0f} deg in one frame, the measured "
              f"movement by up to {measured_deg:.0f})" if jump_deg > 2 * measured_deg else "")  # fmt: skip
     return (
-        f"the criterion is chaotic here: moving one weight by 2% {rise}. The predicted movement "
+        f"{CHAOS_NOTE}: moving one weight by 2% {rise}. The predicted movement "
         f"is unstable{turns}, so this optimum is one narrow needle among many; another may "
         "exist, and these weights will not predict other reaches: fit a shorter segment (the "
         "reach alone), or compare several seeds"

@@ -413,6 +413,27 @@ def test_new_action_unless_replace(scene):
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
+def test_saving_the_weights_of_a_chaotic_fit_warns(scene, trial_file, capfd):
+    """The example trial's fit is smooth: saved without a word. A fit whose notes say its
+    criterion was chaotic (as a tennis serve's do): saved, with a warning that its weights
+    will not predict other reaches."""
+    from ergoreach.addon import workflow
+    from ergoreach.core.fit import CHAOS_NOTE, _chaos_note
+
+    bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
+    bpy.ops.ergoreach.fit_weights()
+    item = scene.ergoreach.trials[0]
+    assert CHAOS_NOTE not in item.fit_notes and workflow.chaos_caveat(scene) is None
+    capfd.readouterr()
+    assert bpy.ops.ergoreach.save_strategy(name="Smooth") == {"FINISHED"}
+    assert "will not predict" not in capfd.readouterr().out
+    item.fit_notes = "\n".join(filter(None, [item.fit_notes, _chaos_note(0.94, "C1", 93, 40)]))
+    assert bpy.ops.ergoreach.save_strategy(name="Needle") == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'Needle': " + CHAOS_NOTE in out and "will not predict other reaches" in out
+    assert {"Smooth", "Needle"} <= {s.name for s in workflow.saved_strategies()}
+
+
 def test_strategies_save_export_import(scene, trial_file, tmp_path):
     from ergoreach.addon import workflow
 
