@@ -12,7 +12,7 @@ import numpy as np
 
 from .criteria import CRITERIA, ReachProblem
 from .errors import ErgoReachError
-from .fit import FitResult, Scenario, fit_weights
+from .fit import CHAOS_NOTE, FitResult, Scenario, fit_weights
 from .kinematics import SEGMENT_NAMES
 from .parallel import run_tasks
 
@@ -271,7 +271,8 @@ def run_batch(
     the summary CSV at ``out`` if given. ``fit_options`` go to the fitter (``starts``,
     ``search``, ...); an unknown one is refused before any fit starts.
 
-    Returns ``(items, summary, warnings)``: one warning per trial that failed; raises
+    Returns ``(items, summary, warnings)``: one warning per trial that failed, then one per
+    trial whose fit found its criterion chaotic (``core.fit.CHAOS_NOTE``); raises
     :class:`ErgoReachError` if none could be fitted. Prints nothing."""
     _check_fit_options("run_batch", fit_options, method)
     items = fit_many(
@@ -289,6 +290,13 @@ def run_batch(
     warnings = [f"{it.name}: {it.error}" for it in items if it.error]
     if all(it.result is None for it in items):
         raise ErgoReachError("no trial could be fitted: " + "; ".join(warnings))
+    warnings += [
+        f"{it.name}: {CHAOS_NOTE} (moving one weight by 2% raises {it.result.criterion} by "
+        f"{it.result.sharpness:.0%}): its weights, in the summary too, predict no other reach; "
+        "leave it out or fit a shorter segment"
+        for it in items
+        if it.result is not None and any(n.startswith(CHAOS_NOTE) for n in it.result.notes)
+    ]
     summary = summarise(items)
     if out:
         write_summary_csv(out, items, summary)

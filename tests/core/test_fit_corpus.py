@@ -187,3 +187,15 @@ def test_the_chaos_check_alone_flags_the_result_and_says_so_first(monkeypatch):
     assert r.possibly_local and r.notes[0].startswith("the criterion is chaotic here"), r.notes
     r = fit_fast(problems[SMOOTH[0]], "C1")
     assert not r.possibly_local and not any("chaotic" in n for n in r.notes), r.notes
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_batch_warns_of_a_chaotic_fit_it_summarises():
+    from core.batch import run_batch
+    from core.fit import CHAOS_NOTE
+
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    items, _, warnings = run_batch([problems[CHAOTIC[0]], problems[SMOOTH[0]]], jobs=1,
+                                   names=["serve", "lift"])  # fmt: skip
+    assert all(it.result is not None for it in items)
+    assert len(warnings) == 1 and warnings[0].startswith(f"serve: {CHAOS_NOTE}"), warnings
