@@ -16,7 +16,7 @@ The question it answers: how far above the best C1 we know of does the default f
   it goes.
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
 
-    PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 480] [--limit N] [--refs-only]
+    PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 500] [--limit N] [--refs-only]
     # the same problems fitted under Blender 5.x's NumPy 2:
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py --refs-only --save-problems out/corpus.pkl
     PYTHONPATH=. .venv-53/bin/python bench/fit_corpus.py --problems out/corpus.pkl
@@ -354,7 +354,7 @@ def synthetic_problems(n: int, seed: int = 0) -> list[ReachProblem]:
     return [_synthetic_one(i, seed) for i in range(n)]
 
 
-def corpus(n_synthetic: int = 480, seed: int = 0, verbose: bool = True) -> list[ReachProblem]:
+def corpus(n_synthetic: int = 500, seed: int = 0, verbose: bool = True) -> list[ReachProblem]:
     """The real problems, then ``n_synthetic`` synthetic ones; names unique and stable."""
     problems = real_problems(verbose) + synthetic_problems(n_synthetic, seed)
     names = [p.name for p in problems]
@@ -602,7 +602,7 @@ def table(rows: list[dict], worst: int = 10) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=480, help="synthetic problems (default 480)")
+    ap.add_argument("--n", type=int, default=500, help="synthetic problems (default 500)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--limit", type=int, default=None, help="only the first N problems")
     ap.add_argument("--refs-only", action="store_true", help="compute the references and stop")
@@ -621,6 +621,8 @@ def main(argv: list[str] | None = None) -> None:
         help="read the problems from a --save-problems pickle instead of building them: another "
         "NumPy builds them a rounding apart, so their data hashes miss the cached references",
     )  # fmt: skip
+    ap.add_argument("--rows", type=Path, default=None,
+                    help="also write the table's rows (one per problem) to this JSON file")  # fmt: skip
     args = ap.parse_args(argv)
 
     t = time.perf_counter()
@@ -659,6 +661,9 @@ def main(argv: list[str] | None = None) -> None:
         f"segments' sweep over seeds: {REAL_SWEEP_REV[:12]})\n"
     )
     print(table(rows))
+    if args.rows is not None:
+        args.rows.parent.mkdir(parents=True, exist_ok=True)
+        args.rows.write_text(json.dumps(rows, indent=0, allow_nan=True))
 
 
 if __name__ == "__main__":

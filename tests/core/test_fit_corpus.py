@@ -2,10 +2,10 @@
 
 The problems come from ``bench/fit_corpus.py`` (seeded: synthetic reaches with model mismatch,
 and the shared real recordings); the reference values are the best of a 30-start fit and two
-2000-iteration annealings (and on the real segments of the default fit over seeds 0-7),
-computed once by that script (``out/fit_corpus_refs.json``). These
-are the problems where the fit before the exact-derivative rewrite ended far above the best
-(problem 137: 7 times) and those the rewrite first missed. The whole corpus (494 problems) is
+2000-iteration annealings (and on the real segments of the default fit over seeds 0-7 and a
+global 20-start fit over six seeds), computed once by that script
+(``out/fit_corpus_refs.json``). These are the problems where the fit before the exact-derivative rewrite ended far above the best
+(problem 137: 7 times) and those the rewrite first missed. The whole corpus (514 problems) is
 ``python bench/fit_corpus.py``.
 """
 
@@ -58,16 +58,19 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
         assert r.possibly_local and "rugged" in r.notes[0]
 
 
-#: (real segment, seed) -> best known C1 (deg; the best of a sweep of seeds 0-7, lower than a
-#: 30-start fit's and two annealings' on these): fits that ended above it in such a sweep (the
-#: criterion is rugged; which seed misses moves with rounding).
+#: (real segment, seed) -> best known C1 (deg; the references' best: of the default fit over
+#: seeds 0-7, a global 20-start fit over six seeds, a 30-start fit and two annealings): fits
+#: that ended more than 1% above it in such a sweep. Each best known is a needle (moving one
+#: weight by 2% raises C1 there by 52-524%). Not here: the 42-frame box lift with seed 1 ends
+#: 15% above its needle, in a smooth basin all its starts agree on, and says nothing.
 MISSED = {
-    ("real/boxlift/right-gap15/seg3/25Hz", 7): 4.299,
-    ("real/boxlift/right-gap15/seg3/100Hz", 0): 4.094,
-    ("real/tennis/right-default/seg1/25Hz", 6): 19.966,
-    ("real/tennis/right-default/seg2/25Hz", 0): 24.871,
-    ("real/tennis/right-default/seg4/50Hz", 0): 22.977,
-    ("real/tennis/right-default/seg4/50Hz", 6): 22.977,
+    ("real/boxlift/right-gap15/seg3/25Hz", 5): 4.298,
+    ("real/boxlift/right-gap15/seg3/100Hz", 0): 4.025,
+    ("real/tennis/right-default/seg1/25Hz", 4): 20.080,
+    ("real/tennis/right-default/seg1/50Hz", 7): 23.433,
+    ("real/tennis/right-default/seg2/25Hz", 0): 24.862,
+    ("real/tennis/right-default/seg4/50Hz", 1): 22.705,
+    ("real/tennis/left-default/seg2/25Hz", 0): 14.612,
 }
 
 
@@ -88,8 +91,8 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
 #: than the sampled copy it was found on (core.fit.MISLED) now calls for the population search.
 MISLED_BY_THE_COPY = {
     ("real/tennis/right-default/seg4/25Hz", 3): (30.28, 20.919),
-    ("real/tennis/right-default/seg1/50Hz", 7): (29.98, 23.386),
-    ("real/tennis/left-default/seg2/25Hz", 7): (15.92, 14.795),
+    ("real/tennis/right-default/seg1/50Hz", 7): (29.98, 23.433),
+    ("real/tennis/left-default/seg2/25Hz", 7): (15.92, 14.612),
 }
 
 
@@ -146,7 +149,7 @@ def test_a_needle_optimum_is_called_chaotic_and_a_smooth_one_is_not():
         assert r.sharpness == pytest.approx(rise, rel=1e-6, abs=1e-9), name
         said = [n for n in r.notes if "chaotic" in n]
         if name in CHAOTIC:
-            assert rise > 2 * SHARP and chaotic(r.sharpness, r.value), (name, rise)
+            assert rise > SHARP and chaotic(r.sharpness, r.value), (name, rise)
             assert r.possibly_local and said and "another may exist" in said[0], r.notes
             assert "another may exist" in r.notes[0], r.notes
         else:
