@@ -772,12 +772,18 @@ def _hold(held: dict, name: str, c, k: int, count: int) -> None:
 def describe_held(
     held: dict[str, Contact], first_frame: int, passed: dict | None = None
 ) -> list[str]:
-    """A line per object of ``held`` (:func:`scene_contacts`) not also among the objects
-    ``passed`` through (whose line says more): ``core.assess.describe_held``."""
+    """A line per object of ``held`` (:func:`scene_contacts`) in the frames its pass (among
+    ``passed``, whose line comes first) does not already name: ``core.assess.describe_held``."""
     from ..core.assess import describe_held as say
 
-    return [say(name, part_names(c), c.frames, c.depth_m or 0.0, first_frame)
-            for name, c in held.items() if name not in (passed or {})]  # fmt: skip
+    lines = []
+    for name, c in held.items():
+        before = (passed or {}).get(name)
+        frames = c.frames & ~before.frames if before is not None else c.frames
+        if frames.any():
+            lines.append(say(name, part_names(c), frames, c.depth_m or 0.0, first_frame,
+                             then=before is not None))  # fmt: skip
+    return lines
 
 
 def describe(found: dict[str, Contact], first_frame: int) -> list[str]:

@@ -292,17 +292,25 @@ HELD = "not counted as passing through (a hand holds or presses what it reaches)
 
 
 def describe_held(
-    obstacle: str, parts: Sequence[str], frames: ArrayLike, depth_m: float, first_frame: int = 1
+    obstacle: str,
+    parts: Sequence[str],
+    frames: ArrayLike,
+    depth_m: float,
+    first_frame: int = 1,
+    then: bool = False,
 ) -> str:
     """A line saying that the reaching hand (``parts``, e.g. ``["right hand"]``) is up to
     ``depth_m`` inside the scene's object ``obstacle`` as it arrives at the target (frames
     where ``frames`` (T,) is true, numbered from ``first_frame``): the scene check spares the
-    hand there, but a render shows it."""
+    hand there, but a render shows it. ``then``: after the line of a pass through the same
+    object (these frames are not in it)."""
     cm = depth_m * 100
+    why = "the check spares the hand there" if then else HELD
     return (
-        f"the {listed(list(parts))} is up to {cm:.1f} cm inside {obstacle!r} as it arrives "
-        f"({_when(frames, first_frame)}): {HELD}, but a render shows it; move the target about "
-        f"{max(cm, 1.0):.0f} cm out of the surface, or try another Grip Point"
+        f"the {listed(list(parts))} is{' then' if then else ''} up to {cm:.1f} cm inside "
+        f"{obstacle!r} as it arrives ({_when(frames, first_frame)}): {why}, but a render shows "
+        f"it; move the target about {max(math.ceil(cm), 1)} cm out of the surface, or try another "
+        "Grip Point"
     )
 
 

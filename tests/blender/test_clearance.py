@@ -1006,7 +1006,8 @@ def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pas
     assert frames[-1] == len(pred.theta) and frames[0] > len(pred.theta) // 2
     depth = float(held[0].split("is up to ")[1].split(" cm")[0])
     assert 1.0 <= depth <= 6.0  # inside the 6 cm wall
-    assert f"move the target about {depth:.0f} cm out" in held[0]
+    move = int(held[0].split("move the target about ")[1].split(" cm out")[0])
+    assert depth <= move < depth + 1.1
     pred = bake("FINGERTIPS")
     assert not held_lines(pred, "Wall") and not contact_lines(pred, "Wall"), pred.warnings
     wall.location = tuple(convert.model_to_world(obj, goal + [0, 0.23, 0]))
@@ -1024,4 +1025,9 @@ def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pas
     bpy.data.objects.remove(bpy.data.objects["Face"])
     add_box(scene, "Block", (0.3, 0.3, 0.3), tuple(convert.model_to_world(obj, goal)))
     pred = bake("PALM")
-    assert len(contact_lines(pred, "Block")) == 1 and not held_lines(pred, "Block"), pred.warnings
+    passes, held = contact_lines(pred, "Block"), held_lines(pred, "Block")
+    assert len(passes) == 1 and len(held) == 1, pred.warnings
+    # the frames the pass's line does not name, after it
+    assert held[0].startswith("the right hand is then up to") and HELD not in held[0]
+    assert not set(held_frames(held[0])) & set(frames_of(passes[0]))
+    assert pred.warnings.index(passes[0]) < pred.warnings.index(held[0])
