@@ -11,6 +11,8 @@ Every function takes explicit arguments, needs no UI context and raises
 
 from __future__ import annotations
 
+import warnings
+
 import bpy
 
 from ..core.errors import ErgoReachError
@@ -87,12 +89,16 @@ def export(filepath: str, fmt: str = "BVH", mannequin: str | None = None, **fram
 
 
 def save_strategy(name: str, trial: str | None = None, weights=None) -> None:
-    """Save a fitted trial's weights (or 4/7 typed-in ``weights``) as a named strategy."""
+    """Save a fitted trial's weights (or 4/7 typed-in ``weights``) as a named strategy; a
+    UserWarning when the trial's fit found its criterion chaotic (its weights predict no
+    other reach)."""
     from ..core.strategies import Strategy
 
     mode = "CUSTOM" if weights is not None else "TRIAL"
     w, described = workflow.resolve_weights(bpy.context.scene, mode, trial=trial, custom=weights)
     workflow.save_strategy(Strategy(name, w, described))
+    if mode == "TRIAL" and (caveat := workflow.chaos_caveat(bpy.context.scene, trial)):
+        warnings.warn(f"{name!r}: {caveat}", stacklevel=2)
 
 
 def trials() -> list[str]:

@@ -106,6 +106,8 @@ class Contact:
     parts: set = field(default_factory=set)
     depth_m: float | None = None
     enclosed_m: float | None = None
+    #: per frame, how far (m) the skin reaches into it (the hand's held contacts only)
+    depths: np.ndarray | None = None
 
 
 @dataclass
@@ -763,26 +765,34 @@ def _hold(held: dict, name: str, c, k: int, count: int) -> None:
     reaching hand alone in a closed object (an open one has no inside to end in): how deep."""
     if c is None or not c[1]:
         return
-    hit = held.setdefault(name, Contact(np.zeros(count, dtype=bool)))
+    hit = held.setdefault(name, Contact(np.zeros(count, dtype=bool), depths=np.zeros(count)))
     hit.frames[k] = True
     hit.parts |= c[0]
     hit.depth_m = max(hit.depth_m or 0.0, c[1])
+    assert hit.depths is not None
+    hit.depths[k] = c[1]
 
 
 def describe_held(
     held: dict[str, Contact], first_frame: int, passed: dict | None = None
 ) -> list[str]:
     """A line per object of ``held`` (:func:`scene_contacts`) in the frames its pass (among
-    ``passed``, whose line comes first) does not already name: ``core.assess.describe_held``."""
+    ``passed``, whose line comes first) does not already name, with the depth of those
+    frames: ``core.assess.describe_held``."""
     from ..core.assess import describe_held as say
 
     lines = []
     for name, c in held.items():
         before = (passed or {}).get(name)
         frames = c.frames & ~before.frames if before is not None else c.frames
-        if frames.any():
-            lines.append(say(name, part_names(c), frames, c.depth_m or 0.0, first_frame,
-                             then=before is not None))  # fmt: skip
+        if not frames.any():
+            continue
+        after = None
+        if before is not None:
+            after = bool(np.flatnonzero(frames)[0] > np.flatnonzero(before.frames)[-1])
+        depths = c.depths if c.depths is not None else np.full(len(frames), c.depth_m or 0.0)
+        lines.append(say(name, part_names(c), frames, float(depths[frames].max()), first_frame,
+                         after=after, at_end=bool(c.frames[-1])))  # fmt: skip
     return lines
 
 

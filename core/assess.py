@@ -297,20 +297,30 @@ def describe_held(
     frames: ArrayLike,
     depth_m: float,
     first_frame: int = 1,
-    then: bool = False,
+    after: bool | None = None,
+    at_end: bool = True,
 ) -> str:
     """A line saying that the reaching hand (``parts``, e.g. ``["right hand"]``) is up to
-    ``depth_m`` inside the scene's object ``obstacle`` as it arrives at the target (frames
-    where ``frames`` (T,) is true, numbered from ``first_frame``): the scene check spares the
-    hand there, but a render shows it. ``then``: after the line of a pass through the same
-    object (these frames are not in it)."""
+    ``depth_m`` inside the scene's object ``obstacle`` near the target (frames where
+    ``frames`` (T,) is true, numbered from ``first_frame``), where the scene check spares the
+    hand, though a render shows it. ``after``: None with no line of a pass through the same
+    object, else whether these frames all come after its frames ("then") or not ("also").
+    ``at_end``: the hand is still inside at the last frame (the target is in the surface),
+    else it passes through near the target."""
     cm = depth_m * 100
-    why = "the check spares the hand there" if then else HELD
+    word = {None: "", True: " then", False: " also"}[after]
+    when = _when(frames, first_frame)
+    if at_end:
+        why = HELD if after is None else "the check spares the hand there"
+        return (
+            f"the {listed(list(parts))} is{word} up to {cm:.1f} cm inside {obstacle!r} as it "
+            f"arrives ({when}): {why}, but a render shows it; move the target about "
+            f"{max(math.ceil(cm), 1)} cm out of the surface, or try another Grip Point"
+        )
     return (
-        f"the {listed(list(parts))} is{' then' if then else ''} up to {cm:.1f} cm inside "
-        f"{obstacle!r} as it arrives ({_when(frames, first_frame)}): {why}, but a render shows "
-        f"it; move the target about {max(math.ceil(cm), 1)} cm out of the surface, or try another "
-        "Grip Point"
+        f"the {listed(list(parts))}{word} passes up to {cm:.1f} cm into {obstacle!r} near the "
+        f"target ({when}), where the check spares the hand, but a render shows it; move the "
+        "target or the start, or bake along a curve that goes around it (Source: Curve)"
     )
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from .criteria import CRITERIA, ReachProblem
 from .errors import ErgoReachError
-from .fit import CHAOS_NOTE, FitResult, Scenario, fit_weights
+from .fit import CHAOS_NOTE, FitResult, Scenario, chaos_rise, fit_weights
 from .kinematics import SEGMENT_NAMES
 from .parallel import run_tasks
 
@@ -291,9 +291,9 @@ def run_batch(
     if all(it.result is None for it in items):
         raise ErgoReachError("no trial could be fitted: " + "; ".join(warnings))
     warnings += [
-        f"{it.name}: {CHAOS_NOTE} (moving one weight by 2% raises {it.result.criterion} by "
-        f"{it.result.sharpness:.0%}): its weights, in the summary too, predict no other reach; "
-        "leave it out or fit a shorter segment"
+        f"{it.name}: {CHAOS_NOTE} (moving one weight by 2% "
+        f"{chaos_rise(it.result.sharpness, it.result.criterion)}): its weights, in the summary "
+        "too, predict no other reach; leave it out or fit a shorter segment"
         for it in items
         if it.result is not None and any(n.startswith(CHAOS_NOTE) for n in it.result.notes)
     ]

@@ -1049,11 +1049,18 @@ def _diagnose(
 CHAOS_NOTE = "the criterion is chaotic here"
 
 
+def chaos_rise(sharpness: float, criterion: str) -> str:
+    """What moving one weight by 2% does: ``"raises C1 by 94%"``, or, where a neighbour's
+    prediction diverges (``sharpness`` inf), ``"makes the prediction diverge"``."""
+    if math.isfinite(sharpness):
+        return f"raises {criterion} by {sharpness:.0%}"
+    return "makes the prediction diverge"
+
+
 def _chaos_note(sharpness: float, criterion: str, jump_deg: float, measured_deg: float) -> str:
     """The note of a chaotic criterion: the rise, and the largest one-frame turn of a joint
     predicted when it is more than twice the largest measured."""
-    rise = (f"raises {criterion} by {sharpness:.0%}" if math.isfinite(sharpness)
-            else "makes the prediction diverge")  # fmt: skip
+    rise = chaos_rise(sharpness, criterion)
     turns = (f" (it turns a joint by up to {jump_deg:.0f} deg in one frame, the measured "
              f"movement by up to {measured_deg:.0f})" if jump_deg > 2 * measured_deg else "")  # fmt: skip
     return (

@@ -969,11 +969,12 @@ def test_far_objects_are_skipped_by_their_bounding_box(scene, monkeypatch):
 
 
 def held_lines(pred, name):
-    return [w for w in pred.warnings if f"inside {name!r} as it arrives" in w]
+    return [w for w in pred.warnings
+            if f"inside {name!r} as it arrives" in w or f"into {name!r} near the target" in w]  # fmt: skip
 
 
 def held_frames(line):
-    return frames_of(" in " + line.split("as it arrives (")[1].split(")")[0])
+    return frames_of(" in frame" + line.split(" (frame")[1].split(")")[0])
 
 
 def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pass(scene):
@@ -1027,7 +1028,7 @@ def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pas
     pred = bake("PALM")
     passes, held = contact_lines(pred, "Block"), held_lines(pred, "Block")
     assert len(passes) == 1 and len(held) == 1, pred.warnings
-    # the frames the pass's line does not name, after it
-    assert held[0].startswith("the right hand is then up to") and HELD not in held[0]
+    # the frames the pass's line does not name (between its runs: "also"), after its line
+    assert held[0].startswith("the right hand is also up to") and HELD not in held[0]
     assert not set(held_frames(held[0])) & set(frames_of(passes[0]))
     assert pred.warnings.index(passes[0]) < pred.warnings.index(held[0])

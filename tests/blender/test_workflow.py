@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -432,6 +433,14 @@ def test_saving_the_weights_of_a_chaotic_fit_warns(scene, trial_file, capfd):
     out = capfd.readouterr().out
     assert "'Needle': " + CHAOS_NOTE in out and "will not predict other reaches" in out
     assert {"Smooth", "Needle"} <= {s.name for s in workflow.saved_strategies()}
+    from ergoreach.addon import api
+
+    with pytest.warns(UserWarning, match="will not predict other reaches"):
+        api.save_strategy("Needle too")
+    item.fit_notes = ""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        api.save_strategy("Smooth too")
 
 
 def test_strategies_save_export_import(scene, trial_file, tmp_path):

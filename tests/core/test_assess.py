@@ -484,3 +484,23 @@ def test_the_line_for_an_arm_in_its_own_body():
     # the model's own test of the torso's core still says 'the ... arm passes through the torso'
     core = describe_intrusion(np.array([0.0, 0.01, 0.0]), 1, "left")
     assert core[0].startswith(f"the left arm passes {INTRUSION} in frame 2 (up to 1.0 cm ")
+
+
+def test_the_held_hands_line_says_where_it_ends_and_what_to_move():
+    from core.assess import HELD, describe_held
+
+    frames = np.zeros(30, dtype=bool)
+    frames[20:] = True
+    inside = describe_held("Wall", ["right hand"], frames, 0.025, first_frame=11)
+    assert inside.startswith("the right hand is up to 2.5 cm inside 'Wall' as it arrives")
+    assert "(frames 31-40)" in inside and HELD in inside and "about 3 cm out of the" in inside
+    after = describe_held("Wall", ["right hand"], frames, 0.004, 11, after=True)
+    assert after.startswith("the right hand is then up to 0.4 cm") and HELD not in after
+    assert "about 1 cm out" in after
+    between = describe_held("Wall", ["right hand"], frames, 0.02, 11, after=False)
+    assert between.startswith("the right hand is also up to 2.0 cm")
+    frames[25:] = False  # out again by the last frame: a pass near the target
+    near = describe_held("Shelf", ["right hand"], frames, 0.015, 11, after=True, at_end=False)
+    assert near.startswith("the right hand then passes up to 1.5 cm into 'Shelf' near the target")
+    assert "(frames 31-35)" in near and "move the target about" not in near
+    assert "Source: Curve" in near

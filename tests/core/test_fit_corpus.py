@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 import fit_corpus  # noqa: E402
 
-from core.fit import fit_fast  # noqa: E402
+from core.fit import CHAOS_NOTE, fit_fast  # noqa: E402
 
 #: Synthetic problem index -> best known C1 (deg).
 HARD = {
@@ -37,7 +37,7 @@ HARD = {
     281: 0.24744621631425168,
     440: 0.6126003099393776,
 }
-REAL = {"real/tennis/right-default/seg4/25Hz": 21.1475470208485}
+REAL = {"real/tennis/right-default/seg4/25Hz": 20.919}
 
 
 @pytest.mark.parametrize("index", sorted(HARD))
@@ -83,7 +83,9 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
         r = fit_fast(problems[name], "C1", rng=seed)
         if r.value > 1.01 * best:
             assert r.possibly_local, (name, seed, r.value / best)
-            assert "rugged" in r.notes[0] and "another may exist" in r.notes[0], r.notes
+            first = r.notes[0]
+            assert "rugged" in first or first.startswith(CHAOS_NOTE), r.notes
+            assert "another may exist" in first, r.notes
 
 
 #: (real segment, seed) -> (C1 the fit ended at, saying nothing, before the check of the
