@@ -106,7 +106,8 @@ class Contact:
     parts: set = field(default_factory=set)
     depth_m: float | None = None
     enclosed_m: float | None = None
-    #: per frame, how far (m) the skin reaches into it (the hand's held contacts only)
+    #: per frame, how far (m) the hand reaches into it (the held contacts only, whose
+    #: ``depth_m`` stays None)
     depths: np.ndarray | None = None
 
 
@@ -592,9 +593,9 @@ def scene_contacts(
     filled with those contacts: ``(part name, whether of the resting arm)`` -> Contact (the
     reaching hand spared as for the scene's objects). ``objects=False`` tests no scene
     object (only the body, with ``own``). ``held``, a dict, is filled with the scene's closed
-    objects the reaching hand ends inside where it is spared at the path's end
-    (``touching``): name -> Contact of the hand alone, its depth the hand's, which is no pass
-    but shows in a render (a fingertip grip that takes the hand into the panel around a
+    objects the reaching hand is in where it is spared at the path's end (``touching``):
+    name -> Contact of the hand alone, with its depth per frame, which the check does not
+    count but a render shows (a fingertip grip that takes the hand into the panel around a
     button)."""
     from . import convert
 
@@ -768,7 +769,6 @@ def _hold(held: dict, name: str, c, k: int, count: int) -> None:
     hit = held.setdefault(name, Contact(np.zeros(count, dtype=bool), depths=np.zeros(count)))
     hit.frames[k] = True
     hit.parts |= c[0]
-    hit.depth_m = max(hit.depth_m or 0.0, c[1])
     assert hit.depths is not None
     hit.depths[k] = c[1]
 
@@ -790,8 +790,8 @@ def describe_held(
         after = None
         if before is not None:
             after = bool(np.flatnonzero(frames)[0] > np.flatnonzero(before.frames)[-1])
-        depths = c.depths if c.depths is not None else np.full(len(frames), c.depth_m or 0.0)
-        lines.append(say(name, part_names(c), frames, float(depths[frames].max()), first_frame,
+        assert c.depths is not None  # every held contact has them (_hold)
+        lines.append(say(name, part_names(c), frames, float(c.depths[frames].max()), first_frame,
                          after=after, at_end=bool(c.frames[-1])))  # fmt: skip
     return lines
 

@@ -1003,7 +1003,7 @@ def _with_contact_warnings(context, obj, opts: BakeOptions, pred, hand, start, s
     ``body``, per part of its own body an arm passes through, the scene's contacts, the
     body's)`` (:func:`clearance.scene_contacts`; no scene object tested without
     ``opts.check_scene``; none of the body's without ``body``; and a line per object the
-    reaching hand ends inside as it arrives, :func:`clearance.describe_held`); ``(pred with a
+    reaching hand is in near the target, :func:`clearance.describe_held`); ``(pred with a
     warning, None, None)`` when the check failed."""
     import dataclasses
 

@@ -11,9 +11,9 @@ The question it answers: how far above the best C1 we know of does the default f
   scattered about the seated one. Paths: the paper's 12 protocol paths for statures 1.5-1.95 m
   of both sexes, and minimum-jerk reaches to random reachable targets. 20-200 frames.
 * :func:`references`: per problem the best C1 of a 30-start fast fit and two 2000-iteration
-  anneals, and for the real segments (rugged: those miss basins 7-31% lower) also of the
-  default fit with seeds 0-7, cached in JSON (key: name and a hash of the data) and written as
-  it goes.
+  anneals, and for the real segments (rugged, some chaotic: those miss optima others find)
+  also of the default fit with seeds 0-7 and a global 20-start fit with six seeds, cached in
+  JSON (key: name and a hash of the data) and written as it goes.
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
 
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 500] [--limit N] [--refs-only]

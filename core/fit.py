@@ -963,11 +963,11 @@ def _doubling_changes(fo: _FastObjective, x: NDArray, value: float, evaluate) ->
 
 #: The chaos check at the optimum: each free weight moved by SHARP_STEP (a change of its log:
 #: about 2%) either way. On the smooth real segments that raises C1 by 0-6%; on synthetic
-#: fits near the noise floor (a fraction of a degree: C1 is a mean of absolute errors, steep
-#: at its minimum) by up to about 40%, which SHARP_FLOOR_DEG keeps from counting; on the
-#: tennis serves and a box lift, whose open-loop predictions are unstable, by 50-180%: the
-#: criterion is a field of needles there, the lowest one a lottery and its weights
-#: meaningless for other reaches. Above SHARP (relative) and SHARP_FLOOR_DEG the result says
+#: fits by a median 0.8%, and by up to 136% on near-exact ones (0.03-0.16 deg: C1 is a mean of
+#: absolute errors, steep at its minimum), which SHARP_FLOOR_DEG keeps from counting; at the
+#: tennis serves' and a box lift's needles, whose open-loop predictions are unstable, by
+#: 52-524%: the criterion is a field of needles there, the lowest one a lottery and its
+#: weights meaningless for other reaches. Above SHARP (relative) and SHARP_FLOOR_DEG the result says
 #: so (C1 and C3: C2 has no recursion to be unstable).
 SHARP_STEP, SHARP, SHARP_FLOOR_DEG = 0.02, 0.25, 0.5
 
@@ -1004,12 +1004,13 @@ def _diagnose(
     identifiable = bool(np.nanmax(spread) <= 5.0)
     notes = []
     threshold = max(SENSITIVITY_DEG, 0.01 * value)
-    # Each weight doubled and halved (identified?) and moved by SHARP_STEP (chaotic?), one by
-    # one: for 16 or fewer the scalar recursion costs less than the stacked one.
-    moved = np.vstack([_moved(fo, best_x, math.log(2.0)), _moved(fo, best_x, SHARP_STEP)])
-    values = np.array([fo.obj.value(fo.weights(x)) for x in moved])
-    change = (values[: 2 * fo.k] - value).reshape(2, fo.k).max(axis=0)
-    sharpness = float(np.max(values[2 * fo.k :]) - value) / max(value, 1e-12)
+
+    def value_of(X: NDArray) -> NDArray:  # one by one: for so few, cheaper than stacked
+        return np.array([fo.obj.value(fo.weights(x)) for x in X])
+
+    change = _doubling_changes(fo, best_x, value, value_of)  # identified?
+    rise = float(np.max(value_of(_moved(fo, best_x, SHARP_STEP))) - value)  # chaotic?
+    sharpness = rise / max(value, 1e-12)
     unidentified = [sc.names[g] for g, c in zip(free, change) if c < threshold]
     if unidentified:
         identifiable = False
