@@ -295,7 +295,7 @@ def run_batch(
         f"{chaos_rise(it.result.sharpness, it.result.criterion)}): its weights, in the summary "
         "too, predict no other reach; leave it out or fit a shorter segment"
         for it in items
-        if it.result is not None and any(n.startswith(CHAOS_NOTE) for n in it.result.notes)
+        if it.result is not None and it.result.chaotic
     ]
     summary = summarise(items)
     if out:

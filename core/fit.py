@@ -187,6 +187,12 @@ class FitResult:
     #: Above :data:`SHARP` the optimum is a needle of a chaotic criterion (see fit_fast).
     sharpness: float = math.nan
 
+    @property
+    def chaotic(self) -> bool:
+        """The fit found its criterion chaotic (its note, :data:`CHAOS_NOTE`, says so): the
+        optimum is a needle, and its weights predict no other reach."""
+        return any(n.startswith(CHAOS_NOTE) for n in self.notes)
+
     @classmethod
     def from_weights(
         cls, problem: Problems, weights: ArrayLike, criterion: str = "C1", method: str = "given"

@@ -9,7 +9,10 @@ held-out reaches open loop from their first measured posture (the paper's C1), a
 * ``pooled``: one weight set fitted jointly on the training trials (``core.fit.fit_pooled``);
 * ``model``: the strategy model (``core.strategy_model``) fitted on the training trials' own
   fits, its ridge penalty chosen by an inner leave-one-group-out over the training trials;
-* ``own``: the held-out trial's own fit, the lower bound no prediction can beat.
+  an own fit that found its criterion chaotic (``FitResult.chaotic``: a needle, whose weights
+  predict no other reach) is left out of the model's training, unless all are;
+* ``own``: the held-out trial's own fit, the lower bound no prediction can beat (marked when
+  chaotic: another seed may land on another needle).
 
 The fits are independent tasks (``core.parallel``): a local process pool or a Dask cluster,
 with the same seeds, give the same numbers.
@@ -39,9 +42,10 @@ RIDGES = (0.1, 1.0, 10.0, 100.0, 1000.0)
 METHODS = ("equal", "AP", "ML", "UD", "auto", "pooled", "model", "own")
 
 
-def _own_task(args: tuple) -> list[float]:
+def _own_task(args: tuple) -> tuple[list[float], bool]:
     problem, criterion, options = args
-    return fit_weights(problem, criterion, **options).weights.tolist()
+    fit = fit_weights(problem, criterion, **options)
+    return fit.weights.tolist(), fit.chaotic
 
 
 def _pooled_task(args: tuple) -> list[float]:
@@ -90,8 +94,9 @@ def validate(
     default: each trial its own group). Fits use ``criterion`` and ``fit_options``
     (``core.fit.fit_weights``); own fit i has seed ``seed + i``, the pooled fit of fold j
     ``seed + 10000 + j``. Returns ``{"held_out": [{"trial", "group", "frames", "ridge",
-    "c1": {method: deg}}], "summary": {...}}`` with the per-method median and mean C1 and the
-    share of held-out trials where each method beats equal weights.
+    "own_chaotic", "c1": {method: deg}}], "summary": {...}}`` with the per-method median and
+    mean C1, the share of held-out trials where each method beats equal weights, and how many
+    own fits were chaotic (``own_chaotic``: left out of the model's training).
     """
     probs = list(problems)
     if len(probs) < 2:
@@ -108,7 +113,9 @@ def validate(
     say = progress or (lambda msg: None)
     say(f"fitting {len(probs)} trials on their own")
     own_tasks = [(p, criterion, {**fit_options, "rng": seed + i}) for i, p in enumerate(probs)]
-    own = np.array(run_tasks(_own_task, own_tasks, jobs=jobs, scheduler=scheduler))
+    own_fits = run_tasks(_own_task, own_tasks, jobs=jobs, scheduler=scheduler)
+    own = np.array([w for w, _ in own_fits])
+    needle = [bool(c) for _, c in own_fits]
     say(f"fitting {len(folds)} pooled weight sets, one per fold")
     pooled_tasks = [
         (
@@ -122,7 +129,7 @@ def validate(
     feats = np.array([problem_features(p) for p in probs])
     rows = []
     for g, pooled_w in zip(folds, pooled):
-        train = [i for i, h in enumerate(grp) if h != g]
+        train = _learnable([i for i, h in enumerate(grp) if h != g], needle)
         ridge = _choose_ridge(
             feats[train], own[train], [probs[i] for i in train], [grp[i] for i in train]
         )
@@ -138,17 +145,25 @@ def validate(
                 "model": _c1(p, model.weights(feats[i])),
                 "own": _c1(p, own[i]),
             }
-            rows.append(
-                {"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge, "c1": c1}
-            )
-    ridge = _choose_ridge(feats, own, probs, grp)
-    model = StrategyModel.fit(feats, own, ridge)
+            rows.append({"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge,
+                         "own_chaotic": needle[i], "c1": c1})  # fmt: skip
+    learn = _learnable(list(range(len(probs))), needle)
+    ridge = _choose_ridge(
+        feats[learn], own[learn], [probs[i] for i in learn], [grp[i] for i in learn]
+    )
+    model = StrategyModel.fit(feats[learn], own[learn], ridge)
     return {
         "held_out": rows,
         "summary": summarise(rows),
         "own_weights": {labels[i]: own[i].tolist() for i in range(len(probs))},
         "model": model.as_dict(),
     }
+
+
+def _learnable(indices: list[int], needle: Sequence[bool]) -> list[int]:
+    """The trials the strategy model learns from: those whose own fit was not chaotic (its
+    weights a needle's, which predict no other reach), or all of them if every one was."""
+    return [i for i in indices if not needle[i]] or indices
 
 
 def subject_of(trial: Trial) -> str:
@@ -207,7 +222,8 @@ def study_problems(
 
 def summarise(rows: Sequence[dict]) -> dict:
     """Median and mean C1 per method, and the share of trials where it beats equal weights."""
-    out: dict = {"trials": len(rows), "groups": len({r["group"] for r in rows})}
+    out: dict = {"trials": len(rows), "groups": len({r["group"] for r in rows}),
+                 "own_chaotic": sum(bool(r.get("own_chaotic")) for r in rows)}  # fmt: skip
     for stat, fn in (("median", statistics.median), ("mean", statistics.fmean)):
         out[stat] = {m: float(fn([r["c1"][m] for r in rows])) for m in METHODS}
     out["better_than_equal"] = {
@@ -226,7 +242,10 @@ def table(result: dict) -> str:
         "-" * len(head),
     ]
     for r in result["held_out"]:
-        lines.append(f"{r['trial']:<{width}} " + " ".join(f"{r['c1'][m]:>7.2f}" for m in METHODS))
+        cells = [f"{r['c1'][m]:>7.2f}" for m in METHODS]
+        if r.get("own_chaotic"):
+            cells[METHODS.index("own")] = f"{r['c1']['own']:>6.2f}*"
+        lines.append(f"{r['trial']:<{width}} " + " ".join(cells))
     s = result["summary"]
     lines.append("-" * len(head))
     for stat in ("median", "mean"):
@@ -235,4 +254,10 @@ def table(result: dict) -> str:
         f"{'< equal':<{width}} " + " ".join(f"{s['better_than_equal'][m]:>7.0%}" for m in METHODS)
     )
     lines.append(f"{s['trials']} held-out trials in {s['groups']} groups")
+    if s.get("own_chaotic"):
+        lines.append(
+            f"* {s['own_chaotic']} own fit(s) found the criterion chaotic (a needle: another seed "
+            "may land elsewhere, and its weights predict no other reach); the model learns "
+            "from the others"
+        )
     return "\n".join(lines)

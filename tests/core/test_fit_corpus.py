@@ -204,3 +204,26 @@ def test_a_batch_warns_of_a_chaotic_fit_it_summarises():
                                    names=["serve", "lift"])  # fmt: skip
     assert all(it.result is not None for it in items)
     assert len(warnings) == 1 and warnings[0].startswith(f"serve: {CHAOS_NOTE}"), warnings
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_validate_marks_a_chaotic_own_fit_and_its_model_does_not_learn_from_it():
+    import numpy as np
+
+    from core.strategy_model import StrategyModel, problem_features
+    from core.validate import RIDGES, table, validate
+
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    probs = [problems[CHAOTIC[0]], problems[SMOOTH[0]], problems[SMOOTH[1]]]
+    res = validate(probs, jobs=1)  # own fit i has seed i: the serve's is seed 0, as above
+    assert [r["own_chaotic"] for r in res["held_out"]] == [True, False, False]
+    assert res["summary"]["own_chaotic"] == 1
+    lines = table(res).splitlines()
+    assert lines[3].endswith("*") and not lines[4].endswith("*")
+    assert lines[-1].startswith("* 1 own fit(s) found the criterion chaotic")
+    # the model on all trials is the one fitted on the two smooth fits alone (two groups: the
+    # middle ridge, no inner cross-validation)
+    smooth = [p.name for p in probs[1:]]
+    own = np.array([res["own_weights"][name] for name in smooth])
+    want = StrategyModel.fit(np.array([problem_features(p) for p in probs[1:]]), own, RIDGES[2])
+    assert res["model"] == want.as_dict()
