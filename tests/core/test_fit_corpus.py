@@ -227,3 +227,27 @@ def test_validate_marks_a_chaotic_own_fit_and_its_model_does_not_learn_from_it()
     own = np.array([res["own_weights"][name] for name in smooth])
     want = StrategyModel.fit(np.array([problem_features(p) for p in probs[1:]]), own, RIDGES[2])
     assert res["model"] == want.as_dict()
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_dask_cluster_gives_the_pools_batch_on_chaotic_real_segments_too(tmp_path):
+    """Where the last bit of the data or of a kernel moves the optimum (the chaotic serves),
+    the same seeds still give the same summary on local processes and on a LocalCluster."""
+    pytest.importorskip("distributed", reason="Dask is an optional dependency")
+    from distributed import LocalCluster
+
+    from core.batch import run_batch
+
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    probs = [problems[name] for name in CHAOTIC + SMOOTH[:1]]
+    names = ["serve2", "serve4", "lift1"]
+    local, dist = tmp_path / "local.csv", tmp_path / "dask.csv"
+    items, _, warnings = run_batch(probs, out=local, jobs=2, names=names)
+    assert sum(it.result.chaotic for it in items) >= 1, warnings
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster:  # fmt: skip
+        on_cluster, _, _ = run_batch(probs, out=dist, scheduler=cluster.scheduler_address,
+                                     names=names)  # fmt: skip
+    assert local.read_bytes() == dist.read_bytes()
+    for a, b in zip(items, on_cluster):  # to the last bit, not only the CSV's six decimals
+        assert a.result.value == b.result.value and list(a.result.weights) == list(b.result.weights)
