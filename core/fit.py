@@ -1101,6 +1101,13 @@ ABANDON, ABANDON_AFTER = 1.5, 3
 RUGGED = 0.25
 #: More of the cheap starts' ends solved on a rugged criterion, before the population search.
 RUGGED_STARTS = 5
+#: A best optimum that only one of several starts reached is alone in its depth (a sign of
+#: many narrow basins, see :meth:`_MultiStart.lone`) only if another start ended within this
+#: factor of it; where all the others ended more than this many times higher, the best basin
+#: stands out. Measured (bench/fit_corpus.py, seed 0, and the real segments with seeds 0-7):
+#: where the population search then found a lower optimum, the nearest other start had
+#: ended at most 1.86 times as high (synthetic) and 1.61 times (real).
+LONE_APART = 3.0
 #: The population search on a rugged criterion: members, generations.
 DE_POPULATION, DE_GENERATIONS = 64, 40
 #: Distinct members of the last generation the local solve continues from.
@@ -1261,12 +1268,23 @@ class _MultiStart:
             v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x) for v, x in self.results
         )
 
+    def lone(self) -> bool:
+        """Only one of several starts reached the best optimum, and another ended within
+        :data:`LONE_APART` times its value: a basin nearly as deep that the others missed,
+        so more may hide. Where every other start ended farther above, the best stands out
+        (on smooth trials the starts the others took from poor candidates end 3-12 times as
+        high, and the population search found nothing lower there)."""
+        if len(self.results) < 2 or self.agreeing() >= 2:
+            return False
+        best_v = self.best()[0]
+        return any(best_v < v <= LONE_APART * best_v + 1e-9 for v, _ in self.results)
+
     def rugged(self) -> bool:
         """Another basin competes: a start that ended apart from the best within
-        :data:`RUGGED` of its value, or only one of several starts that reached it."""
+        :data:`RUGGED` of its value, or the best is alone (:meth:`lone`)."""
         best_v, best_x = self.best()
         rival = any(_apart(x, best_x) and v <= best_v * (1 + RUGGED) for v, x in self.results)
-        return rival or (len(self.results) > 1 and self.agreeing() < 2)
+        return rival or self.lone()
 
     def flat(self, tolerance: float = 0.02) -> bool:
         """The best basin is flat where a neighbour may hide: another start within
@@ -1366,10 +1384,11 @@ class _MultiStart:
         # A rugged criterion: the optimum found may not be the global one when the population
         # search improved on every local start, when other basins fit nearly as well (within
         # CONTENDER, but not as well: within AGREEMENT is a flat valley, the weights not
-        # identified, which the notes say), or when only one of several starts reached it.
+        # identified, which the notes say), or when only one of several starts reached it
+        # and another ended within LONE_APART of it (lone).
         low, high = best_v * (1 + AGREEMENT) + 1e-9, best_v * (1 + CONTENDER)
         self.rivals = sum(_apart(x, best_x) and low < v <= high for v, x in self.results[1:])
-        lone = len(self.results) > 1 and self.global_evals == 0 and self.agreeing() < 2
+        lone = self.global_evals == 0 and self.lone()
         return best_x, best_v, self.improved or self.rivals > 0 or lone
 
     def notes(self, best_v: float, possibly_local: bool) -> list[str]:
@@ -1428,7 +1447,8 @@ def fit_fast(
        the exact forward sensitivities of the recursion, steps projected onto the 1:ratio
        bound.
     3. The check (``search='auto'``): when another basin competes (a start that ended apart
-       from the best within :data:`RUGGED` of its value, or only one start that reached it),
+       from the best within :data:`RUGGED` of its value, or only one start that reached it
+       while another ended within :data:`LONE_APART` times its value),
        when the best basin is flat (:meth:`_MultiStart.flat`), or when a cheap start's end
        fits the full problem more than :data:`MISLED` times worse than the sampled copy it
        was found on (below), the criterion is rugged, as on real recordings whose model error
@@ -1438,7 +1458,7 @@ def fit_fast(
        local solve continues from its best. The result says its optimum may not be global
        (``possibly_local``, and a note first in the list) when the population search improved
        on every local start, when other starts ended in other basins :data:`AGREEMENT` to
-       :data:`CONTENDER` above it, or when only one of several starts reached it.
+       :data:`CONTENDER` above it, or when only one of several starts reached it (as above).
        ``search='local'`` never runs the population search, ``'global'`` always does.
     4. The chaos check: each free weight moved by about 2% either way (:data:`SHARP_STEP`). An
        optimum that this raises by more than :data:`SHARP` (and :data:`SHARP_FLOOR_DEG`) is a

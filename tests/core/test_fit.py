@@ -103,6 +103,38 @@ def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(m
         assert a.value == pytest.approx(p.criterion("C1", a.weights), rel=1e-9)
 
 
+def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_rivals_is():
+    """Only one of several starts reached the best: that is a sign of many narrow basins (the
+    population search runs, and without it the result says so) only if another start ended
+    within LONE_APART times as high. On a smooth trial whose other starts ended far above,
+    the population search no longer runs (it found nothing lower there, and at 150 frames it
+    made the fit cost 0.4x the annealing instead of 0.09x)."""
+    import sys
+    from pathlib import Path
+
+    import core.fit as F
+
+    ms = F._MultiStart(None, None)
+    a, b = np.zeros(4), np.array([2.0, 0.0, 0.0, 0.0])  # two basins (weight ratio e^2 apart)
+    ms.results = [(1.0, a), (F.LONE_APART * 1.01, b), (9.0, b)]
+    assert not ms.lone() and not ms.rugged()
+    ms.results = [(1.0, a), (F.LONE_APART * 0.99, b), (9.0, b)]
+    assert ms.lone() and ms.rugged()
+    ms.results.append((1.005, a + 0.01))  # another start reached it: not alone
+    assert not ms.lone() and not ms.rugged()
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from bench_fit import resampled
+
+    # bench_fit's 150-frame trial 3: its other starts end 4.5 times as high and more
+    p = synthetic_reach(L, resampled(PATHS[3].path, 150), W, noise_deg=0.5, rng=303)
+    r = fit_fast(p, "C1")
+    assert r.evaluations < F.DE_POPULATION * F.DE_GENERATIONS and not r.possibly_local
+    g = fit_fast(p, "C1", search="global")  # what the population search would have found
+    assert g.evaluations > F.DE_POPULATION * F.DE_GENERATIONS
+    assert r.value <= g.value * 1.001, (r.value, g.value)
+
+
 # --- the paper's annealing schedule ---------------------------------------------------------
 
 
