@@ -356,8 +356,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     if args.model_out:
         from .strategy_model import StrategyModel
 
-        StrategyModel.from_dict(result["model"]).save(args.model_out)
-        print(f"wrote {args.model_out} (the strategy model fitted on all {len(problems)} trials)")
+        model = StrategyModel.from_dict(result["model"])
+        model.save(args.model_out)
+        left = len(problems) - model.trials
+        print(
+            f"wrote {args.model_out} (the strategy model fitted on {model.trials} of the "
+            f"{len(problems)} trials"
+            + (f"; {left} whose own fit's criterion was chaotic left out)" if left else ")")
+        )
     if args.plot:
         from .plots import plot_validation
 
@@ -928,7 +934,8 @@ def _fit_commands(sub, tp: Parser) -> None:
     v.add_argument("--scheduler", help=SCHEDULER_HELP)
     v.add_argument("--json", help="write the held-out table and summary here")
     v.add_argument("--plot", help="PNG of the held-out C1 per method (needs matplotlib)")
-    v.add_argument("--model-out", help="save the strategy model fitted on all trials (JSON)")
+    v.add_argument("--model-out", help="save the strategy model fitted on all trials (JSON; "
+                   "those whose own fit's criterion was chaotic left out)")  # fmt: skip
     v.set_defaults(func=_cmd_validate)
 
 

@@ -1101,12 +1101,13 @@ ABANDON, ABANDON_AFTER = 1.5, 3
 RUGGED = 0.25
 #: More of the cheap starts' ends solved on a rugged criterion, before the population search.
 RUGGED_STARTS = 5
-#: A best optimum that only one of several starts reached is alone in its depth (a sign of
-#: many narrow basins, see :meth:`_MultiStart.lone`) only if another start ended within this
-#: factor of it; where all the others ended more than this many times higher, the best basin
-#: stands out. Measured (bench/fit_corpus.py, seed 0, and the real segments with seeds 0-7):
-#: where the population search then found a lower optimum, the nearest other start had
-#: ended at most 1.86 times as high (synthetic) and 1.61 times (real).
+#: A best optimum that only one of several starts reached makes the criterion rugged (see
+#: :meth:`_MultiStart.lone`) only if another start ended within this factor of it. An
+#: empirical threshold on the values where the other starts' loose solves stopped: on the
+#: corpus (bench/fit_corpus.py, seed 0, and the real segments with seeds 0-7), where the
+#: population search then found a lower optimum, the nearest other start had stopped at
+#: most 1.86 times as high (synthetic) and 1.61 times (real); on the bench's smooth trials
+#: they stop 2-12 times as high, and the search found nothing lower.
 LONE_APART = 3.0
 #: The population search on a rugged criterion: members, generations.
 DE_POPULATION, DE_GENERATIONS = 64, 40
@@ -1270,14 +1271,19 @@ class _MultiStart:
 
     def lone(self) -> bool:
         """Only one of several starts reached the best optimum, and another ended within
-        :data:`LONE_APART` times its value: a basin nearly as deep that the others missed,
-        so more may hide. Where every other start ended farther above, the best stands out
-        (on smooth trials the starts the others took from poor candidates end 3-12 times as
-        high, and the population search found nothing lower there)."""
+        :data:`LONE_APART` times its value. The others' values are those of loose solves
+        (10 iterations) or of solves given up (:data:`ABANDON`), not of basins' floors: on
+        the bench's smooth trials such starts stop 4-12 times as high, and solved fully they
+        reach the best optimum itself. So the factor is empirical (see :data:`LONE_APART`):
+        within it, the population search found lower optima on the corpus; beyond it, never.
+        Measured on the exact-derivative search; the finite-difference path's result uses the
+        same rule. A start that diverged (inf, NaN) is no rival."""
         if len(self.results) < 2 or self.agreeing() >= 2:
             return False
         best_v = self.best()[0]
-        return any(best_v < v <= LONE_APART * best_v + 1e-9 for v, _ in self.results)
+        return math.isfinite(best_v) and any(
+            best_v < v <= LONE_APART * best_v + 1e-9 for v, _ in self.results
+        )
 
     def rugged(self) -> bool:
         """Another basin competes: a start that ended apart from the best within

@@ -9,10 +9,12 @@ held-out reaches open loop from their first measured posture (the paper's C1), a
 * ``pooled``: one weight set fitted jointly on the training trials (``core.fit.fit_pooled``);
 * ``model``: the strategy model (``core.strategy_model``) fitted on the training trials' own
   fits, its ridge penalty chosen by an inner leave-one-group-out over the training trials;
-  an own fit that found its criterion chaotic (``FitResult.chaotic``: a needle, whose weights
-  predict no other reach) is left out of the model's training, unless all are;
+  an own fit that found its criterion chaotic (``FitResult.chaotic``: a sharp optimum that
+  another seed may miss, whose weights predict no other reach) is left out of the model's
+  training, unless all the training trials' are;
 * ``own``: the held-out trial's own fit, the lower bound no prediction can beat (marked when
-  chaotic: another seed may land on another needle).
+  chaotic: then a shaky bound). Only the fast fit (the default) checks for chaos; with
+  ``method='anneal'`` nothing is marked.
 
 The fits are independent tasks (``core.parallel``): a local process pool or a Dask cluster,
 with the same seeds, give the same numbers.
@@ -95,8 +97,10 @@ def validate(
     (``core.fit.fit_weights``); own fit i has seed ``seed + i``, the pooled fit of fold j
     ``seed + 10000 + j``. Returns ``{"held_out": [{"trial", "group", "frames", "ridge",
     "own_chaotic", "c1": {method: deg}}], "summary": {...}}`` with the per-method median and
-    mean C1, the share of held-out trials where each method beats equal weights, and how many
-    own fits were chaotic (``own_chaotic``: left out of the model's training).
+    mean C1, the share of held-out trials where each method beats equal weights, how many
+    own fits were chaotic (``own_chaotic``: left out of the model's training), and in how
+    many of the fold models and the final one every training trial's was, so that the model
+    learned from them after all (``model_fallbacks``).
     """
     probs = list(problems)
     if len(probs) < 2:
@@ -128,8 +132,11 @@ def validate(
     pooled = run_tasks(_pooled_task, pooled_tasks, jobs=jobs, scheduler=scheduler)
     feats = np.array([problem_features(p) for p in probs])
     rows = []
+    fallbacks = 0  # folds whose training trials' own fits were all chaotic
     for g, pooled_w in zip(folds, pooled):
-        train = _learnable([i for i, h in enumerate(grp) if h != g], needle)
+        others = [i for i, h in enumerate(grp) if h != g]
+        train = _learnable(others, needle)
+        fallbacks += any(needle[i] for i in train)
         ridge = _choose_ridge(
             feats[train], own[train], [probs[i] for i in train], [grp[i] for i in train]
         )
@@ -148,13 +155,16 @@ def validate(
             rows.append({"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge,
                          "own_chaotic": needle[i], "c1": c1})  # fmt: skip
     learn = _learnable(list(range(len(probs))), needle)
+    fallbacks += any(needle[i] for i in learn)
     ridge = _choose_ridge(
         feats[learn], own[learn], [probs[i] for i in learn], [grp[i] for i in learn]
     )
     model = StrategyModel.fit(feats[learn], own[learn], ridge)
+    summary = summarise(rows)
+    summary["model_fallbacks"] = fallbacks
     return {
         "held_out": rows,
-        "summary": summarise(rows),
+        "summary": summary,
         "own_weights": {labels[i]: own[i].tolist() for i in range(len(probs))},
         "model": model.as_dict(),
     }
@@ -222,8 +232,10 @@ def study_problems(
 
 def summarise(rows: Sequence[dict]) -> dict:
     """Median and mean C1 per method, and the share of trials where it beats equal weights."""
+    checked = any("own_chaotic" in r for r in rows)  # not in results of earlier versions
     out: dict = {"trials": len(rows), "groups": len({r["group"] for r in rows}),
-                 "own_chaotic": sum(bool(r.get("own_chaotic")) for r in rows)}  # fmt: skip
+                 "own_chaotic": sum(bool(r.get("own_chaotic")) for r in rows) if checked
+                 else None}  # fmt: skip
     for stat, fn in (("median", statistics.median), ("mean", statistics.fmean)):
         out[stat] = {m: float(fn([r["c1"][m] for r in rows])) for m in METHODS}
     out["better_than_equal"] = {
@@ -255,9 +267,16 @@ def table(result: dict) -> str:
     )
     lines.append(f"{s['trials']} held-out trials in {s['groups']} groups")
     if s.get("own_chaotic"):
-        lines.append(
-            f"* {s['own_chaotic']} own fit(s) found the criterion chaotic (a needle: another seed "
-            "may land elsewhere, and its weights predict no other reach); the model learns "
-            "from the others"
-        )
+        n = s["own_chaotic"]
+        lines += [
+            f"* own: the fit's criterion is chaotic ({n} of {s['trials']} trials): a sharp optimum "
+            "another seed",
+            "  may miss, so a shaky lower bound (still in own's median and mean), and weights "
+            "that predict",
+            "  no other reach: the model does not learn from them",
+        ]
+        if s.get("model_fallbacks"):
+            lines.append(
+                f"  (except in {s['model_fallbacks']} model(s) whose training trials all were)"
+            )
     return "\n".join(lines)

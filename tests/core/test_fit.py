@@ -106,9 +106,9 @@ def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(m
 def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_rivals_is():
     """Only one of several starts reached the best: that is a sign of many narrow basins (the
     population search runs, and without it the result says so) only if another start ended
-    within LONE_APART times as high. On a smooth trial whose other starts ended far above,
-    the population search no longer runs (it found nothing lower there, and at 150 frames it
-    made the fit cost 0.4x the annealing instead of 0.09x)."""
+    within LONE_APART times as high. On a smooth trial whose other starts' loose solves
+    stopped far above, the population search no longer runs (it found nothing lower there,
+    and at 150 frames it made the fit cost 0.4x the annealing instead of 0.09x)."""
     import sys
     from pathlib import Path
 
@@ -126,7 +126,7 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
     from bench_fit import resampled
 
-    # bench_fit's 150-frame trial 3: its other starts end 4.5 times as high and more
+    # bench_fit's 150-frame trial 3: its other starts stop 4.5 times as high and more
     p = synthetic_reach(L, resampled(PATHS[3].path, 150), W, noise_deg=0.5, rng=303)
     r = fit_fast(p, "C1")
     assert r.evaluations < F.DE_POPULATION * F.DE_GENERATIONS and not r.possibly_local

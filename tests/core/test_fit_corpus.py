@@ -217,16 +217,19 @@ def test_validate_marks_a_chaotic_own_fit_and_its_model_does_not_learn_from_it()
     probs = [problems[CHAOTIC[0]], problems[SMOOTH[0]], problems[SMOOTH[1]]]
     res = validate(probs, jobs=1)  # own fit i has seed i: the serve's is seed 0, as above
     assert [r["own_chaotic"] for r in res["held_out"]] == [True, False, False]
-    assert res["summary"]["own_chaotic"] == 1
+    assert res["summary"]["own_chaotic"] == 1 and res["summary"]["model_fallbacks"] == 0
     lines = table(res).splitlines()
     assert lines[3].endswith("*") and not lines[4].endswith("*")
-    assert lines[-1].startswith("* 1 own fit(s) found the criterion chaotic")
+    assert lines[-3].startswith("* own: the fit's criterion is chaotic (1 of 3 trials)")
+    feats = np.array([problem_features(p) for p in probs])
+    own = np.array([res["own_weights"][p.name] for p in probs])
     # the model on all trials is the one fitted on the two smooth fits alone (two groups: the
     # middle ridge, no inner cross-validation)
-    smooth = [p.name for p in probs[1:]]
-    own = np.array([res["own_weights"][name] for name in smooth])
-    want = StrategyModel.fit(np.array([problem_features(p) for p in probs[1:]]), own, RIDGES[2])
-    assert res["model"] == want.as_dict()
+    assert res["model"] == StrategyModel.fit(feats[1:], own[1:], RIDGES[2]).as_dict()
+    # and the fold that holds the box lift out learns from the other smooth trial alone
+    alone = StrategyModel.fit(feats[2:], own[2:], RIDGES[2])
+    want = probs[1].criterion("C1", alone.weights(feats[1]))
+    assert res["held_out"][1]["c1"]["model"] == pytest.approx(want, rel=1e-12)
 
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")

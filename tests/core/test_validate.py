@@ -183,10 +183,13 @@ def test_validate_command_on_trial_files(tmp_path, capsys):
         f = tmp_path / f"s1_{code}.csv"
         assert main(["synth", str(f), "--code", code, "--seed", "1"]) == 0
         files.append(str(f))
-    out = tmp_path / "v.json"
-    assert main(["validate", *files, "--json", str(out), "--jobs", "1"]) == 0
+    out, model = tmp_path / "v.json", tmp_path / "model.json"
+    assert main(["validate", *files, "--json", str(out), "--jobs", "1",
+                 "--model-out", str(model)]) == 0  # fmt: skip
     text = capsys.readouterr().out
     assert "held out" in text and "median" in text
+    assert f"wrote {model} (the strategy model fitted on 3 of the 3 trials)" in text
+    assert json.loads(model.read_text())["trials"] == 3
     got = json.loads(out.read_text())
     assert [r["trial"] for r in got["held_out"]] == ["s1_AP13", "s1_ML34", "s1_UD48"]
     assert main(["validate", files[0]]) == 2
@@ -233,3 +236,14 @@ def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, study):
     assert json.dumps(on_cluster, sort_keys=True) == json.dumps(res, sort_keys=True)
     with pytest.raises(ErgoReachError, match="cannot reach a Dask scheduler"):
         run_batch(probs[:2], scheduler="tcp://127.0.0.1:9")
+
+
+def test_the_model_learns_from_the_smooth_own_fits_or_from_all_if_none_is():
+    from core.validate import _learnable, summarise
+
+    assert _learnable([0, 1, 2], [True, False, False]) == [1, 2]
+    assert _learnable([0, 2], [True, False, True]) == [0, 2]  # all chaotic: all of them
+    # results of earlier versions, without the mark, do not claim that none was chaotic
+    row = {"trial": "a", "group": "a", "c1": dict.fromkeys(METHODS, 1.0)}
+    assert summarise([row])["own_chaotic"] is None
+    assert summarise([{**row, "own_chaotic": False}])["own_chaotic"] == 0
