@@ -176,7 +176,8 @@ def _r23(t4: NDArray[np.float64], t5: NDArray[np.float64]) -> NDArray[np.float64
 #: candidate beats the others by more than this (in the squared-angle distance, rad^2) ...
 _CHOICE_MARGIN = 1e-9
 #: ... and every cosine it thresholds (gimbal hold, anchors) is farther than this from its
-#: threshold, so rounding (~1e-15 rad between the two passes) cannot change a decision.
+#: threshold, so rounding (NumPy's cosine against the math module's, an ulp apart) cannot
+#: change a decision.
 _THRESHOLD_MARGIN = 1e-9
 #: Frames of the per-frame rule after a frame the vectorised pass could not take.
 _SEQUENTIAL_RUN = 32
@@ -200,7 +201,10 @@ class _BranchChooser:
     The block is taken up to the first frame where the recomputed choice differs, is nearly
     a tie, or is near a threshold (gimbal hold, anchors); from there the per-frame rule runs
     for :data:`_SEQUENTIAL_RUN` frames. By induction over the frames taken, the result is the
-    per-frame rule's, up to rounding (about 1e-15 rad).
+    per-frame rule's to the bit: both write an unwrapped angle as the frame's value plus 2 pi
+    times a whole number, in the same expression. (When the per-frame rule stepped by the
+    wrapped difference instead, the two passes drifted an ulp apart, and a frame exactly on
+    the gimbal-hold threshold after a block could then be held by one and not the other.)
     """
 
     def __init__(
@@ -228,7 +232,7 @@ class _BranchChooser:
             )
 
     def _frames(self, t0: int, cands: list, fixed: list) -> list[list[float]]:
-        pi, two_pi, cos = math.pi, _TWO_PI, math.cos
+        pi, two_pi, cos, floor = math.pi, _TWO_PI, math.cos, math.floor
         prev, before, anchor4, anchor7 = self.prev, self.before, self.anchor4, self.anchor7
         choice = self.choice
         rows: list[list[float]] = []
@@ -257,17 +261,19 @@ class _BranchChooser:
                 d = w4 * d0 * d0 + d1 * d1 + d2 * d2 + w7 * d3 * d3
                 if d < best_d - 1e-12:
                     best, best_d, choice = cand, d, i
+            # Each angle the value of this frame's that lies within pi of the previous frame's,
+            # as v - 2 pi K with K whole (as the vectorised pass writes it: the same bits).
             f1, f2, f3_ = fixed[k]
             b4, b5, b6, b7 = best
             p1, p2, p3, p4, p5, p6, p7 = prev
             cur = [
-                p1 + (f1 - p1 + pi) % two_pi - pi,
-                p2 + (f2 - p2 + pi) % two_pi - pi,
-                p3 + (f3_ - p3 + pi) % two_pi - pi,
-                p4 + (b4 - p4 + pi) % two_pi - pi,
-                p5 + (b5 - p5 + pi) % two_pi - pi,
-                p6 + (b6 - p6 + pi) % two_pi - pi,
-                p7 + (b7 - p7 + pi) % two_pi - pi,
+                f1 - two_pi * floor((f1 - p1 + pi) / two_pi),
+                f2 - two_pi * floor((f2 - p2 + pi) / two_pi),
+                f3_ - two_pi * floor((f3_ - p3 + pi) / two_pi),
+                b4 - two_pi * floor((b4 - p4 + pi) / two_pi),
+                b5 - two_pi * floor((b5 - p5 + pi) / two_pi),
+                b6 - two_pi * floor((b6 - p6 + pi) / two_pi),
+                b7 - two_pi * floor((b7 - p7 + pi) / two_pi),
             ]
             if abs(cos(cur[4])) < _GIMBAL_HOLD:
                 # Gimbal lock: the upper arm lies on the t4 axis, t4 is marker noise. Hold it and
@@ -322,14 +328,13 @@ class _BranchChooser:
         raw = np.concatenate([self.fixed[start:stop], cands[:, self.choice]], axis=1)  # (B, 7)
         prev, before = np.array(self.prev), np.array(self.before)
         # Unwrapped in time: cur = raw + 2 pi K with integer K, the way the per-frame rule
-        # steps by the wrapped difference from the frame before.
-        first = prev + _wrap_array(raw[0] - prev)
+        # steps by the wrapped difference from the frame before (the first frame's K by its
+        # very expression, so that the two passes agree to the bit).
+        k0 = -np.floor((raw[0] - prev + math.pi) / two_pi)
         steps = (np.diff(raw, axis=0) + math.pi) / two_pi
         jumps = np.floor(steps)
-        k0 = np.round((first - raw[0]) / two_pi)
         turns = np.concatenate([k0[None], k0 - np.cumsum(jumps, axis=0)])
         cur = raw + two_pi * turns
-        cur[0] = first
         ambiguous = np.concatenate(
             [[False], np.any(np.abs(steps - np.round(steps)) < _THRESHOLD_MARGIN, axis=1)]
         )
@@ -413,8 +418,8 @@ def angles_from_joints(
 
     ``start`` (7,) is the posture the first frame's branch is chosen against (default zeros).
     ``sequential=True`` chooses every frame's branch with the per-frame rule alone (the
-    reference the default, mostly vectorised, pass is tested against; same angles to 1e-12
-    rad, slower: about 10 us a frame).
+    reference the default, mostly vectorised, pass is tested against; the same angles to the
+    bit, slower: about 10 us a frame).
     """
     p = np.asarray(joints, dtype=float)
     if p.ndim != 3 or p.shape[1:] != (5, 3):

@@ -1,8 +1,10 @@
 """The angle solver's branch choice: the mostly vectorised pass against the per-frame rule.
 
 ``angles_from_joints(..., sequential=True)`` is the per-frame rule alone (the implementation
-before the vectorised pass). The default must give the same angles to 1e-12 rad on every real
-trial and on joint sequences built to sit on, near and across the singular postures.
+before the vectorised pass). The default must give the same angles, to the bit, on every real
+trial and on joint sequences built to sit on, near and across the singular postures. (To 1e-12
+rad was not enough: a frame exactly on the gimbal-hold threshold, after frames an ulp apart,
+was held by one pass and not by the other on one machine, 0.69 rad apart.)
 """
 
 import math
@@ -15,7 +17,7 @@ from core import markers as markers_module
 from core.markers import angles_from_joints, angles_from_landmarks, base_frame_from_pelvis
 from core.trials import prepare_trial
 
-TOL = 1e-12
+TOL = 0.0
 L = Linkage(0.47, 0.19, 0.31, 0.26, math.radians(98))
 REAL = {
     # file, trial options: every real trial in ../shared/data the six landmarks can be read from
