@@ -149,7 +149,8 @@ def plot_assessment(results, path: str | Path) -> Path:
 
 def plot_validation(result: dict, path: str | Path) -> Path:
     """PNG of a cross-validation (``core.validate``): per method, each held-out trial's C1
-    (points) and the median (bar); the trial's own fit is the lower bound."""
+    (points) and the median (bar); the trial's own fit is the lower bound, a red cross where
+    that fit found its criterion chaotic (``own_chaotic``)."""
     from .validate import METHODS
 
     plt = _pyplot()
@@ -157,11 +158,18 @@ def plot_validation(result: dict, path: str | Path) -> Path:
     if not rows:
         raise ErgoReachError("no held-out trial to plot")
     fig, ax = plt.subplots(figsize=(8, 3.6))
+    chaotic = np.array([bool(r.get("own_chaotic")) for r in rows])
     for j, m in enumerate(METHODS):
         vals = np.array([r["c1"][m] for r in rows])
         ax.bar(j, np.median(vals), color="C7" if m == "own" else "C0", alpha=0.5)
-        jitter = np.linspace(-0.25, 0.25, len(vals)) if len(vals) > 1 else np.zeros(1)
-        ax.plot(j + jitter, vals, "k.", markersize=4)
+        x = j + (np.linspace(-0.25, 0.25, len(vals)) if len(vals) > 1 else np.zeros(1))
+        marked = chaotic if m == "own" else np.zeros(len(vals), dtype=bool)
+        ax.plot(x[~marked], vals[~marked], "k.", markersize=4)
+        if marked.any():
+            ax.plot(x[marked], vals[marked], "rx", markersize=5,
+                    label="own fit's criterion chaotic (not learned from)")  # fmt: skip
+    if chaotic.any():
+        ax.legend(fontsize=8, loc="upper left")
     ax.set_xticks(range(len(METHODS)), METHODS)
     ax.set_ylabel("held-out C1 (deg)")
     s = result["summary"]

@@ -46,3 +46,14 @@ def test_validation_plot(tmp_path):
     _png_is_drawn(
         plot_validation({"held_out": rows, "summary": summarise(rows)}, tmp_path / "v.png")
     )
+    # an own fit whose criterion was chaotic is a red cross, with a legend; none without
+    import matplotlib.image as mpimg
+
+    def red_pixels(path):
+        img = mpimg.imread(path)
+        return int(np.sum((img[..., 0] > 0.8) & (img[..., 1] < 0.2) & (img[..., 2] < 0.2)))
+
+    assert red_pixels(tmp_path / "v.png") == 0
+    rows[2]["own_chaotic"] = True
+    plot_validation({"held_out": rows, "summary": summarise(rows)}, tmp_path / "marked.png")
+    assert red_pixels(tmp_path / "marked.png") > 10
