@@ -327,9 +327,9 @@ class _BranchChooser:
         cands = self.cands[start:stop]  # (B, 4, 4)
         raw = np.concatenate([self.fixed[start:stop], cands[:, self.choice]], axis=1)  # (B, 7)
         prev, before = np.array(self.prev), np.array(self.before)
-        # Unwrapped in time: cur = raw + 2 pi K with integer K, the way the per-frame rule
-        # steps by the wrapped difference from the frame before (the first frame's K by its
-        # very expression, so that the two passes agree to the bit).
+        # Unwrapped in time: cur = raw + 2 pi K with integer K, each frame's K the one that
+        # brings it within pi of the frame before, as the per-frame rule finds it (the first
+        # frame's by the very same expression, so that the two passes agree to the bit).
         k0 = -np.floor((raw[0] - prev + math.pi) / two_pi)
         steps = (np.diff(raw, axis=0) + math.pi) / two_pi
         jumps = np.floor(steps)

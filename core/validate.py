@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import statistics
+import textwrap
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -42,6 +43,8 @@ from .trials import TrialOptions, prepare_trial
 #: Ridge penalties the inner cross-validation chooses from (on standardised features).
 RIDGES = (0.1, 1.0, 10.0, 100.0, 1000.0)
 METHODS = ("equal", "AP", "ML", "UD", "auto", "pooled", "model", "own")
+#: Columns the table's footnote is wrapped to.
+FOOTNOTE_WIDTH = 95
 
 
 def _own_task(args: tuple) -> tuple[list[float], bool]:
@@ -131,16 +134,22 @@ def validate(
     ]
     pooled = run_tasks(_pooled_task, pooled_tasks, jobs=jobs, scheduler=scheduler)
     feats = np.array([problem_features(p) for p in probs])
-    rows = []
-    fallbacks = 0  # folds whose training trials' own fits were all chaotic
-    for g, pooled_w in zip(folds, pooled):
-        others = [i for i, h in enumerate(grp) if h != g]
-        train = _learnable(others, needle)
+    fallbacks = 0  # models whose training trials' own fits were all chaotic
+
+    def model_of(indices: list[int]) -> tuple[StrategyModel, float]:
+        """The strategy model learned from these trials (:func:`_learnable`), its ridge chosen
+        by the inner cross-validation over them."""
+        nonlocal fallbacks
+        train = _learnable(indices, needle)
         fallbacks += any(needle[i] for i in train)
         ridge = _choose_ridge(
             feats[train], own[train], [probs[i] for i in train], [grp[i] for i in train]
         )
-        model = StrategyModel.fit(feats[train], own[train], ridge)
+        return StrategyModel.fit(feats[train], own[train], ridge), ridge
+
+    rows = []
+    for g, pooled_w in zip(folds, pooled):
+        model, ridge = model_of([i for i, h in enumerate(grp) if h != g])
         for i in (i for i, h in enumerate(grp) if h == g):
             p = probs[i]
             hand0, target = path_target(p.linkage, p.theta[0], p.hand_path)
@@ -154,12 +163,7 @@ def validate(
             }
             rows.append({"trial": labels[i], "group": g, "frames": p.frames, "ridge": ridge,
                          "own_chaotic": needle[i], "c1": c1})  # fmt: skip
-    learn = _learnable(list(range(len(probs))), needle)
-    fallbacks += any(needle[i] for i in learn)
-    ridge = _choose_ridge(
-        feats[learn], own[learn], [probs[i] for i in learn], [grp[i] for i in learn]
-    )
-    model = StrategyModel.fit(feats[learn], own[learn], ridge)
+    model, _ = model_of(list(range(len(probs))))
     summary = summarise(rows)
     summary["model_fallbacks"] = fallbacks
     return {
@@ -267,14 +271,13 @@ def table(result: dict) -> str:
     )
     lines.append(f"{s['trials']} held-out trials in {s['groups']} groups")
     if s.get("own_chaotic"):
-        n = s["own_chaotic"]
-        lines += [
-            f"* own: the fit's criterion is chaotic ({n} of {s['trials']} trials): a sharp optimum "
-            "another seed",
-            "  may miss, so a shaky lower bound (still in own's median and mean), and weights "
-            "that predict",
-            "  no other reach: the model does not learn from them",
-        ]
+        note = (
+            f"* own: the fit's criterion is chaotic ({s['own_chaotic']} of {s['trials']} "
+            "trials): a sharp optimum another seed may miss, so a shaky lower bound (still in "
+            "own's median and mean), and weights that predict no other reach: the model does "
+            "not learn from them"
+        )
+        lines += textwrap.wrap(note, FOOTNOTE_WIDTH, subsequent_indent="  ")
         if s.get("model_fallbacks"):
             lines.append(
                 f"  (except in {s['model_fallbacks']} model(s) whose training trials all were)"
