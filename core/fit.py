@@ -605,8 +605,11 @@ class _FastObjective:
 
     def _q_batch(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """``q = 1/w^2`` (M, 7) for candidates X (M, k); 0 for held angles."""
-        logs = np.array([self.weights(x) for x in X])  # (M, groups)
-        w = np.log(logs)
+        weights = np.empty((len(X), len(self.sc.names)))  # self.weights row by row
+        weights[:, list(self.sc.free_groups)] = np.exp(X)
+        for g, fixed in self.sc.fixed.items():
+            weights[:, g] = fixed
+        w = np.log(weights)
         z = np.where(np.array(self.sc.groups) >= 0, w[:, np.maximum(self.sc.groups, 0)], np.inf)
         z = z - np.min(np.where(np.isfinite(z), z, np.inf), axis=1, keepdims=True)
         return np.exp(-2.0 * z)
@@ -757,25 +760,40 @@ class _FastObjective:
         return X, V
 
     def _bounded_steps(self, X: NDArray, A: NDArray, g: NDArray, live: NDArray) -> NDArray:
-        """:meth:`_bounded_step` for the rows ``live`` of X (N, k), A (N, k, k), g (N, k), at
-        once where no weight is held (the common case); zero steps for the other rows."""
+        """:meth:`_bounded_step` for the rows ``live`` of X (N, k), A (N, k, k), g (N, k), all
+        at once (zero steps for the other rows): rounds of the same active set, each solving
+        the rows that hold the same weights together. Row by row, the same result to the bit
+        (the cheap starts often sit on the bound: a loop over them cost a tenth of a fit)."""
+        n, k = X.shape
         steps = np.zeros_like(X)
-        rows = np.flatnonzero(live)
-        if len(rows) == 0:
-            return steps
-        try:
-            free = np.linalg.solve(A[rows], -g[rows][:, :, None])[:, :, 0]
-        except np.linalg.LinAlgError:
-            free = np.full((len(rows), self.k), np.nan)
-        x, new = X[rows], X[rows] + free
-        if self.fixed_logs:
-            simple = ~self._pushed_off_box(x, free).any(axis=1)
-        else:
-            simple = np.ptp(new, axis=1) <= self.hi[0] - self.lo[0]
-        simple &= np.all(np.isfinite(free), axis=1)
-        steps[rows[simple]] = free[simple]
-        for j in rows[~simple]:
-            steps[j] = self._bounded_step(X[j], A[j], g[j])
+        held = np.zeros((n, k), dtype=bool)
+        todo = np.flatnonzero(live)
+        for _ in range(k):
+            todo = todo[~held[todo].all(axis=1)]  # nothing left free: a zero step
+            if len(todo) == 0:
+                break
+            step = np.zeros((len(todo), k))
+            solved = np.ones(len(todo), dtype=bool)
+            codes = held[todo] @ (1 << np.arange(k))  # which weights each row holds
+            for code in np.unique(codes):
+                sel = np.flatnonzero(codes == code)
+                free = np.flatnonzero(~held[todo[sel[0]]])
+                rows = todo[sel]
+                a, b = A[rows][:, free][:, :, free], -g[rows][:, free]
+                try:
+                    step[np.ix_(sel, free)] = np.linalg.solve(a, b[:, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:  # one of them is singular: each on its own
+                    for s, a1, b1 in zip(sel, a, b):
+                        try:
+                            step[s, free] = np.linalg.solve(a1, b1)
+                        except np.linalg.LinAlgError:
+                            solved[s] = False
+            out = self._pushed_out(X[todo], step) & ~held[todo] & solved[:, None]
+            step[~solved] = 0.0
+            steps[todo] = step
+            more = out.any(axis=1)
+            held[todo[more]] |= out[more]
+            todo = todo[more]
         return steps
 
     def _pushed_off_box(self, x: NDArray, step: NDArray) -> NDArray:
@@ -783,10 +801,29 @@ class _FastObjective:
         that ``step`` would push past it."""
         return ((x >= self.hi - 1e-9) & (step > 0)) | ((x <= self.lo + 1e-9) & (step < 0))
 
+    def _pushed_out(self, x: NDArray, step: NDArray) -> NDArray:
+        """For rows x and steps (N, k): the weights that sit on the bound the step would push
+        them past. With fixed weights, each free log's box (:meth:`_pushed_off_box`);
+        otherwise, where the step takes the logs' range beyond the 1:ratio span and the
+        weights already span it, the largest ones moved up and the smallest moved down
+        relative to the others' mean move."""
+        if self.fixed_logs:
+            return self._pushed_off_box(x, step)
+        span = self.hi[0] - self.lo[0]
+        over = (np.ptp(x + step, axis=1) > span) & (np.ptp(x, axis=1) >= span - 1e-9)
+        top = x >= x.max(axis=1, keepdims=True) - 1e-9
+        bottom = x <= x.min(axis=1, keepdims=True) + 1e-9
+        inner = ~(top | bottom)
+        count = inner.sum(axis=1, keepdims=True)
+        mean = np.where(inner, step, 0.0).sum(axis=1, keepdims=True) / np.maximum(count, 1)
+        rel = step - np.where(count > 0, mean, 0.0)
+        return over[:, None] & ((top & (rel > 0)) | (bottom & (rel < 0)))
+
     def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
         """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be
-        pushed past it held where they are (a projected Newton step): clipping such a step
-        afterwards would distort the others' and stall the descent short of the optimum."""
+        pushed past it held where they are (a projected Newton step, :meth:`_pushed_out`):
+        clipping such a step afterwards would distort the others' and stall the descent short
+        of the optimum."""
         held = np.zeros(self.k, dtype=bool)
         step = np.zeros(self.k)
         for _ in range(self.k):
@@ -798,18 +835,7 @@ class _FastObjective:
                 step[free] = np.linalg.solve(A[np.ix_(free, free)], -g[free])
             except np.linalg.LinAlgError:
                 return np.zeros(self.k)
-            span = self.hi[0] - self.lo[0]
-            new = x + step
-            if self.fixed_logs:
-                out = self._pushed_off_box(x, step)
-            elif np.ptp(new) > span:
-                top, bottom = x >= x.max() - 1e-9, x <= x.min() + 1e-9
-                at_bound = np.ptp(x) >= span - 1e-9
-                rel = step - step[~(top | bottom)].mean() if np.any(~(top | bottom)) else step
-                out = at_bound & ((top & (rel > 0)) | (bottom & (rel < 0)))
-            else:
-                out = np.zeros(self.k, dtype=bool)
-            out &= free
+            out = self._pushed_out(x[None], step[None])[0] & free
             if not out.any():
                 return step
             held |= out

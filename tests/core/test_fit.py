@@ -385,3 +385,45 @@ def test_a_result_for_given_weights(noisy_trials):
     assert np.isinf(held.weights[5]) and held.value == pytest.approx(
         prob.criterion("C3", [3.0, 3.0, 1.0, 1.5, 1.5, np.inf, 1.0])
     )
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        "4",
+        "7",
+        Scenario((0, 0, 1, 2, 2, 3, 3), ("a", "b", "c", "d"), {1: 2.5}),
+        Scenario((0, 0, 1, 2, 2, -1, 3), ("a", "b", "c", "d"), {0: 0.5}),
+    ],  # fmt: skip
+    ids=["4", "7", "fixed", "held+fixed"],
+)
+def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_trials, scenario):
+    """The cheap starts' projected Newton steps, all rows at once, equal the local solve's step
+    row by row, exactly: rows on the 1:ratio bound (or a fixed weight's box) whose step would
+    push weights past it, rows whose matrix is singular or not finite, rows not live."""
+    from core.fit import RATIO_RANGE, _FastObjective, _log_bounds, _Objective
+
+    sc = Scenario.parse(scenario)
+    lo, hi, fixed = _log_bounds(sc, RATIO_RANGE)
+    fo = _FastObjective(_Objective(exact_trials[0], sc, "C1"), sc, lo, hi, fixed, None, 0.0, True)
+    rng = np.random.default_rng(7)
+    k, held_rows = len(lo), 0
+    for trial in range(60):
+        n = int(rng.integers(1, 25))
+        X = np.array([fo._recentre(x) for x in rng.uniform(lo, hi, (n, k))])
+        on = rng.random(n) < 0.7  # on the bound: the whole span used, or a box's edge
+        X[on, 0], X[on, -1] = lo[0], hi[0]
+        B = rng.normal(size=(n, k, k))
+        A = B @ B.transpose(0, 2, 1) + 1e-3 * np.eye(k)
+        A[0] = 0.0 if trial % 7 == 0 else A[0]
+        A[-1, 0, 0] = np.nan if trial % 11 == 0 else A[-1, 0, 0]
+        g = rng.normal(size=(n, k)) * 10.0 ** rng.integers(-1, 2, (n, 1))
+        live = rng.random(n) < 0.9
+        got = fo._bounded_steps(X, A, g, live)
+        want = np.array([fo._bounded_step(x, a, b) if ok else np.zeros(k)
+                         for x, a, b, ok in zip(X, A, g, live)])  # fmt: skip
+        assert np.array_equal(got, want, equal_nan=True), trial
+        with np.errstate(invalid="ignore"):
+            plain = np.linalg.solve(A[1:-1] + 1e-9 * np.eye(k), -g[1:-1, :, None])[:, :, 0]
+        held_rows += int(np.sum(np.any(np.abs(want[1:-1] - plain) > 1e-6, axis=1)))
+    assert held_rows > 50  # the active set held weights in many rows
