@@ -35,74 +35,122 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import FALLBACK_DAMPING, _frames, step_scalar, wrist_and_jacobian_scalar
+from .kinematics import FALLBACK_DAMPING, step_scalar, wrist_and_jacobian_scalar
 from .linkage import Linkage
 
 #: Position of each angle in the serial chain (t7 turns the forearm before t6 lifts it).
 CHAIN_ORDER = np.array([0, 1, 2, 3, 4, 6, 5])
 #: ``_PROXIMAL[k, i]``: joint k comes before joint i in the chain.
 _PROXIMAL = CHAIN_ORDER[:, None] < CHAIN_ORDER[None, :]
-_CENTRES = ("p0", "p0", "p1", "p2", "p2", "p3", "p3")
+_PROX = _PROXIMAL[:, :, None]
+#: Entry [k, i] of a (7, 7) array flattened, or [i, k] where joint i comes before joint k.
+_PROXIMAL_FIRST = np.where(
+    _PROXIMAL, np.arange(49).reshape(7, 7), np.arange(49).reshape(7, 7).T
+).ravel()
+_EYE7 = np.eye(7)[:, :, None]
 
 
-def _cross(
-    a: NDArray[np.float64], b: NDArray[np.float64], axis: int = -1, out: NDArray | None = None
-) -> NDArray[np.float64]:
-    """``a x b`` with the coordinates along ``axis`` (-1, or -2 for vectors stacked (..., 3,
-    N)), into ``out`` if given (np.cross is slow for many small vectors)."""
-    x, y, z = ((Ellipsis, k) + (slice(None),) * (-1 - axis) for k in range(3))
-    if out is None:
-        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    np.subtract(a[y] * b[z], a[z] * b[y], out=out[x])
-    np.subtract(a[z] * b[x], a[x] * b[z], out=out[y])
-    np.subtract(a[x] * b[y], a[y] * b[x], out=out[z])
+#: The stacked kernels' index arrays. The six distinct entries (a, b, c, d, e, f) = (00, 01, 02,
+#: 11, 12, 22) of the symmetric ``A = J Q J^T`` are the products of these rows of ``Q J`` and
+#: ``J`` (component-major, see :class:`_Stacked`); its adjugate's six entries, in the same order,
+#: are ``[_ADJ[0]] * [_ADJ[1]] - [_ADJ[2]] * [_ADJ[3]]`` of them (e.g. ``d f - e e``).
+_A_ROWS = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
+_ADJ = tuple(np.array(v) for v in ([3, 2, 1, 0, 1, 0], [5, 4, 4, 5, 2, 3],
+                                   [4, 1, 2, 2, 0, 1], [4, 5, 3, 2, 4, 1]))  # fmt: skip
+#: The diagonal among the six entries, and the full 3x3 matrix from them.
+_DIAGONAL, _FULL = np.array([0, 3, 5]), np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+_IDENTITY6 = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 1.0])[:, None]
+
+
+def _cross3(a: NDArray, b: NDArray, out: NDArray, tmp: NDArray) -> NDArray:
+    """``a x b`` for vectors stacked component-major, (3, ...) each, into ``out``; ``tmp`` is
+    scratch of one component's shape (np.cross is slow for many small vectors)."""
+    ax, ay, az = a
+    bx, by, bz = b
+    ox, oy, oz = out
+    np.multiply(ay, bz, out=ox)
+    ox -= np.multiply(az, by, out=tmp)
+    np.multiply(az, bx, out=oy)
+    oy -= np.multiply(ax, bz, out=tmp)
+    np.multiply(ax, by, out=oz)
+    oz -= np.multiply(ay, bx, out=tmp)
     return out
 
 
-def _inverse3(A: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Inverses of symmetric 3x3 matrices (N, 3, 3) by the adjugate (numpy's batched inverse
-    costs a millisecond for two dozen of them); rows with a zero determinant become inf/nan."""
-    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
-    d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
-    adj = np.empty_like(A)
-    adj[:, 0, 0] = d * f - e * e
-    adj[:, 0, 1] = adj[:, 1, 0] = c * e - b * f
-    adj[:, 0, 2] = adj[:, 2, 0] = b * e - c * d
-    adj[:, 1, 1] = a * f - c * c
-    adj[:, 1, 2] = adj[:, 2, 1] = b * c - a * e
-    adj[:, 2, 2] = a * d - b * b
-    det = a * adj[:, 0, 0] + b * adj[:, 0, 1] + c * adj[:, 0, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return adj / det[:, None, None]
+def _outer3(x: NDArray, y: NDArray) -> NDArray[np.float64]:
+    """``[i, j] = sum_a x[a, i] y[a, j]`` for stacks (3, 7, M): (7, 7, M) (einsum is slower
+    here)."""
+    out = x[0][:, None] * y[0][None]
+    out += x[1][:, None] * y[1][None]
+    out += x[2][:, None] * y[2][None]
+    return out
 
 
-def _axes_and_jacobian(
-    linkage: Linkage, th: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Joint axes (N, 7, 3) and Jacobian columns (N, 7, 3) at postures (N, 7)."""
-    f = _frames(linkage, th)
-    axes = np.stack([np.broadcast_to(f[f"a{j + 1}"], f["p0"].shape) for j in range(7)], axis=1)
-    centres = np.stack([f[c] for c in _CENTRES], axis=1)
-    cols = _cross(axes, f["p4"][:, None, :] - centres)
-    return axes, cols
+def _adjugate(S6: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The adjugate's six entries (6, n) and the determinant (n,) of symmetric 3x3 matrices
+    given by their six entries (6, n) (see :data:`_A_ROWS`)."""
+    pl, pr, ql, qr = _ADJ
+    adj = S6.take(pl, 0) * S6.take(pr, 0) - S6.take(ql, 0) * S6.take(qr, 0)
+    return adj, np.einsum("an,an->n", S6[:3], adj[:3])
 
 
-def _solve_steps(
-    cols: NDArray[np.float64], q: NDArray[np.float64], dr: NDArray[np.float64], lam2: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """For Jacobian columns (N, 7, 3), q (N, 7), dr (N, 3): ``A^-1`` (N, 3, 3), ``y`` (N, 3)
-    and the step ``f`` (N, 7)."""
-    A = np.einsum("nia,nib->nab", cols * q[:, :, None], cols)
+def _system(J: NDArray, qJ: NDArray, lam2: float) -> NDArray[np.float64]:
+    """The six entries (6, n) of ``A = J Q J^T + lam2 I`` from ``J`` and ``Q J`` (3, 7, n)."""
+    rows_q, rows_j = _A_ROWS
+    S6 = np.einsum("ain,ain->an", qJ.take(rows_q, 0), J.take(rows_j, 0))
     if lam2 > 0.0:
-        A = A + lam2 * np.eye(3)
-    Ainv = _inverse3(A)
-    singular = ~np.all(np.isfinite(Ainv), axis=(1, 2))
-    if np.any(singular):
-        A[singular] += FALLBACK_DAMPING**2 * np.eye(3)
-        Ainv[singular] = _inverse3(A[singular])
-    y = np.einsum("nab,nb->na", Ainv, dr)
-    f = q * np.einsum("nia,na->ni", cols, y)
-    return Ainv, y, f
+        S6[_DIAGONAL] += lam2
+    return S6
+
+
+class _Stacked:
+    """The wrist Jacobian of n postures at once, with the vectors stacked component-major: the
+    joint axes ``V``, the levers from each joint's centre to the wrist and the Jacobian's
+    columns ``J``, each (3, 7, n), so that each component is one contiguous (7, n) block
+    (numpy's per-call cost, not arithmetic, is what a step of a few dozen sets costs, and it
+    is lower on contiguous arrays). The same geometry as :func:`~core.kinematics._frames`
+    and :func:`~core.kinematics.wrist_and_jacobian_scalar`; the buffers are reused."""
+
+    def __init__(self, geom: tuple[float, float, float, float, float], n: int) -> None:
+        self.geom = geom
+        self.V = np.zeros((3, 7, n))
+        self.V[0, 0] = 1.0  # t1 turns about X0
+        self.lever = np.empty((3, 7, n))
+        self.J = np.empty((3, 7, n))
+        self.tmp = np.empty((7, n))
+        self.x1, self.Y1, self.Z1 = np.empty((3, n)), np.zeros((3, n)), np.empty((3, n))
+
+    def jacobian(self, th: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The columns ``J`` (3, 7, n) at postures ``th`` (7, n); also fills ``V``."""
+        l1, l2s, l2c, l3, l4 = self.geom
+        V, lever, x1, Y1, Z1 = self.V, self.lever, self.x1, self.Y1, self.Z1
+        s1, s2, s3, s4, s5, s6, s7 = np.sin(th)
+        c1, c2, c3, c4, c5, c6, c7 = np.cos(th)
+        # R01 columns x1, Y1, Z1; R02's X2 (its y in y2); R03's x3, Y3, Z3.
+        x1[0] = c2
+        np.multiply(s1, s2, out=x1[1])
+        np.negative(np.multiply(c1, s2, out=x1[2]), out=x1[2])
+        Y1[1], Y1[2] = c1, s1
+        Z1[0] = s2
+        np.negative(np.multiply(s1, c2, out=Z1[1]), out=Z1[1])
+        np.multiply(c1, c2, out=Z1[2])
+        X2 = c3 * x1 + s3 * Y1
+        y2 = c3 * Y1 - s3 * x1
+        x3 = (s4 * c5) * y2 - s5 * X2 - (c4 * c5) * Z1
+        Y3 = c4 * y2 + s4 * Z1
+        Z3 = c5 * X2 + (s4 * s5) * y2 - (c4 * s5) * Z1
+        # The axes of t1, t2, t3, t4, t5, t6 (R03 Rz(t7) Y) and t7.
+        V[:, 1], V[:, 2], V[:, 3], V[:, 4], V[:, 6] = Y1, Z1, X2, Y3, Z3
+        V[:, 5] = c7 * Y3 - s7 * x3
+        p1 = l1 * Z1
+        p2 = p1 + l2s * X2 + l2c * Z1
+        p3 = p2 + l3 * x3
+        r = p3 + (l4 * c6 * c7) * x3 + (l4 * c6 * s7) * Y3 - (l4 * s6) * Z3
+        lever[:, 0] = lever[:, 1] = r
+        lever[:, 2] = r - p1
+        lever[:, 3] = lever[:, 4] = r - p2
+        lever[:, 5] = lever[:, 6] = r - p3
+        return _cross3(V, lever, self.J, self.tmp)
 
 
 def _geom(linkage: Linkage) -> tuple[float, float, float, float, float]:
@@ -128,69 +176,26 @@ def _open_loop_stacked(
     q: NDArray[np.float64],
     lam2: float,
 ) -> NDArray[np.float64]:
-    """The recursion for N weight sets, (T, 7, N): :func:`wrist_and_jacobian_scalar` and
-    :func:`step_scalar` again, with the vectors stacked (3, N) and the seven Jacobian columns
-    (7, 3, N), so that each numpy call does several of the scalar code's operations (numpy's
-    per-call cost, not arithmetic, is what a step of a few dozen sets costs). An exactly
-    singular step is not damped here: its row turns non-finite (see :func:`open_loop_batch`)."""
-    l1, l2s, l2c, l3, l4 = geom
+    """The recursion for N weight sets, (T, 7, N), on :class:`_Stacked`: each numpy call does
+    the work of several of the scalar code's operations for all N sets. ``A = J Q J^T`` is
+    solved by its adjugate (``y = adj(A) dr / det``). An exactly singular step is not damped
+    here: its row turns non-finite (see :func:`open_loop_batch`)."""
     n = q.shape[1]
-    qg = q[:, None, :]
     th = np.repeat(theta0[:, None], n, axis=1)
     out = np.empty((len(inc) + 1, 7, n))
     out[0] = th
-    axes = np.zeros((7, 3, n))  # the joint axes in the base frame
-    axes[0, 0] = 1.0
-    lever = np.empty((7, 3, n))  # from each joint's centre to the wrist
-    cols = np.empty((7, 3, n))
-    x1 = np.empty((3, n))
-    Y1, Z1, X2, Y3, A6, Z3 = axes[1], axes[2], axes[3], axes[4], axes[5], axes[6]
-    for t, (dx, dy, dz) in enumerate(inc.tolist(), start=1):
-        s1, s2, s3, s4, s5, s6, s7 = np.sin(th)
-        c1, c2, c3, c4, c5, c6, c7 = np.cos(th)
-        # R01 columns x1, Y1, Z1; R02's X2 (its y in y2); R03's x3, Y3, Z3.
-        x1[0], x1[1], x1[2] = c2, s1 * s2, -c1 * s2
-        Y1[1], Y1[2] = c1, s1
-        Z1[0], Z1[1], Z1[2] = s2, -s1 * c2, c1 * c2
-        np.multiply(c3, x1, out=X2)
-        X2 += s3 * Y1
-        y2 = c3 * Y1 - s3 * x1
-        x3 = (s4 * c5) * y2 - s5 * X2 - (c4 * c5) * Z1
-        np.multiply(c4, y2, out=Y3)
-        Y3 += s4 * Z1
-        np.multiply(c5, X2, out=Z3)
-        Z3 += (s4 * s5) * y2 - (c4 * s5) * Z1
-        np.multiply(-s7, x3, out=A6)
-        A6 += c7 * Y3
-        p1 = l1 * Z1
-        p2 = p1 + l2s * X2 + l2c * Z1
-        p3 = p2 + l3 * x3
-        r = p3 + (l4 * c6 * c7) * x3 + (l4 * c6 * s7) * Y3 - (l4 * s6) * Z3
-        lever[0] = lever[1] = r
-        np.subtract(r, p1, out=lever[2])
-        np.subtract(r, p2, out=lever[3])
-        lever[4] = lever[3]
-        np.subtract(r, p3, out=lever[5])
-        lever[6] = lever[5]
-        J = _cross(axes, lever, axis=-2, out=cols)
-        g = qg * J
-        gx, gy, gz = g[:, 0], g[:, 1], g[:, 2]
-        Jx, Jy, Jz = J[:, 0], J[:, 1], J[:, 2]
-        # A = J Q J^T + lam2 I, solved by the adjugate.
-        a = np.einsum("in,in->n", gx, Jx) + lam2
-        b = np.einsum("in,in->n", gx, Jy)
-        c = np.einsum("in,in->n", gx, Jz)
-        d = np.einsum("in,in->n", gy, Jy) + lam2
-        e = np.einsum("in,in->n", gy, Jz)
-        f = np.einsum("in,in->n", gz, Jz) + lam2
-        A00 = d * f - e * e
-        A01 = c * e - b * f
-        A02 = b * e - c * d
-        inv_det = 1.0 / (a * A00 + b * A01 + c * A02)
-        yx = (A00 * dx + A01 * dy + A02 * dz) * inv_det
-        yy = (A01 * dx + (a * f - c * c) * dy + (b * c - a * e) * dz) * inv_det
-        yz = (A02 * dx + (b * c - a * e) * dy + (a * d - b * b) * dz) * inv_det
-        th = th + gx * yx + gy * yy + gz * yz
+    stacked = _Stacked(geom, n)
+    qJ = np.empty((3, 7, n))
+    # adj(A) dr as a (3, 6) matrix of dr's components times the adjugate's six entries
+    D = np.zeros((len(inc), 3, 6))
+    for row, cols in enumerate(_FULL):
+        D[:, row, cols] = inc
+    for t in range(1, len(inc) + 1):
+        J = stacked.jacobian(th)
+        np.multiply(J, q, out=qJ)
+        adj, det = _adjugate(_system(J, qJ, lam2))
+        y = (D[t - 1] @ adj) / det
+        th = th + np.einsum("ain,an->in", qJ, y)
         out[t] = th
     return out
 
@@ -262,6 +267,62 @@ def one_step_batch(
     return np.stack(d, axis=-1).reshape(n, m, 7)
 
 
+def _derivatives_stacked(
+    geom: tuple[float, float, float, float, float],
+    th: NDArray[np.float64],
+    q: NDArray[np.float64],
+    dr: NDArray[np.float64],
+    lam2: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`step_derivatives` for steps stacked on the last axis: postures ``th`` (7, M),
+    ``q`` (7, M), increments ``dr`` (3, M). Returns ``df/dTheta`` [i, k, M] and ``df/dz``
+    [i, j, M]. Each contraction (over an axis of 3 or 7) is a few elementwise operations over
+    all M steps at once: about half the time of numpy's stacked matmul of M small matrices,
+    which the row-major form used, on two dozen trajectories of 25 frames."""
+    m = th.shape[1]
+    st = _Stacked(geom, m)
+    J, V = st.jacobian(th), st.V  # [a, i]
+    qJ = q * J
+    S6 = _system(J, qJ, lam2)
+    adj, det = _adjugate(S6)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv6 = adj / det
+    singular = ~np.all(np.isfinite(inv6), axis=0)
+    if np.any(singular):  # damped like the scalar kernel
+        S6[:, singular] += FALLBACK_DAMPING**2 * _IDENTITY6
+        adj, det = _adjugate(S6[:, singular])
+        inv6[:, singular] = adj / det
+    Ainv = inv6.take(_FULL, 0)  # (3, 3, M)
+    y = np.einsum("abn,bn->an", Ainv, dr)
+    c = np.einsum("ain,an->in", J, y)  # J^T y
+    f = q * c
+    # df/dq_i = e_i c_i - Q J^T A^-1 J_i c_i; then dq_i/dz_i = -2 q_i.
+    B = np.einsum("abn,bjn->ajn", Ainv, J)  # A^-1 J
+    M = _outer3(J, B) * q[:, None]  # Q J^T A^-1 J
+    dfdz = (_EYE7 - M) * (c * (-2.0 * q))[None]
+    # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k. It enters only through
+    # dJ_k^T y and dJ_k f, which need no (7, 7, 3) array per step:
+    #   (a_k x J_i) . y = a_k . (J_i x y),
+    #   dJ_k f = a_k x sum_{i after k} f_i J_i + (sum_{i not after k} f_i a_i) x J_k.
+    tmp = st.tmp
+    Jy = _cross3(J, np.broadcast_to(y[:, None], J.shape), np.empty_like(J), tmp)
+    D = _outer3(V, Jy)  # [k, i]: a_k . (J_i x y)
+    t1 = D.reshape(49, m).take(_PROXIMAL_FIRST, 0).reshape(7, 7, m) * q[None]  # Q dJ_k^T y
+    after = _PROX * f[None]
+    u = _cross3(V, np.einsum("kin,ain->akn", after, J), np.empty_like(J), tmp)
+    u += _cross3(np.einsum("kin,ain->akn", f[None] - after, V), J, np.empty_like(J), tmp)
+    u += np.einsum("kin,ain->akn", t1, J)  # dJ_k f + J Q dJ_k^T y, [a, k]
+    z = np.einsum("abn,bkn->akn", Ainv, u)  # A^-1 (...)
+    t2 = _outer3(z, J) * q[None]
+    return (t1 - t2).transpose(1, 0, 2), dfdz
+
+
+def _stack_rows(a: ArrayLike, m: int, width: int) -> NDArray[np.float64]:
+    """Rows (m, width), or one row (width,) for all, as contiguous columns (width, m)."""
+    arr = np.broadcast_to(np.asarray(a, dtype=float), (m, width))
+    return np.ascontiguousarray(arr.T)
+
+
 def step_derivatives(
     linkage: Linkage,
     theta: ArrayLike,
@@ -277,31 +338,14 @@ def step_derivatives(
     to angle k or log-weight k.
     """
     th = np.asarray(theta, dtype=float)
-    dr = np.asarray(increments, dtype=float)
     m = len(th)
-    qq = np.broadcast_to(np.asarray(q, dtype=float), (m, 7))  # one q, or one per posture
-    axes, cols = _axes_and_jacobian(linkage, th)
-    Ainv, y, f = _solve_steps(cols, qq, dr, lam2)
-    c = np.einsum("nia,na->ni", cols, y)  # J^T y
-    # df/dq_i = e_i c_i - Q J^T A^-1 J_i c_i; then dq_i/dz_i = -2 q_i.
-    # (matmul rather than einsum for the contractions: several times faster on many rows)
-    B = Ainv @ cols.swapaxes(1, 2)  # A^-1 J
-    M = qq[:, :, None] * (cols @ B)  # Q J^T A^-1 J
-    P = (np.eye(7)[None] - M) * c[:, None, :]
-    dfdz = P * (-2.0 * qq)[:, None, :]
-    # dJ/dTheta_k, column i: a_k x J_i (k proximal to i) or a_i x J_k. It enters only through
-    # dJ_k^T y and dJ_k f, which need no (7, 7, 3) array per step:
-    #   (a_k x J_i) . y = a_k . (J_i x y),
-    #   dJ_k f = a_k x sum_{i after k} f_i J_i + (sum_{i not after k} f_i a_i) x J_k.
-    D = axes @ _cross(cols, y[:, None, :]).swapaxes(1, 2)  # [n, k, i]: a_k . (J_i x y)
-    t1 = qq[:, None, :] * np.where(_PROXIMAL[None], D, D.swapaxes(1, 2))  # Q dJ_k^T y
-    after = _PROXIMAL[None] * f[:, None, :]
-    u = _cross(axes, after @ cols) + _cross((f[:, None, :] - after) @ axes, cols)  # dJ_k f
-    v = t1 @ cols  # J Q dJ_k^T y
-    z = (u + v) @ Ainv  # A^-1 (...), A symmetric
-    t2 = qq[:, None, :] * (z @ cols.swapaxes(1, 2))
-    dfdth = np.swapaxes(t1 - t2, 1, 2)  # [n, i, k]
-    return dfdth, dfdz
+    dfdth, dfdz = _derivatives_stacked(
+        _geom(linkage), _stack_rows(th, m, 7), _stack_rows(q, m, 7),
+        _stack_rows(increments, m, 3), lam2,
+    )  # fmt: skip
+    return np.ascontiguousarray(dfdth.transpose(2, 0, 1)), np.ascontiguousarray(
+        dfdz.transpose(2, 0, 1)
+    )
 
 
 def open_loop_sensitivity(
@@ -337,14 +381,18 @@ def open_loop_sensitivity_batch(
     ``q`` (N, 7) along the same ``increments`` (T - 1, 3); returns (N, T, 7, K)."""
     th = np.asarray(theta, dtype=float)
     n, T = th.shape[:2]
+    m = n * (T - 1)  # the steps, trajectory by trajectory
     inc = np.asarray(increments, dtype=float)
-    qq = np.repeat(np.asarray(q, dtype=float), T - 1, axis=0)
-    dfdth, dfdz = step_derivatives(
-        linkage, th[:, :-1].reshape(-1, 7), np.tile(inc, (n, 1)), qq, lam2
+    dfdth, dfdz = _derivatives_stacked(
+        _geom(linkage),
+        _stack_rows(th[:, :-1].reshape(-1, 7), m, 7),
+        _stack_rows(np.repeat(np.asarray(q, dtype=float), T - 1, axis=0), m, 7),
+        _stack_rows(np.tile(inc, (n, 1)), m, 3),
+        lam2,
     )
     G = np.eye(7) if groups is None else np.asarray(groups, dtype=float)
-    F = (dfdz @ G).reshape(n, T - 1, 7, G.shape[1])
-    step = (np.eye(7)[None] + dfdth).reshape(n, T - 1, 7, 7)
+    F = (dfdz.transpose(2, 0, 1) @ G).reshape(n, T - 1, 7, G.shape[1])
+    step = (_EYE7 + dfdth).transpose(2, 0, 1).reshape(n, T - 1, 7, 7)
     S = np.zeros((n, T, 7, G.shape[1]))
     for t in range(1, T):
         S[:, t] = step[:, t - 1] @ S[:, t - 1] + F[:, t - 1]

@@ -58,18 +58,20 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
         assert r.possibly_local and "rugged" in r.notes[0]
 
 
-#: (real segment, seed) -> best known C1 (deg; the references' best: of the default fit over
-#: seeds 0-7, a global 20-start fit over six seeds, a 30-start fit and two annealings): fits
-#: that ended more than 1% above it in such a sweep. Each best known is a needle (moving one
-#: weight by 2% raises C1 there by 52-524%). Not here: the 42-frame box lift with seed 1 ends
-#: 15% above its needle, in a smooth basin all its starts agree on, and says nothing.
+#: (real segment, seed) -> best known C1 (deg; the lowest of the references, of the default fit
+#: over seeds 0-7 at c6f7370 and at the stacked kernels of core/sensitivity.py, and of the
+#: fits before): per segment where such a sweep missed, one fit that ended more than 1% above
+#: it (seed 0 where it did). Each best known is a needle (moving one weight by 2% raises C1
+#: there by 52-524%), and which seeds miss moves with the last bit of a kernel. Not here: the
+#: serve's first segment at 25 Hz with seeds 1 and 4 ends 46% above its needle (29.35 deg), in
+#: a smooth basin where the population search ran and found nothing lower, and says nothing.
 MISSED = {
     ("real/boxlift/right-gap15/seg3/25Hz", 5): 4.298,
-    ("real/boxlift/right-gap15/seg3/100Hz", 0): 4.025,
-    ("real/tennis/right-default/seg1/25Hz", 4): 20.080,
-    ("real/tennis/right-default/seg1/50Hz", 7): 23.433,
-    ("real/tennis/right-default/seg2/25Hz", 0): 24.862,
-    ("real/tennis/right-default/seg4/50Hz", 1): 22.705,
+    ("real/boxlift/right-gap15/seg3/100Hz", 0): 3.922,
+    ("real/tennis/right-default/seg1/25Hz", 3): 20.079,
+    ("real/tennis/right-default/seg1/50Hz", 0): 20.695,
+    ("real/tennis/right-default/seg2/25Hz", 1): 24.328,
+    ("real/tennis/right-default/seg4/50Hz", 0): 21.689,
     ("real/tennis/left-default/seg2/25Hz", 0): 14.612,
 }
 

@@ -114,3 +114,37 @@ def test_one_step_derivatives_equal_finite_differences(reach):
         fd = (thp - thm) / (2 * h)
         assert np.abs(dfdth[:, :, k] - fd).max() < 1e-6 * max(np.abs(fd).max(), 1e-3), k
     assert base.shape == (len(inc), 7)
+
+
+def test_stacked_jacobian_equals_the_analytic_one():
+    """The stacked kernels' geometry (component-major, many postures at once) is the wrist
+    Jacobian of ``core.kinematics``, and its axes turn the columns: column j is axis j x lever."""
+    from core.kinematics import wrist_jacobian
+    from core.sensitivity import _geom, _Stacked
+
+    th = np.random.default_rng(3).uniform(-2.5, 2.5, (40, 7))
+    st = _Stacked(_geom(L), len(th))
+    J = st.jacobian(np.ascontiguousarray(th.T))  # (3, 7, n)
+    want = wrist_jacobian(L, th)  # (n, 3, 7)
+    assert np.abs(J.transpose(2, 0, 1) - want).max() < 1e-14
+    # the axes are unit vectors, each column orthogonal to its axis
+    assert np.allclose(np.linalg.norm(st.V, axis=0), 1.0, atol=1e-14)
+    assert np.abs(np.einsum("ain,ain->in", st.V, J)).max() < 1e-14
+
+
+def test_step_derivatives_of_a_singular_step_are_damped_and_finite(reach):
+    """Every angle held makes ``J Q J^T`` exactly zero: the derivatives are taken at the damped
+    step (like the scalar kernel), finite, and zero (nothing moves); the other rows of the same
+    call are unchanged by it."""
+    rng = np.random.default_rng(6)
+    th = reach.theta[:-1]
+    inc = np.diff(reach.hand_path, axis=0)
+    q = np.broadcast_to(np.exp(-2 * rng.uniform(0, 2.5, 7)), th.shape).copy()
+    alone = step_derivatives(L, th, inc, q)
+    q[5] = 0.0
+    dfdth, dfdz = step_derivatives(L, th, inc, q)
+    assert np.all(np.isfinite(dfdth)) and np.all(np.isfinite(dfdz))
+    assert np.abs(dfdth[5]).max() == 0.0 and np.abs(dfdz[5]).max() == 0.0
+    others = np.arange(len(th)) != 5
+    assert np.array_equal(dfdth[others], alone[0][others])
+    assert np.array_equal(dfdz[others], alone[1][others])
