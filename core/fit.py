@@ -1423,6 +1423,28 @@ class _MultiStart:
         lone = self.global_evals == 0 and self.lone()
         return best_x, best_v, self.improved or self.rivals > 0 or lone
 
+    def searched_note(self, best_v: float) -> str | None:
+        """What a population search that found nothing lower says (the other notes say what
+        one that did, or rivals, mean): that it ran, and the other basins the starts ended in.
+        Such a fit is not flagged ``possibly_local``: on the corpus's 612 seeded fits this note
+        is said by 215 (195 of the 500 synthetic ones), and 2 of them (a tennis serve with two
+        seeds) ended 46% above the best known optimum, the others within 1% of it."""
+        if self.global_evals == 0 or self.improved or self.rivals:
+            return None
+        best_x = self.results[0][1]
+        others = sorted(v for v, x in self.results[1:]
+                        if math.isfinite(v) and v > best_v * (1 + AGREEMENT) and _apart(x, best_x))  # fmt: skip
+        basins = ""
+        if others:
+            low, high = (v / max(best_v, 1e-12) - 1 for v in (others[0], others[-1]))
+            basins = (f"; {len(others)} of the {len(self.results) - 1} other starts ended in other "
+                      f"basins {low:.0%}-{high:.0%} above it")  # fmt: skip
+        return (
+            f"the criterion looked rugged, and a global search ({self.global_evals} evaluations) "
+            f"found no optimum lower than this one{basins}: a lower one is not ruled out "
+            "(compare fits with other seeds)"
+        )
+
     def notes(self, best_v: float, possibly_local: bool) -> list[str]:
         if self.improved:
             return [
@@ -1565,6 +1587,9 @@ def fit_fast(
         turns = _largest_turns(obj.problems, sc.q(fo.weights(best_x)))
         notes.append(_chaos_note(diag.sharpness, criterion, *turns))
     notes += list(diag.notes)
+    searched = ms.searched_note(best_v)
+    if searched is not None:
+        notes.append(searched)
     if fo.prior_log is not None:
         if fo.exact:
             x_free, _, _ = fo.descend(best_x, False, 60)

@@ -64,7 +64,7 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
 #: it (seed 0 where it did). Each best known is a needle (moving one weight by 2% raises C1
 #: there by 52-524%), and which seeds miss moves with the last bit of a kernel. Not here: the
 #: serve's first segment at 25 Hz with seeds 1 and 4 ends 46% above its needle (29.35 deg), in
-#: a smooth basin where the population search ran and found nothing lower, and says nothing.
+#: a smooth basin where the population search ran and found nothing lower (only a note says so).
 MISSED = {
     ("real/boxlift/right-gap15/seg3/25Hz", 5): 4.298,
     ("real/boxlift/right-gap15/seg3/100Hz", 0): 3.922,
@@ -256,3 +256,36 @@ def test_a_dask_cluster_gives_the_pools_batch_on_chaotic_real_segments_too(tmp_p
     assert local.read_bytes() == dist.read_bytes()
     for a, b in zip(items, on_cluster):  # to the last bit, not only the CSV's six decimals
         assert a.result.value == b.result.value and list(a.result.weights) == list(b.result.weights)
+
+
+@pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
+def test_a_population_search_always_says_what_it_found(monkeypatch):
+    """Whenever the population search ran, the result says so: that it found a lower optimum
+    (flagged), that rivals remain (flagged), or that it found none lower, with the other basins
+    (a note, not a flag: the serve's first segment with seeds 1 and 4 ends 46% above its needle
+    that way)."""
+    import core.fit
+
+    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    searched = []
+    real_search = core.fit._population_search
+
+    def spy(*args, **kwargs):
+        searched.append(1)
+        return real_search(*args, **kwargs)
+
+    monkeypatch.setattr(core.fit, "_population_search", spy)
+    quiet = 0
+    for name, seed in [("real/tennis/right-default/seg1/25Hz", 1),
+                       ("real/tennis/right-default/seg1/25Hz", 4),
+                       ("real/tennis/right-default/seg3/25Hz", 0)]:  # fmt: skip
+        searched.clear()
+        r = fit_fast(problems[name], "C1", rng=seed)
+        assert searched, (name, seed)
+        said = [n for n in r.notes if "global search" in n]
+        assert len(said) == 1, r.notes
+        if not r.possibly_local:
+            quiet += 1
+            assert said[0].startswith("the criterion looked rugged") and "not ruled out" in said[0]
+            assert said[0] == r.notes[-1]  # after the notes on the weights themselves
+    assert quiet >= 1
