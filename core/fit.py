@@ -1513,6 +1513,8 @@ def fit_fast(
        (``possibly_local``, and a note first in the list) when the population search improved
        on every local start, when other starts ended in other basins :data:`AGREEMENT` to
        :data:`CONTENDER` above it, or when only one of several starts reached it (as above).
+       A population search that found nothing lower is not a flag: the last note says so
+       (:meth:`_MultiStart.searched_note`).
        ``search='local'`` never runs the population search, ``'global'`` always does.
     4. The chaos check: each free weight moved by about 2% either way (:data:`SHARP_STEP`). An
        optimum that this raises by more than :data:`SHARP` (and :data:`SHARP_FLOOR_DEG`) is a
