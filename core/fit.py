@@ -769,7 +769,9 @@ class _FastObjective:
         held = np.zeros((n, k), dtype=bool)
         todo = np.flatnonzero(live)
         for _ in range(k):
-            todo = todo[~held[todo].all(axis=1)]  # nothing left free: a zero step
+            stuck = held[todo].all(axis=1)  # nothing left free: a zero step
+            steps[todo[stuck]] = 0.0
+            todo = todo[~stuck]
             if len(todo) == 0:
                 break
             step = np.zeros((len(todo), k))
@@ -1262,6 +1264,7 @@ class _MultiStart:
         self.stopped = self.improved = False
         self.rivals = 0
         self.global_evals = 0
+        self.forced = False  # search='global': the population search ran without a reason
         self.local_best = math.inf
 
     def best(self) -> tuple[float, NDArray[np.float64]]:
@@ -1377,7 +1380,8 @@ class _MultiStart:
         if self.stopped:
             return
         self.settle()
-        if search == "global" or (
+        self.forced = search == "global"
+        if self.forced or (
             search == "auto" and (self.rugged() or self.flat() or self.misled(chosen, coarse))
         ):
             # A rugged criterion: more of the cheap starts' ends are solved first (the basins
@@ -1425,24 +1429,26 @@ class _MultiStart:
 
     def searched_note(self, best_v: float) -> str | None:
         """What a population search that found nothing lower says (the other notes say what
-        one that did, or rivals, mean): that it ran, and the other basins the starts ended in.
-        Such a fit is not flagged ``possibly_local``: on the corpus's 612 seeded fits this note
-        is said by 215 (195 of the 500 synthetic ones), and 2 of them (a tennis serve with two
-        seeds) ended 46% above the best known optimum, the others within 1% of it."""
-        if self.global_evals == 0 or self.improved or self.rivals:
+        one that did, or rivals, mean): why it ran, and the other basins the starts ended in.
+        This note raises no flag: on the corpus's 612 seeded fits 215 say it (195 of the 500
+        synthetic ones), and 2 of them (a tennis serve with two seeds) ended 46% above the
+        best known optimum, the others within 1% of it. Nothing when a callback stopped the
+        search."""
+        if self.global_evals == 0 or self.improved or self.rivals or self.stopped:
             return None
         best_x = self.results[0][1]
         others = sorted(v for v, x in self.results[1:]
                         if math.isfinite(v) and v > best_v * (1 + AGREEMENT) and _apart(x, best_x))  # fmt: skip
         basins = ""
         if others:
-            low, high = (v / max(best_v, 1e-12) - 1 for v in (others[0], others[-1]))
+            low, high = (f"{v / max(best_v, 1e-12) - 1:.0%}" for v in (others[0], others[-1]))
+            span = low if low == high else f"{low}-{high}"
             basins = (f"; {len(others)} of the {len(self.results) - 1} other starts ended in other "
-                      f"basins {low:.0%}-{high:.0%} above it")  # fmt: skip
+                      f"basins {span} above it")  # fmt: skip
+        why = "as asked" if self.forced else "the criterion looked rugged"
         return (
-            f"the criterion looked rugged, and a global search ({self.global_evals} evaluations) "
-            f"found no optimum lower than this one{basins}: a lower one is not ruled out "
-            "(compare fits with other seeds)"
+            f"{why}, a global search ({self.global_evals} evaluations) found no optimum lower "
+            f"than this one{basins}: a lower one is not ruled out (compare fits with other seeds)"
         )
 
     def notes(self, best_v: float, possibly_local: bool) -> list[str]:
@@ -1589,9 +1595,6 @@ def fit_fast(
         turns = _largest_turns(obj.problems, sc.q(fo.weights(best_x)))
         notes.append(_chaos_note(diag.sharpness, criterion, *turns))
     notes += list(diag.notes)
-    searched = ms.searched_note(best_v)
-    if searched is not None:
-        notes.append(searched)
     if fo.prior_log is not None:
         if fo.exact:
             x_free, _, _ = fo.descend(best_x, False, 60)
@@ -1602,6 +1605,9 @@ def fit_fast(
             f"the prior costs {value - free_value:+.3f} deg of {criterion} "
             f"({value:.3f} with it, {free_value:.3f} without)"
         )
+    searched = ms.searched_note(best_v)
+    if searched is not None:
+        notes.append(searched)
     return _finish(
         problem,
         sc,

@@ -392,10 +392,11 @@ def test_a_result_for_given_weights(noisy_trials):
     [
         "4",
         "7",
+        Scenario((0, 0, 0, 1, 1, 1, 1), ("a", "b")),
         Scenario((0, 0, 1, 2, 2, 3, 3), ("a", "b", "c", "d"), {1: 2.5}),
         Scenario((0, 0, 1, 2, 2, -1, 3), ("a", "b", "c", "d"), {0: 0.5}),
-    ],  # fmt: skip
-    ids=["4", "7", "fixed", "held+fixed"],
+    ],
+    ids=["4", "7", "2", "fixed", "held+fixed"],
 )
 def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_trials, scenario):
     """The cheap starts' projected Newton steps, all rows at once, equal the local solve's step
@@ -407,12 +408,14 @@ def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_tria
     lo, hi, fixed = _log_bounds(sc, RATIO_RANGE)
     fo = _FastObjective(_Objective(exact_trials[0], sc, "C1"), sc, lo, hi, fixed, None, 0.0, True)
     rng = np.random.default_rng(7)
-    k, held_rows = len(lo), 0
+    k, held_rows, stuck_rows = len(lo), 0, 0
     for trial in range(60):
         n = int(rng.integers(1, 25))
         X = np.array([fo._recentre(x) for x in rng.uniform(lo, hi, (n, k))])
         on = rng.random(n) < 0.7  # on the bound: the whole span used, or a box's edge
         X[on, 0], X[on, -1] = lo[0], hi[0]
+        corner = rng.random(n) < 0.3  # every weight on a bound (the screen's box corners)
+        X[corner] = np.where(rng.random((int(corner.sum()), k)) < 0.5, lo, hi)
         B = rng.normal(size=(n, k, k))
         A = B @ B.transpose(0, 2, 1) + 1e-3 * np.eye(k)
         A[0] = 0.0 if trial % 7 == 0 else A[0]
@@ -426,4 +429,16 @@ def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_tria
         with np.errstate(invalid="ignore"):
             plain = np.linalg.solve(A[1:-1] + 1e-9 * np.eye(k), -g[1:-1, :, None])[:, :, 0]
         held_rows += int(np.sum(np.any(np.abs(want[1:-1] - plain) > 1e-6, axis=1)))
+        stuck_rows += int(np.sum(np.all(want[1:-1] == 0.0, axis=1) & live[1:-1]))
     assert held_rows > 50  # the active set held weights in many rows
+    assert stuck_rows > 0  # and in some, every weight: a zero step
+
+
+def test_a_population_search_asked_for_says_so_and_comes_last(noisy_trials):
+    """search='global' runs the population search without finding the criterion rugged: its
+    note says it was asked for, and stays the last note (after the prior's cost)."""
+    r = fit_fast(noisy_trials[0], "C1", search="global", prior=[3, 1, 1.5, 1], prior_strength=0.1)
+    said = [n for n in r.notes if "global search" in n]
+    assert said and said[0].startswith("as asked, a global search") and said[0] == r.notes[-1]
+    assert any("prior costs" in n for n in r.notes)
+    assert not fit_fast(noisy_trials[0], "C1", search="local").notes  # no search, no note

@@ -95,7 +95,7 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
 #: than the sampled copy it was found on (core.fit.MISLED) now calls for the population search.
 MISLED_BY_THE_COPY = {
     ("real/tennis/right-default/seg4/25Hz", 3): (30.28, 20.919),
-    ("real/tennis/right-default/seg1/50Hz", 7): (29.98, 23.433),
+    ("real/tennis/right-default/seg1/50Hz", 7): (29.98, 20.695),
     ("real/tennis/left-default/seg2/25Hz", 7): (15.92, 14.612),
 }
 
