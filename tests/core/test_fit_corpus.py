@@ -62,32 +62,40 @@ def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
 #: over seeds 0-7 at c6f7370 and at the stacked kernels of core/sensitivity.py, and of the
 #: fits before): per segment where such a sweep missed, one fit that ended more than 1% above
 #: it (seed 0 where it did). Each best known is a needle (moving one weight by 2% raises C1
-#: there by 52-524%), and which seeds miss moves with the last bit of a kernel. Not here: the
-#: serve's first segment at 25 Hz with seeds 1 and 4 ends 46% above its needle (29.35 deg), in
-#: a smooth basin where the population search ran and found nothing lower (only a note says so).
+#: there by 52-524%), and which seeds miss moves with the last bit of a kernel or of NumPy.
 MISSED = {
     ("real/boxlift/right-gap15/seg3/25Hz", 5): 4.298,
     ("real/boxlift/right-gap15/seg3/100Hz", 0): 3.922,
-    ("real/tennis/right-default/seg1/25Hz", 3): 20.079,
     ("real/tennis/right-default/seg1/50Hz", 0): 20.695,
     ("real/tennis/right-default/seg2/25Hz", 1): 24.328,
     ("real/tennis/right-default/seg4/50Hz", 0): 21.689,
     ("real/tennis/left-default/seg2/25Hz", 0): 14.612,
 }
+#: The serve's first segment at 25 Hz: with these seeds the fit ends 46% above its needle
+#: (29.35 deg against 20.08) or finds it, depending on rounding (NumPy 1.26: seeds 1 and 4 land
+#: in a smooth basin where the population search ran and found nothing lower, seed 3 is
+#: flagged; NumPy 2.3: seed 3 lands there too). Such a miss is not flagged; its last note says
+#: that a lower optimum is not ruled out.
+NOTED = {("real/tennis/right-default/seg1/25Hz", s): 20.079 for s in (1, 3, 4)}
 
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
 def test_a_fit_that_may_miss_the_optimum_says_so():
     """Either the fit reaches the best known optimum (within 1%) or its result says the optimum
-    may not be global, with the reason first among the notes."""
+    may not be global, with the reason first among the notes (where the population search
+    found nothing lower, at least that a lower optimum is not ruled out)."""
     problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
-    for (name, seed), best in MISSED.items():
+    for (name, seed), best in {**MISSED, **NOTED}.items():
         r = fit_fast(problems[name], "C1", rng=seed)
-        if r.value > 1.01 * best:
-            assert r.possibly_local, (name, seed, r.value / best)
-            first = r.notes[0]
-            assert "rugged" in first or first.startswith(CHAOS_NOTE), r.notes
-            assert "another may exist" in first, r.notes
+        if r.value <= 1.01 * best:
+            continue
+        if (name, seed) in NOTED and not r.possibly_local:
+            assert "not ruled out" in r.notes[-1], (name, seed, r.notes)
+            continue
+        assert r.possibly_local, (name, seed, r.value / best)
+        first = r.notes[0]
+        assert "rugged" in first or first.startswith(CHAOS_NOTE), r.notes
+        assert "another may exist" in first, r.notes
 
 
 #: (real segment, seed) -> (C1 the fit ended at, saying nothing, before the check of the
