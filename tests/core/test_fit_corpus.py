@@ -98,6 +98,22 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
         assert "another may exist" in first, r.notes
 
 
+@pytest.fixture
+def searched(monkeypatch):
+    """A list that gets an entry each time the fit runs its population search."""
+    import core.fit
+
+    calls: list[int] = []
+    real_search = core.fit._population_search
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return real_search(*args, **kwargs)
+
+    monkeypatch.setattr(core.fit, "_population_search", spy)
+    return calls
+
+
 #: (real segment, seed) -> (C1 the fit ended at, saying nothing, before the check of the
 #: sampled copy, best known C1), deg: a cheap start's end that fits the whole segment far worse
 #: than the sampled copy it was found on (core.fit.MISLED) now calls for the population search.
@@ -109,18 +125,8 @@ MISLED_BY_THE_COPY = {
 
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
-def test_a_sampled_copy_that_misleads_calls_for_the_global_search(monkeypatch):
-    import core.fit
-
+def test_a_sampled_copy_that_misleads_calls_for_the_global_search(searched):
     problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
-    searched = []
-    real_search = core.fit._population_search
-
-    def spy(*args, **kwargs):
-        searched.append(1)
-        return real_search(*args, **kwargs)
-
-    monkeypatch.setattr(core.fit, "_population_search", spy)
     for (name, seed), (before, best) in MISLED_BY_THE_COPY.items():
         searched.clear()
         r = fit_fast(problems[name], "C1", rng=seed)
@@ -267,22 +273,12 @@ def test_a_dask_cluster_gives_the_pools_batch_on_chaotic_real_segments_too(tmp_p
 
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
-def test_a_population_search_always_says_what_it_found(monkeypatch):
+def test_a_population_search_always_says_what_it_found(searched):
     """Whenever the population search ran, the result says so: that it found a lower optimum
     (flagged), that rivals remain (flagged), or that it found none lower, with the other basins
     (a note, not a flag: the serve's first segment with seeds 1 and 4 ends 46% above its needle
     that way)."""
-    import core.fit
-
     problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
-    searched = []
-    real_search = core.fit._population_search
-
-    def spy(*args, **kwargs):
-        searched.append(1)
-        return real_search(*args, **kwargs)
-
-    monkeypatch.setattr(core.fit, "_population_search", spy)
     quiet = 0
     for name, seed in [("real/tennis/right-default/seg1/25Hz", 1),
                        ("real/tennis/right-default/seg1/25Hz", 4),
