@@ -714,7 +714,7 @@ class _FastObjective:
     ) -> tuple[NDArray, NDArray]:
         """:meth:`descend` from N starts at once (N, k), a fixed number of iterations: the cheap
         global starts. Returns the end points (N, k) and their penalised values (N,)."""
-        X = np.array([self._recentre(x) for x in np.asarray(X0, dtype=float)])
+        X = self._recentre(np.asarray(X0, dtype=float))
         use_prior = with_prior and self.prior_log is not None
 
         def values(r: NDArray, X: NDArray) -> NDArray:
@@ -747,7 +747,7 @@ class _FastObjective:
             scale = diag + 1e-12 * (diag.mean(axis=1, keepdims=True) + 1e-30)
             A = H + mu[:, None, None] * (scale[:, :, None] * np.eye(self.k))
             steps = self._bounded_steps(X, A, g, live)
-            Xn = np.array([self._recentre(x) for x in X + steps])
+            Xn = self._recentre(X + steps)
             rn, pn = self.forward_batch(Xn)
             Vn = values(rn, Xn)
             better = Vn < V
@@ -821,11 +821,23 @@ class _FastObjective:
         rel = step - np.where(count > 0, mean, 0.0)
         return over[:, None] & ((top & (rel > 0)) | (bottom & (rel < 0)))
 
+    def _on_bound(self, x: NDArray[np.float64]) -> bool:
+        """Whether some weight of ``x`` (k,) sits where :meth:`_pushed_out` could hold it: on a
+        bound of its box (with fixed weights) or, without, the logs spanning the 1:ratio range."""
+        if self.fixed_logs:
+            return bool(np.any((x >= self.hi - 1e-9) | (x <= self.lo + 1e-9)))
+        return bool(x.max() - x.min() >= self.hi[0] - self.lo[0] - 1e-9)
+
     def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
         """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be
         pushed past it held where they are (a projected Newton step, :meth:`_pushed_out`):
         clipping such a step afterwards would distort the others' and stall the descent short
         of the optimum."""
+        if not self._on_bound(x):  # nothing to hold (the common case): one solve
+            try:
+                return np.linalg.solve(A, -g)
+            except np.linalg.LinAlgError:
+                return np.zeros(self.k)
         held = np.zeros(self.k, dtype=bool)
         step = np.zeros(self.k)
         for _ in range(self.k):
@@ -844,9 +856,11 @@ class _FastObjective:
         return step
 
     def _recentre(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Only ratios matter: without fixed weights, centre the logs' range in the box."""
+        """Only ratios matter: without fixed weights, centre the logs' range in the box. ``x``
+        (k,) or rows (N, k)."""
         if not self.fixed_logs:
-            x = x - (x.max() + x.min()) / 2 + (self.lo[0] + self.hi[0]) / 2
+            mid = (x.max(axis=-1, keepdims=True) + x.min(axis=-1, keepdims=True)) / 2
+            x = x - mid + (self.lo[0] + self.hi[0]) / 2
         return np.clip(x, self.lo, self.hi)
 
     def descend(
@@ -1174,20 +1188,29 @@ def _screen_candidates(fo: _FastObjective, n: int, gen: np.random.Generator) -> 
 
 
 def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray] = ()) -> list:
-    """The best candidates at least a factor of 2 apart in some weight ratio, best first."""
+    """The best candidates at least a factor of 2 apart in some weight ratio, best first (and
+    that far from each of ``taken``). Greedy in the order of V: each pick blocks the candidates
+    within that factor of it (Chebyshev distance of the centred logs, all pairs at once)."""
+    X, V = np.asarray(X, dtype=float), np.asarray(V, dtype=float)
+    order = np.argsort(V, kind="stable")
+    finite = np.isfinite(V[order])
+    if not finite.all():  # the candidates up to the first non-finite value
+        order = order[: int(np.argmin(finite))]
+    C = X[order] - X[order].mean(axis=1, keepdims=True)
 
-    def centred(x: NDArray) -> NDArray:
-        return x - x.mean()
+    def within(c: NDArray) -> NDArray:  # NaN counts as near
+        return ~(np.max(np.abs(C - c), axis=1) > math.log(2.0))
 
+    blocked = np.zeros(len(order), dtype=bool)
+    for t in taken:
+        blocked |= within(np.asarray(t, dtype=float) - np.mean(t))
     chosen: list[NDArray] = []
-    others = [centred(t) for t in taken]
-    for i in np.argsort(V, kind="stable"):
-        if len(chosen) >= count or not math.isfinite(V[i]):
+    for i in range(len(order)):
+        if len(chosen) >= count:
             break
-        c = centred(X[i])
-        if all(np.max(np.abs(c - o)) > math.log(2.0) for o in others):
-            chosen.append(X[i])
-            others.append(c)
+        if not blocked[i]:
+            chosen.append(X[order[i]])
+            blocked |= within(C[i])
     return chosen
 
 

@@ -135,6 +135,35 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     assert r.value <= g.value * 1.001, (r.value, g.value)
 
 
+def test_a_population_search_that_found_nothing_lower_says_so_last_and_raises_no_flag():
+    """bench_fit's 25-frame trial 10: only the best of the three starts reached the optimum and
+    another stopped 2.1 times as high (within LONE_APART, so the check calls the criterion
+    rugged); the population search then finds nothing lower. The result is not flagged, and
+    its last note says why the search ran, what it found and that a lower optimum is not ruled
+    out. (A smooth synthetic trial: the real serve's seeds that end this way move with
+    rounding.)"""
+    import sys
+    from pathlib import Path
+
+    import core.fit as F
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from bench_fit import resampled
+
+    p = synthetic_reach(L, resampled(PATHS[10].path, 25), W, noise_deg=0.5, rng=310)
+    r = fit_fast(p, "C1")
+    assert r.evaluations > F.DE_POPULATION * F.DE_GENERATIONS  # the search ran
+    assert not r.possibly_local
+    last = r.notes[-1]
+    assert (
+        last.startswith("the criterion looked rugged, a global search (")
+        and "not ruled out" in last
+    )
+    assert sum("global search" in n for n in r.notes) == 1
+    g = fit_fast(p, "C1", search="global", rng=1)  # another seed's search: nothing lower either
+    assert r.value <= g.value * 1.001, (r.value, g.value)
+
+
 # --- the paper's annealing schedule ---------------------------------------------------------
 
 
@@ -432,6 +461,39 @@ def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_tria
         stuck_rows += int(np.sum(np.all(want[1:-1] == 0.0, axis=1) & live[1:-1]))
     assert held_rows > 50  # the active set held weights in many rows
     assert stuck_rows > 0  # and in some, every weight: a zero step
+
+
+def test_the_distinct_seeds_are_the_best_candidates_a_factor_of_2_apart():
+    """Greedy in the order of the values (ties in the given order, non-finite ones never): a
+    candidate is taken when each weight ratio differs by more than a factor of 2 from every one
+    taken before it and from each of ``taken``, checked here one pair at a time."""
+    from core.fit import _distinct_seeds
+
+    def one_by_one(X, V, count, taken):
+        out, others = [], [t - t.mean() for t in taken]
+        for i in np.argsort(V, kind="stable"):
+            if len(out) >= count or not math.isfinite(V[i]):
+                break
+            c = X[i] - X[i].mean()
+            if all(np.max(np.abs(c - o)) > math.log(2.0) for o in others):
+                out.append(X[i])
+                others.append(c)
+        return out
+
+    rng = np.random.default_rng(5)
+    picked = 0
+    for trial in range(400):
+        n, k = int(rng.integers(1, 80)), int(rng.integers(1, 8))
+        X = rng.uniform(0.0, float(rng.choice([0.5, 3.0, 7.0])), (n, k))
+        V = np.round(rng.uniform(0.0, 1.0, n), int(rng.integers(1, 4)))  # with ties
+        V[rng.random(n) < 0.1] = np.inf
+        V[rng.random(n) < 0.05] = np.nan
+        taken = [rng.uniform(0.0, 3.0, k) for _ in range(int(rng.integers(0, 3)))]
+        count = int(rng.integers(0, 25))
+        got, want = _distinct_seeds(X, V, count, taken), one_by_one(X, V, count, taken)
+        assert len(got) == len(want) and all(map(np.array_equal, got, want)), trial
+        picked += len(got)
+    assert picked > 400
 
 
 def test_a_population_search_asked_for_says_so_and_comes_last(noisy_trials):

@@ -277,9 +277,9 @@ def test_a_population_search_always_says_what_it_found(searched):
     """Whenever the population search ran, the result says so: that it found a lower optimum
     (flagged), that rivals remain (flagged), or that it found none lower, with the other basins
     (a note, not a flag: the serve's first segment with seeds 1 and 4 ends 46% above its needle
-    that way)."""
+    that way on this machine; which seeds do moves with rounding, so the branch of a search
+    that found nothing lower is tested on a synthetic trial in test_fit.py)."""
     problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
-    quiet = 0
     for name, seed in [("real/tennis/right-default/seg1/25Hz", 1),
                        ("real/tennis/right-default/seg1/25Hz", 4),
                        ("real/tennis/right-default/seg3/25Hz", 0)]:  # fmt: skip
@@ -289,7 +289,5 @@ def test_a_population_search_always_says_what_it_found(searched):
         said = [n for n in r.notes if "global search" in n]
         assert len(said) == 1, r.notes
         if not r.possibly_local:
-            quiet += 1
             assert said[0].startswith("the criterion looked rugged") and "not ruled out" in said[0]
             assert said[0] == r.notes[-1]  # after the notes on the weights themselves
-    assert quiet >= 1
