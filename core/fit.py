@@ -798,10 +798,20 @@ class _FastObjective:
             todo = todo[more]
         return steps
 
+    def _box_edges(self, x: NDArray) -> tuple[NDArray, NDArray]:
+        """The free logs (x (k,) or rows (N, k)) on the upper and on the lower bound of their
+        box."""
+        return x >= self.hi - 1e-9, x <= self.lo + 1e-9
+
+    def _span_used(self, x: NDArray) -> NDArray:
+        """Whether the logs (x (k,) or each row of (N, k)) already span the 1:ratio range."""
+        return np.ptp(x, axis=-1) >= self.hi[0] - self.lo[0] - 1e-9
+
     def _pushed_off_box(self, x: NDArray, step: NDArray) -> NDArray:
         """With fixed weights: the free logs (x (k,) or rows (N, k)) on a bound of their box
         that ``step`` would push past it."""
-        return ((x >= self.hi - 1e-9) & (step > 0)) | ((x <= self.lo + 1e-9) & (step < 0))
+        at_hi, at_lo = self._box_edges(x)
+        return (at_hi & (step > 0)) | (at_lo & (step < 0))
 
     def _pushed_out(self, x: NDArray, step: NDArray) -> NDArray:
         """For rows x and steps (N, k): the weights that sit on the bound the step would push
@@ -811,8 +821,7 @@ class _FastObjective:
         relative to the others' mean move."""
         if self.fixed_logs:
             return self._pushed_off_box(x, step)
-        span = self.hi[0] - self.lo[0]
-        over = (np.ptp(x + step, axis=1) > span) & (np.ptp(x, axis=1) >= span - 1e-9)
+        over = (np.ptp(x + step, axis=1) > self.hi[0] - self.lo[0]) & self._span_used(x)
         top = x >= x.max(axis=1, keepdims=True) - 1e-9
         bottom = x <= x.min(axis=1, keepdims=True) + 1e-9
         inner = ~(top | bottom)
@@ -825,8 +834,9 @@ class _FastObjective:
         """Whether some weight of ``x`` (k,) sits where :meth:`_pushed_out` could hold it: on a
         bound of its box (with fixed weights) or, without, the logs spanning the 1:ratio range."""
         if self.fixed_logs:
-            return bool(np.any((x >= self.hi - 1e-9) | (x <= self.lo + 1e-9)))
-        return bool(x.max() - x.min() >= self.hi[0] - self.lo[0] - 1e-9)
+            at_hi, at_lo = self._box_edges(x)
+            return bool(np.any(at_hi | at_lo))
+        return bool(self._span_used(x))
 
     def _bounded_step(self, x: NDArray[np.float64], A: NDArray, g: NDArray) -> NDArray:
         """The step ``A step = -g``, with the weights that sit on the 1:ratio bound and would be

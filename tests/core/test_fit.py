@@ -1,4 +1,6 @@
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,14 @@ L = Linkage.from_stature(1.75)
 W = np.array([3.0, 1.0, 1.5, 1.0])
 TRUE_SHARES = 100 * W / W.sum()
 PATHS = protocol_paths(L)
+
+
+def resampled(path, frames):
+    """bench_fit's trials at another length: ``path`` at ``frames`` evenly spaced samples."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from bench_fit import resampled as bench_resampled
+
+    return bench_resampled(path, frames)
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +74,7 @@ def test_long_reaches_are_screened_on_a_sampled_copy_and_solved_on_every_frame(m
     reach, and a pooled fit's short problems whole); the local solves on every frame find the
     same optimum as a search on every frame (to 0.1%), and what the result reports is the full
     problem's criterion."""
-    import sys
-    from pathlib import Path
-
     import core.fit as F
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
-    from bench_fit import resampled
 
     probs = [synthetic_reach(L, resampled(p.path, n), W, noise_deg=0.5, rng=40 + i, name=p.code)
              for i, (p, n) in enumerate(zip(PATHS[:4], (150, 62, 100, 200)))]  # fmt: skip
@@ -109,9 +113,6 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     within LONE_APART times as high. On a smooth trial whose other starts' loose solves
     stopped far above, the population search no longer runs (it found nothing lower there,
     and at 150 frames it made the fit cost 0.4x the annealing instead of 0.09x)."""
-    import sys
-    from pathlib import Path
-
     import core.fit as F
 
     ms = F._MultiStart(None, None)
@@ -122,9 +123,6 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     assert ms.lone() and ms.rugged()
     ms.results.append((1.005, a + 0.01))  # another start reached it: not alone
     assert not ms.lone() and not ms.rugged()
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
-    from bench_fit import resampled
 
     # bench_fit's 150-frame trial 3: its other starts stop 4.5 times as high and more
     p = synthetic_reach(L, resampled(PATHS[3].path, 150), W, noise_deg=0.5, rng=303)
@@ -142,13 +140,7 @@ def test_a_population_search_that_found_nothing_lower_says_so_last_and_raises_no
     its last note says why the search ran, what it found and that a lower optimum is not ruled
     out. (A smooth synthetic trial: the real serve's seeds that end this way move with
     rounding.)"""
-    import sys
-    from pathlib import Path
-
     import core.fit as F
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
-    from bench_fit import resampled
 
     p = synthetic_reach(L, resampled(PATHS[10].path, 25), W, noise_deg=0.5, rng=310)
     r = fit_fast(p, "C1")
