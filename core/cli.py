@@ -1061,9 +1061,73 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: The options (argparse names) that name files a command writes.
+OUTPUT_OPTIONS = ("out", "json", "csv", "plot", "obj", "model_out")
+
+
+def _plot_types() -> dict[str, str]:
+    """The picture types ``--plot`` can write, by suffix (matplotlib's Agg canvas)."""
+    from .plots import _pyplot
+
+    _pyplot()  # the error that names the missing matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    return FigureCanvasAgg.get_supported_filetypes()
+
+
+def check_outputs(args: argparse.Namespace) -> list[Path]:
+    """Before any work, the files the command is to write (returned): none of them one of its
+    input files or another of them, each in a folder that exists and not itself a folder, a
+    ``--plot`` of a picture type matplotlib writes, an ``--out-dir`` a folder. So a long fit or
+    study is not lost at the end to a mistyped path, and no input is overwritten."""
+    named = {key: str(v) for key in OUTPUT_OPTIONS if (v := getattr(args, key, None))}
+    values = [v for key, v in vars(args).items() if key not in OUTPUT_OPTIONS]
+    flat = [x for v in values for x in (v if isinstance(v, list) else [v])]
+    inputs = [Path(v) for v in flat if isinstance(v, str) and v and Path(v).is_file()]
+    taken: dict[str, str] = {}
+    for key, value in named.items():
+        opt, path = "--" + key.replace("_", "-"), Path(value)
+        if path.is_dir():
+            raise ErgoReachError(f"{opt} {value} is a folder: give the name of a file in it")
+        if not path.parent.is_dir():
+            raise ErgoReachError(
+                f"{opt} {value}: there is no folder {path.parent}; create it first or write "
+                "the file elsewhere"
+            )
+        if path.exists() and any(os.path.samefile(path, p) for p in inputs):
+            raise ErgoReachError(
+                f"{opt} {value} is one of this command's input files, which writing it would "
+                "destroy: write the output to another file"
+            )
+        real = os.path.realpath(path)
+        if real in taken:
+            raise ErgoReachError(
+                f"{taken[real]} and {opt} both name {value}: give each its own file"
+            )
+        taken[real] = opt
+    if "plot" in named:
+        types = _plot_types()
+        suffix = Path(named["plot"]).suffix.lower().lstrip(".")
+        if suffix not in types:
+            known = ", ".join(f".{t}" for t in sorted(types))
+            what = f"its type .{suffix} is not one" if suffix else "it has no type"
+            raise ErgoReachError(
+                f"--plot {named['plot']}: {what} matplotlib writes; end the name with one of "
+                f"{known} (e.g. .png)"
+            )
+    out_dir = getattr(args, "out_dir", None)
+    if out_dir and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise ErgoReachError(f"--out-dir {out_dir} is a file, not a folder: name a folder")
+    return [Path(v) for v in named.values()]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    outputs: list[Path] = []
+    new: list[Path] = []  # the outputs this run creates: removed if a write fails
     try:
+        outputs = check_outputs(args)
+        new = [p for p in outputs if not p.exists()]
         return int(args.func(args))
     except BrokenPipeError:
         # The reader went away (`... | head`): stop quietly, as command-line tools do.
@@ -1074,6 +1138,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path to read or write: missing, a folder, no permission, disk full
-        where = exc.filename if exc.filename is not None else ""
-        print(f"error: cannot use {where}: {exc.strerror or exc}", file=sys.stderr)
+        cut = [p for p in new if p.is_file()]
+        for p in cut:  # written only in part: a file that looks whole would mislead
+            p.unlink(missing_ok=True)
+        where = exc.filename if exc.filename is not None else " or ".join(map(str, outputs))
+        gone = f" (removed {', '.join(map(str, cut))}: written in part)" if cut else ""
+        print(
+            f"error: cannot use {where or 'a file'}: {exc.strerror or exc}{gone}", file=sys.stderr
+        )
         return 2

@@ -12,6 +12,7 @@ only when a scheduler is given; the extension never does.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
@@ -21,7 +22,18 @@ from .errors import ErgoReachError
 T = TypeVar("T")
 
 
+#: A scheduler's address: ``[PROTOCOL://]HOST:PORT`` (HOST a name, an IPv4 or a bracketed IPv6
+#: address), as Dask's schedulers print it.
+_ADDRESS = re.compile(r"^(?:[a-z][a-z0-9+.-]*://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$")
+
+
 def _client(scheduler: str):
+    if not _ADDRESS.match(scheduler):
+        # checked here: a Client given such an address fails, and its clean-up then waits 40 s
+        raise ErgoReachError(
+            f"--scheduler {scheduler!r} is not a scheduler's address: give the one the cluster "
+            "printed, PROTOCOL://HOST:PORT (e.g. tcp://10.0.0.5:8786)"
+        )
     try:
         from distributed import Client
     except ImportError:

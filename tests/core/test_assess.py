@@ -313,12 +313,12 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     low = tmp_path / "low.json"
     low.write_text('{"limits_deg": [[-80,15],[-35,35],[-45,45],[-60,10],[-10,10],[-90,70],[0,20]]}')
     cases = [
-        (["reach", "--targets", str(targets), "--out", str(folder)], "2 targets need --out-dir"),
-        (["reach", "--target", "0.3,0.4,0.2", "--out", str(tmp_path / "no" / "o.csv")], "No such file"),
-        (["reach", "--target", "0.3,0.4,0.2", "--out", str(good), "--json", str(folder)], "Is a directory"),
-        (["reach", "--target", "0.3,0.4,0.2", "--out-dir", str(good)], "exists"),
+        (["reach", "--targets", str(targets), "--out", str(tmp_path / "x.csv")], "2 targets need --out-dir"),
+        (["reach", "--target", "0.3,0.4,0.2", "--out", str(tmp_path / "no" / "o.csv")], "there is no folder"),
+        (["reach", "--target", "0.3,0.4,0.2", "--out", str(good), "--json", str(folder)], "is a folder: give the name of a file"),
+        (["reach", "--target", "0.3,0.4,0.2", "--out-dir", str(good)], "is a file, not a folder"),
         (["reach", "--targets", str(binary), "--out-dir", str(folder)], "not UTF-8"),
-        (["assess", str(good), "--json", str(folder)], "Is a directory"),
+        (["assess", str(good), "--json", str(folder)], "is a folder: give the name of a file"),
         (["assess", str(same)], "increase strictly"),
         (["assess", str(good), "--defaults", str(defaults)], "true or false"),
         (["envelope", "--json", str(tmp_path / "e.json"), "--samples", "200", "--limits", str(low)],

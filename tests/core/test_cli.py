@@ -294,3 +294,59 @@ def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_pat
         [EXAMPLE_TRIAL], criterion="C3", method="fast", jobs=1, starts=1, names=["one"]
     )
     assert [it.name for it in items] == ["one"] and not warnings and "all" in summary
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        # an output that is one of the inputs: the input would be destroyed
+        (["angles", "{trial}", "--out", "{trial}"], "one of this command's input files"),
+        (["fit", "{c3d}", "--json", "{c3d}"], "one of this command's input files"),
+        # found before the fit, not after it: nothing is written
+        (["fit", "{c3d}", "--json", "f.json", "--plot", "p.txt"], "type .txt is not one"),
+        (["fit", "{c3d}", "--plot", "p"], "it has no type"),
+        (["fit", "{c3d}", "--plot", "p.png", "--json", "nodir/f.json"], "no folder nodir"),
+        (["envelope", "--json", "e", "--obj", "e"], "both name e"),
+        (
+            ["reach", "--target", "0.3,0.4,0.2", "--out-dir", "{trial}"],
+            "is a file, not a folder",
+        ),
+        (["batch", "{c3d}", "--scheduler", "garbage"], "not a scheduler's address"),
+    ],
+)
+def test_outputs_are_checked_before_any_work(argv, words, tmp_path, monkeypatch, capsys):
+    """A mistyped output path is an error before a long fit or study starts, never a traceback
+    at its end or an input overwritten (the inputs are copies; they must stay as they were)."""
+    monkeypatch.chdir(tmp_path)
+    trial, c3d = tmp_path / "in.csv", tmp_path / "in.c3d"
+    trial.write_bytes(EXAMPLE_TRIAL.read_bytes())
+    c3d.write_bytes((ROOT / "assets" / "example_reach.c3d").read_bytes())
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main([a.format(trial=trial, c3d=c3d) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and words in err and "Traceback" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert trial.read_bytes() == EXAMPLE_TRIAL.read_bytes()
+    assert c3d.read_bytes() == (ROOT / "assets" / "example_reach.c3d").read_bytes()
+
+
+@pytest.mark.skipif(
+    sys.platform != "linux", reason="the file size limit is set with Linux's rlimit"
+)
+def test_a_write_that_fails_leaves_no_file_written_in_part(tmp_path):
+    """A write cut off (here by a 1 KiB file size limit, as on a full disk) removes what it had
+    written and names the file; the angles CSV of the example is about 2 KiB."""
+    import resource
+
+    out = tmp_path / "angles.csv"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    run = subprocess.run(
+        [sys.executable, "-m", "core", "angles", str(EXAMPLE_TRIAL), "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, preexec_fn=limit,
+    )  # fmt: skip
+    assert run.returncode == 2, run.stderr
+    assert f"cannot use {out}: File too large (removed {out}: written in part)" in run.stderr
+    assert not out.exists()

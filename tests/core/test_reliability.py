@@ -18,7 +18,7 @@ from core import Linkage, OutOfReachError, minimum_jerk_path, predict, wrist_pos
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["angles", str(EXAMPLE), "--out", "/nonexistent/o.csv"], "No such file"),
+    (["angles", str(EXAMPLE), "--out", "/nonexistent/o.csv"], "there is no folder /nonexistent"),
     (["angles", str(EXAMPLE), "--out", "o.csv", "--rate", "1e9"], "--rate"),
     (["angles", str(EXAMPLE), "--out", "o.csv", "--rate", "nan"], "--rate"),
     (["angles", str(EXAMPLE), "--out", "o.csv", "--filter", "1e-9"], "too low"),
