@@ -140,7 +140,12 @@ class RangeOfMotion:
         sources[0] = f"{AAOS}: thoracolumbar flexion 80; extension 25" + (
             "" if recline_deg is None else f" capped by a backrest reclined {hi:g}"
         )
-        return RangeOfMotion(out.lower, out.upper, out.names, tuple(sources))
+        names = list(out.names)
+        lean = "torso extension (leaning back" + (
+            ")" if recline_deg is None else ", capped by the backrest)"
+        )
+        names[0] = (names[0][0], lean)
+        return RangeOfMotion(out.lower, out.upper, tuple(names), tuple(sources))
 
     def mirrored(self) -> RangeOfMotion:
         """The table in the left arm's model, the right-arm model mirrored (x -> -x): there the

@@ -19,8 +19,39 @@ from .errors import ErgoReachError, MarkerError
 from .markers import LANDMARKS, MeasuredReach, angles_from_landmarks
 from .presets import Landmarks, resolve_landmarks
 from .readers import Trial, read_trial
-from .rom import RangeOfMotion
+from .rom import RangeOfMotion, default_rom
 from .segments import Segment, find_reaches
+
+#: Measured angles this far (deg) beyond the range of motion a person can take (the spine's own,
+#: without a backrest) show misread landmarks, not a posture: a wrong vertical axis puts θ1 at
+#: 68-173 deg beyond it on the shared recordings, while read correctly their farthest is 34 deg
+#: (the tennis serve's torso twist, standing).
+IMPLAUSIBLE_BEYOND_DEG = 45.0
+
+
+def _implausible(theta: NDArray[np.float64], vertical: NDArray[np.float64]) -> str | None:
+    """A warning when measured angles (T, 7) rad go more than :data:`IMPLAUSIBLE_BEYOND_DEG`
+    beyond the human range of motion, or None."""
+    rom = default_rom().with_backrest(None)
+    deg = np.degrees(theta)
+    lo, hi = np.degrees(rom.lower), np.degrees(rom.upper)
+    beyond = np.maximum(lo - deg.min(axis=0), deg.max(axis=0) - hi)
+    bad = np.flatnonzero(beyond > IMPLAUSIBLE_BEYOND_DEG)
+    if not len(bad):
+        return None
+    parts = [
+        f"θ{i + 1} reaches {deg[:, i].min() if lo[i] - deg[:, i].min() > 0 else deg[:, i].max():.0f}"
+        f" deg, {beyond[i]:.0f} beyond {lo[i]:.0f}..{hi[i]:.0f} ({rom.names[i][0]} .. "
+        f"{rom.names[i][1]})"
+        for i in bad
+    ]
+    k = int(np.argmax(np.abs(vertical)))
+    up = f"{'-' if vertical[k] < 0 else '+'}{'xyz'[k]}"
+    return (
+        "the measured angles are not a posture a person can take: " + "; ".join(parts) + ". The "
+        f"landmarks are probably misread: check the lab's vertical axis (here {up}; --vertical) "
+        "and which markers are which (--map, --side)"
+    )
 
 
 @dataclass(frozen=True)
@@ -121,6 +152,9 @@ def prepare_trial(
         {k: pos[k] for k in LANDMARKS}, vertical=lm.vertical, pelvis=opts.pelvis
     )
     warns += reach.warnings
+    implausible = _implausible(reach.theta, np.asarray(lm.vertical, dtype=float))
+    if implausible:
+        warns.append(implausible)
     return PreparedTrial(
         trial, lm, pos, times, rate, tuple(gaps), segments, chosen, reach, opts, tuple(warns)
     )

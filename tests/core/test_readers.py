@@ -1,6 +1,7 @@
 """Reading every real file in ../shared/data, and files of our own making."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from core.presets import resolve_landmarks
 from core.readers import read_trial
 from core.synthetic import landmarks_from_angles
 from core.trials import prepare_trial
+
+ROOT = Path(__file__).resolve().parents[2]
 
 SAMPLE01 = ["Eb015pi", "Eb015pr", "Eb015vi", "Eb015vr"]
 SAMPLE02 = ["pc_int", "pc_real", "dec_int", "dec_real", "sgi_int", "sgi_real"]
@@ -422,3 +425,30 @@ def test_empty_cells_without_blanks_are_missing_samples(tmp_path):
     # A sample with any coordinate missing is missing (all three NaN).
     missing = np.isnan(fast[:, 1:].reshape(5, 2, 3)).any(axis=2)
     assert t.frames == 5 and np.array_equal(np.isnan(t.positions).all(axis=2), missing)
+
+
+def test_angles_no_person_can_take_warn_of_misread_landmarks(shared_data):
+    """Read with the wrong vertical axis the example leans 106 deg beyond the spine's flexion
+    (θ1 -186 deg): the trial warns and names the vertical axis it used. Read correctly, neither
+    the example nor the shared real recordings warn (the farthest, the standing tennis serve's
+    torso twist, is 34 deg beyond the range, under IMPLAUSIBLE_BEYOND_DEG)."""
+    from core.trials import IMPLAUSIBLE_BEYOND_DEG
+
+    example = ROOT / "assets" / "example_reach.c3d"
+
+    def warned(path, **opts):
+        return [w for w in prepare_trial(path, **opts).warnings if "not a posture" in w]
+
+    (w,) = warned(example, vertical="-z")
+    assert "θ1 reaches -186 deg, 106 beyond -80..25" in w and "(here -z; --vertical)" in w, w
+    assert "torso extension (leaning back)" in w  # the spine's own limit, no backrest
+    (w,) = warned(example, vertical="-y")
+    assert "θ1 reaches 100 deg, 75 beyond" in w and "here -y" in w, w
+    for path, opts in [
+        (example, {}),
+        (shared_data / "pyomeca-irsst-boxlift" / "markers.csv", {"max_gap": 15}),
+        (shared_data / "kineticstoolkit" / "kinematics_tennis_serve.c3d", {}),
+        (shared_data / "kineticstoolkit" / "kinematics_tennis_serve.c3d", {"side": "left"}),
+    ]:
+        assert not warned(path, **opts), (path, opts)
+    assert IMPLAUSIBLE_BEYOND_DEG > 34
