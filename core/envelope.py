@@ -2,8 +2,17 @@
 
 Method: sample the angle space uniformly within the limits (seeded), with the torso still
 (theta1-theta3 held at the seated zero) or free, take the grip point of every sample by forward
-kinematics, and wrap the cloud in its convex hull (scipy's Qhull): a closed triangle mesh and
-its volume. The hull is the outer boundary a designer places controls inside; it also covers
+kinematics, then solve for the farthest grip point in each of :data:`SUPPORT_DIRECTIONS`
+directions spread evenly over the sphere (projected gradient ascent within the limits, from the
+sample farthest that way), and wrap the samples' hull and those points in their convex hull
+(scipy's Qhull): a closed triangle mesh and its volume. Samples alone fall short of the
+boundary, which the arm reaches only with the elbow at its straightest and, with the torso
+free, the trunk at its limits, where few uniform samples lie: 20,000 of them missed 5.8% of
+the volume with the torso still and 27% with it free, and fell up to 25 mm (still) and 194 mm
+(free) short of the farthest grip point in some directions (1.75 m body, default range of
+motion); with the solved points the volume is 0.4% (still) and 0.5-0.7% (free, some
+directions end in a local maximum) below that with 4,000 directions, the rest being the flat
+facets between the points, and the farthest points lie within 2.1 mm of the hull. The hull is the outer boundary a designer places controls inside; it also covers
 the few hollows of the true set (near the shoulder, where the elbow cannot fold further), so it
 says where the hand cannot go, not that every inside point is reachable.
 
@@ -88,6 +97,47 @@ class Envelope:
             raise ErgoReachError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+#: Directions in which the envelope's farthest grip points are solved for (see the module
+#: docstring), and the ascent's steps: 1000 directions cost about 0.6 s per envelope here.
+SUPPORT_DIRECTIONS, SUPPORT_STEPS = 1000, 100
+
+
+def fibonacci_sphere(n: int) -> NDArray[np.float64]:
+    """``n`` unit vectors (n, 3) spread evenly over the sphere (a Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    turn = math.pi * (1.0 + math.sqrt(5.0)) * i
+    return np.stack([r * np.cos(turn), r * np.sin(turn), z], axis=1)
+
+
+def support_points(
+    chain: Linkage,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    starts: NDArray[np.float64],
+    directions: NDArray[np.float64],
+    steps: int = SUPPORT_STEPS,
+) -> NDArray[np.float64]:
+    """For each direction ``d`` (m, 3), the grip point (m, 3) of the posture within ``lo..hi``
+    (rad, 7 each; equal bounds hold an angle) that maximises ``d . p`` locally, found from the
+    posture ``starts`` (m, 7) by projected gradient ascent, all directions at once: a step of
+    ``J^T d`` clipped to the limits, its length grown by 1.5 where it gains and cut by 0.3
+    where it does not."""
+    x = np.clip(np.asarray(starts, dtype=float), lo, hi)
+    d = np.asarray(directions, dtype=float)
+    value = np.sum(wrist_position(chain, x) * d, axis=1)
+    length = np.full(len(x), 0.5)  # rad per m of the gradient
+    for _ in range(steps):
+        grad = np.einsum("mai,ma->mi", wrist_jacobian(chain, x), d)
+        trial = np.clip(x + length[:, None] * grad, lo, hi)
+        v = np.sum(wrist_position(chain, trial) * d, axis=1)
+        gain = v > value
+        x[gain], value[gain] = trial[gain], v[gain]
+        length = np.where(gain, 1.5 * length, 0.3 * length)
+    return wrist_position(chain, x)
+
+
 def _sample(limits: RangeOfMotion, torso: str, n: int, rng) -> NDArray[np.float64]:
     lo, hi = np.array(limits.lower), np.array(limits.upper)
     th = lo + (hi - lo) * rng.random((n, 7))
@@ -161,7 +211,15 @@ def reach_envelope(
     samples = int(samples)
     gen = np.random.default_rng(rng)
     th = _sample(limits, torso, samples, gen)
-    pts = wrist_position(grip_linkage(linkage, grip), th)
+    chain = grip_linkage(linkage, grip)
+    pts = wrist_position(chain, th)
+    outer = ConvexHull(pts).vertices  # the farthest sample in any direction is one of these
+    directions = fibonacci_sphere(SUPPORT_DIRECTIONS)
+    lo, hi = np.array(limits.lower), np.array(limits.upper)
+    if torso == "still":
+        lo[:3] = hi[:3] = th[0, :3]
+    first = outer[np.argmax(pts[outer] @ directions.T, axis=0)]
+    pts = np.vstack([pts[outer], support_points(chain, lo, hi, th[first], directions)])
     hull = ConvexHull(pts)
     verts = pts[hull.vertices]
     remap = -np.ones(len(pts), dtype=np.int64)
