@@ -334,6 +334,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     from .validate import study_problems, table, validate
 
+    given: dict[str, str] = {}
+    for trial in args.trials:
+        same = given.setdefault(os.path.realpath(trial), trial)
+        if same != trial or args.trials.count(trial) > 1:
+            raise ErgoReachError(
+                f"{trial} is given twice{'' if same == trial else f' (also as {same})'}: give "
+                "each trial once (a held-out trial's copy would train its own prediction)"
+            )
     problems, subjects = study_problems(
         args.trials,
         trial_options(args),
@@ -514,8 +522,6 @@ def _cmd_reach(args: argparse.Namespace) -> int:
     )
     model = StrategyModel.load(args.strategy_model) if args.strategy_model else None
     choice = "MODEL" if model is not None else args.preset
-    if args.weights and model is not None:
-        raise ErgoReachError("give one of --weights and --strategy-model")
     fixed = parse_weights(args.weights) if args.weights else None
     if fixed is None and choice.upper() not in ("AUTO", "MODEL"):
         fixed = preset(choice).weights
@@ -956,24 +962,28 @@ def _design_commands(sub, tp: Parser) -> None:
     )
     re_.add_argument("--targets", help="CSV with columns name,x,y,z (metres, model frame)")
     re_.add_argument("--start", help="start posture, 7 angles in degrees (default: seated)")
-    re_.add_argument(
+    body = re_.add_mutually_exclusive_group()
+    body.add_argument(
         "--stature", type=number(1.0, 2.3, "--stature (m)"), default=1.75, help="metres"
     )
     re_.add_argument("--sex", default="male", type=str.upper, choices=["MALE", "FEMALE"])
-    re_.add_argument(
+    body.add_argument(
         "--percentile",
         type=number(1, 99, "--percentile"),
         help="stature percentile of the sex in ANSUR II (instead of --stature)",
     )
-    re_.add_argument(
+    strategy = re_.add_mutually_exclusive_group()
+    strategy.add_argument(
         "--preset",
         default="AP",
         help="strategy preset: AP, ML, UD, EQUAL, or AUTO (the type of each reach's direction)",
     )
-    re_.add_argument(
+    strategy.add_argument(
         "--strategy-model", help="a strategy model JSON (from validate --model-out): per target"
     )
-    re_.add_argument("--weights", help="4 or 7 weights, comma-separated (instead of the preset)")
+    strategy.add_argument(
+        "--weights", help="4 or 7 weights, comma-separated (instead of the preset)"
+    )
     re_.add_argument(
         "--duration",
         type=number(0.0, 3600.0, "--duration (s)", above=True),
@@ -1018,11 +1028,12 @@ def _assessment_commands(sub, tp: Parser) -> None:
     asp.add_argument("--plot", help="PNG: score over time and zone bars (needs matplotlib)")
     asp.set_defaults(func=_cmd_assess)
     ev = sub.add_parser("envelope", help="reach envelope of a body within its range of motion")
-    ev.add_argument(
+    ev_body = ev.add_mutually_exclusive_group()
+    ev_body.add_argument(
         "--stature", type=number(1.0, 2.3, "--stature (m)"), default=1.75, help="metres"
     )
     ev.add_argument("--sex", default="male", type=str.upper, choices=["MALE", "FEMALE"])
-    ev.add_argument(
+    ev_body.add_argument(
         "--percentile",
         type=number(1, 99, "--percentile"),
         help="stature percentile of the sex in ANSUR II (instead of --stature)",

@@ -350,3 +350,40 @@ def test_a_write_that_fails_leaves_no_file_written_in_part(tmp_path):
     assert run.returncode == 2, run.stderr
     assert f"cannot use {out}: File too large (removed {out}: written in part)" in run.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["reach", "--target", "0.3,0.4,0.2", "--stature", "1.8", "--percentile", "5"],
+         "argument --percentile: not allowed with argument --stature"),
+        (["reach", "--target", "0.3,0.4,0.2", "--preset", "ML", "--weights", "1,1,1,1"],
+         "argument --weights: not allowed with argument --preset"),
+        (["reach", "--target", "0.3,0.4,0.2", "--weights", "1,1,1,1", "--strategy-model", "m"],
+         "argument --strategy-model: not allowed with argument --weights"),
+        (["envelope", "--json", "e.json", "--stature", "1.6", "--percentile", "50"],
+         "argument --percentile: not allowed with argument --stature"),
+    ],
+)  # fmt: skip
+def test_contradictory_options_are_refused_not_resolved_silently(argv, words, tmp_path, monkeypatch,
+                                                                 capsys):  # fmt: skip
+    """One of two options that say the same thing was ignored (the stature under a percentile,
+    the preset under weights): now the parser refuses the pair."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--out", "r.csv"] if argv[0] == "reach" else argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and words in err, err
+    assert not list(tmp_path.iterdir())
+
+
+def test_validate_refuses_a_trial_given_twice(tmp_path, capsys):
+    """A trial given twice would be held out with its copy among the trials its prediction is
+    fitted on (its pooled and model C1 then equal its own fit's)."""
+    copy = tmp_path / "sub" / ".." / "t.csv"
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "t.csv").write_bytes(EXAMPLE_TRIAL.read_bytes())
+    for argv in ([str(EXAMPLE_TRIAL), str(EXAMPLE_TRIAL)], [str(tmp_path / "t.csv"), str(copy)]):
+        assert main(["validate", *argv, "--jobs", "1"]) == 2
+        assert "is given twice" in capsys.readouterr().err
