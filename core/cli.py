@@ -22,7 +22,7 @@ from .errors import ErgoReachError
 from .kinematics import ANGLE_NAMES
 from .paths import rate_from_times
 from .predict import expand_weights, predict
-from .trials import TrialOptions, prepare_trial
+from .trials import TrialOptions, implausible_angles, prepare_trial
 
 EXAMPLE_TRIAL = Path(__file__).resolve().parent.parent / "assets" / "example_reach.csv"
 
@@ -637,15 +637,19 @@ def read_angles_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise ErgoReachError(f"{path.name}: not an angles CSV (missing columns {missing})")
     rows = []
     for i, row in enumerate(table):
-        try:
-            rows.append([float(row[c]) for c in need])
-        except (TypeError, ValueError):
-            raise ErgoReachError(
-                f"{path.name}: row {i + 2} has a value that is not a number"
-            ) from None
+        for c in need:
+            try:
+                ok = math.isfinite(float(row[c]))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ErgoReachError(
+                    f"{path.name}: line {i + 2}, column {c}: {row[c]!r} is not a finite number"
+                )
+        rows.append([float(row[c]) for c in need])
+    if not rows:
+        raise ErgoReachError(f"{path.name}: needs at least one row of numbers")
     data = np.array(rows, dtype=float)
-    if len(data) < 1 or not np.all(np.isfinite(data)):
-        raise ErgoReachError(f"{path.name}: needs at least one row of finite numbers")
     return data[:, 0], np.radians(data[:, 1:])
 
 
@@ -656,9 +660,16 @@ def _assessment_input(args: argparse.Namespace, name: str):
     p = Path(name)
     if p.suffix.lower() == ".csv" and p.is_file():
         with p.open(encoding="utf-8", errors="replace") as fh:
-            head = fh.readline().lstrip("\ufeff")
-        if head.startswith("frame,time,theta1"):
+            head = [f.strip() for f in fh.readline().lstrip("\ufeff").split(",")]
+        if "theta1" in head:  # marker CSVs name their columns NAME_x, NAME_y, NAME_z
             times, theta = read_angles_csv(p)
+            odd = implausible_angles(theta)
+            if odd:
+                print(
+                    f"warning: {p.name}: these are not angles a person can take: {odd}; the "
+                    "file's angles must be in degrees, in the model's signs",
+                    file=sys.stderr,
+                )
             return Linkage.from_stature(args.stature, args.sex), theta, rate_from_times(times)
     prepared = _prepare(p, args)
     return prepared.reach.linkage, prepared.reach.theta, rate_from_times(prepared.times)

@@ -29,28 +29,34 @@ from .segments import Segment, find_reaches
 IMPLAUSIBLE_BEYOND_DEG = 45.0
 
 
-def _implausible(theta: NDArray[np.float64], vertical: NDArray[np.float64]) -> str | None:
-    """A warning when measured angles (T, 7) rad go more than :data:`IMPLAUSIBLE_BEYOND_DEG`
-    beyond the human range of motion, or None."""
+def implausible_angles(theta: NDArray[np.float64]) -> str | None:
+    """Which of the angles (T, 7) rad go more than :data:`IMPLAUSIBLE_BEYOND_DEG` beyond the
+    human range of motion, how far and where (e.g. "θ1 reaches -186 deg, 106 beyond -80..25
+    (...)"), or None."""
     rom = default_rom().with_backrest(None)
     deg = np.degrees(theta)
     lo, hi = np.degrees(rom.lower), np.degrees(rom.upper)
-    beyond = np.maximum(lo - deg.min(axis=0), deg.max(axis=0) - hi)
-    bad = np.flatnonzero(beyond > IMPLAUSIBLE_BEYOND_DEG)
-    if not len(bad):
-        return None
+    low, high = lo - deg.min(axis=0), deg.max(axis=0) - hi
     parts = [
-        f"θ{i + 1} reaches {deg[:, i].min() if lo[i] - deg[:, i].min() > 0 else deg[:, i].max():.0f}"
-        f" deg, {beyond[i]:.0f} beyond {lo[i]:.0f}..{hi[i]:.0f} ({rom.names[i][0]} .. "
+        f"θ{i + 1} reaches {deg[:, i].min() if low[i] > high[i] else deg[:, i].max():.0f} deg, "
+        f"{max(low[i], high[i]):.0f} beyond {lo[i]:.0f}..{hi[i]:.0f} ({rom.names[i][0]} .. "
         f"{rom.names[i][1]})"
-        for i in bad
+        for i in np.flatnonzero(np.maximum(low, high) > IMPLAUSIBLE_BEYOND_DEG)
     ]
+    return "; ".join(parts) or None
+
+
+def _implausible(theta: NDArray[np.float64], vertical: NDArray[np.float64]) -> str | None:
+    """The trial's warning when its measured angles are :func:`implausible_angles`."""
+    what = implausible_angles(theta)
+    if what is None:
+        return None
     k = int(np.argmax(np.abs(vertical)))
     up = f"{'-' if vertical[k] < 0 else '+'}{'xyz'[k]}"
     return (
-        "the measured angles are not a posture a person can take: " + "; ".join(parts) + ". The "
-        f"landmarks are probably misread: check the lab's vertical axis (here {up}; --vertical) "
-        "and which markers are which (--map, --side)"
+        f"the measured angles are not a posture a person can take: {what}. The landmarks are "
+        f"probably misread: check the lab's vertical axis (here {up}; --vertical) and which "
+        "markers are which (--map, --side)"
     )
 
 

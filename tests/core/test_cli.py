@@ -387,3 +387,33 @@ def test_validate_refuses_a_trial_given_twice(tmp_path, capsys):
     for argv in ([str(EXAMPLE_TRIAL), str(EXAMPLE_TRIAL)], [str(tmp_path / "t.csv"), str(copy)]):
         assert main(["validate", *argv, "--jobs", "1"]) == 2
         assert "is given twice" in capsys.readouterr().err
+
+
+def test_assess_reads_any_angles_csv_and_names_what_is_wrong_in_it(tmp_path, capsys):
+    """An angles CSV is known by its theta1..theta7 columns, not by a header that starts with
+    frame (a time,theta1..theta7 file was read as a marker trial and refused for 'theta1');
+    a cell that is not a finite number is named by line and column; angles no person can take
+    (θ3 of 9999 deg) warn."""
+    full = tmp_path / "a.csv"
+    assert main(["angles", str(EXAMPLE_TRIAL), "--out", str(full)]) == 0
+    lines = full.read_text().splitlines()
+    no_frame = tmp_path / "no_frame.csv"
+    no_frame.write_text("\n".join(line.split(",", 1)[1] for line in lines) + "\n")
+    capsys.readouterr()
+    assert main(["assess", str(no_frame)]) == 0
+    assert "no_frame.csv      31" in capsys.readouterr().out
+
+    def edited(name, column, value):
+        rows = [line.split(",") for line in lines]
+        rows[4][column] = value
+        path = tmp_path / name
+        path.write_text("\n".join(",".join(r) for r in rows) + "\n")
+        return str(path)
+
+    assert main(["assess", edited("nan.csv", 2, "nan")]) == 2
+    assert "nan.csv: line 5, column theta1: 'nan' is not a finite number" in capsys.readouterr().err
+    assert main(["assess", edited("big.csv", 4, "9999")]) == 0
+    err = capsys.readouterr().err
+    assert "not angles a person can take: θ3 reaches 9999 deg, 9954 beyond -45..45" in err, err
+    assert main(["assess", str(full)]) == 0
+    assert "warning" not in capsys.readouterr().err
