@@ -19,10 +19,17 @@ def max_frames() -> int:
     ``ERGOREACH_MAX_FRAMES`` environment variable. Checked before any work is done."""
     import os
 
+    text = os.environ.get("ERGOREACH_MAX_FRAMES", "1000000")
     try:
-        return max(2, int(os.environ.get("ERGOREACH_MAX_FRAMES", "1000000")))
+        limit = int(text)
     except ValueError:
-        return 1_000_000
+        limit = 0
+    if limit < 2:
+        raise ErgoReachError(
+            f"ERGOREACH_MAX_FRAMES={text!r}: give a whole number of frames, at least 2 (or unset "
+            "it for the default 1000000)"
+        )
+    return limit
 
 
 def check_frames(frames: float, what: str) -> None:

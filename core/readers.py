@@ -15,6 +15,7 @@ import math
 import struct
 import warnings as _warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -279,7 +280,16 @@ def _sniff_rows(p: Path, head: bool = False) -> list[list[str]]:
         raise _fail(p, f"not a readable CSV/TRC text file ({exc})") from None
 
 
-def _floats(p: Path, rows: list[list[str]], start: int, ncols: int, first_col: int) -> NDArray:
+def _floats(
+    p: Path,
+    rows: list[list[str]],
+    start: int,
+    ncols: int,
+    first_col: int,
+    lines: Sequence[int] | None = None,
+) -> NDArray:
+    """The numbers of ``rows`` (empty cells and NaN missing); an error names the file's line:
+    ``lines[i]`` for row i, or ``start + i + 1``."""
     out = np.full((len(rows), ncols), np.nan)
     for i, row in enumerate(rows):
         for j in range(ncols):
@@ -289,7 +299,8 @@ def _floats(p: Path, rows: list[list[str]], start: int, ncols: int, first_col: i
                 try:
                     out[i, j] = float(cell)
                 except ValueError:
-                    raise _fail(p, f"line {start + i + 1}: {cell!r} is not a number") from None
+                    line = lines[i] if lines is not None else start + i + 1
+                    raise _fail(p, f"line {line}: {cell!r} is not a number") from None
     return out
 
 
@@ -299,7 +310,8 @@ def read_trc(path: str | Path) -> Trial:
     p = Path(path)
     # No line of a TRC header is blank: lines that look blank (white space, separators) go,
     # wherever they are.
-    rows = [r for r in _sniff_rows(p) if any(r)]
+    numbered = [(n, r) for n, r in enumerate(_sniff_rows(p), start=1) if any(r)]
+    rows = [r for _, r in numbered]
     if len(rows) < 5 or not rows[0][0].startswith("PathFileType"):
         raise _fail(p, "not a TRC file (the first line must start with PathFileType)")
     keys, vals = rows[1], rows[2]
@@ -318,7 +330,7 @@ def read_trc(path: str | Path) -> Trial:
     body = rows[5:]  # after the X1/Y1/Z1 line
     if not body:
         raise _fail(p, "the file has a header but no frames")
-    data = _floats(p, body, 5, 3 * len(labels), 2)
+    data = _floats(p, body, 5, 3 * len(labels), 2, [n for n, _ in numbered[5:]])
     pos = data.reshape(len(body), len(labels), 3) * _unit_scale(p, units)
     warns = []
     if n_frames and n_frames != len(body):

@@ -208,10 +208,16 @@ class StrategyModel:
     def from_dict(cls, d: dict, where: str = "the strategy model") -> StrategyModel:
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ErgoReachError(f"{where} is not an ErgoReach strategy model (format {FORMAT!r})")
-        if d.get("version") != VERSION or list(d.get("features", [])) != list(FEATURES):
+        if d.get("version") != VERSION:
             raise ErgoReachError(
-                f"{where}: version {d.get('version')} with features {d.get('features')} is not "
-                f"the version {VERSION} this ErgoReach reads; fit the model again"
+                f"{where}: version {d.get('version')!r}, but this ErgoReach reads version "
+                f"{VERSION}; fit the model again (validate --model-out)"
+            )
+        if list(d.get("features", [])) != list(FEATURES):
+            raise ErgoReachError(
+                f"{where}: its features {d.get('features')} are not the {len(FEATURES)} this "
+                f"ErgoReach computes ({', '.join(FEATURES)}); fit the model again (validate "
+                "--model-out)"
             )
         try:
             arrays = {

@@ -452,3 +452,17 @@ def test_angles_no_person_can_take_warn_of_misread_landmarks(shared_data):
     ]:
         assert not warned(path, **opts), (path, opts)
     assert IMPLAUSIBLE_BEYOND_DEG > 34
+
+
+def test_a_trc_error_names_the_files_own_line(shared_data, tmp_path):
+    """The TRC's blank separator line (line 6 of the shared file) is skipped when reading but
+    still counted: a bad cell on file line 16 is reported there, not at line 15."""
+    lines = (shared_data / "pyomeca-irsst-boxlift" / "markers.trc").read_text().splitlines()
+    assert not lines[5].strip(",")  # the blank separator
+    cells = lines[15].split(",")
+    cells[3] = "abc"
+    lines[15] = ",".join(cells)
+    bad = tmp_path / "bad.trc"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(TrialFormatError, match="line 16: 'abc' is not a number"):
+        read_trial(bad)

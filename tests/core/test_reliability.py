@@ -52,10 +52,15 @@ def test_a_huge_value_in_a_file_is_a_gap_not_a_crash(tmp_path):
     assert code == 0 and "read as missing" in err
 
 
-def test_frames_are_bounded_before_any_work(monkeypatch):
+def test_frames_are_bounded_before_any_work(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("ERGOREACH_MAX_FRAMES", "1000")
     code, err = run_cli(["reach", "--target", "0.3,0.4,0.2", "--out", "x.csv", "--duration", "100"])
     assert code == 2 and "limit is 1000" in err and "ERGOREACH_MAX_FRAMES" in err
+    for bad in ("abc", "-5", "1"):  # were the default 1,000,000, and 2, without a word
+        monkeypatch.setenv("ERGOREACH_MAX_FRAMES", bad)
+        code, err = run_cli(["reach", "--target", "0.3,0.4,0.2", "--out", "x.csv"])
+        assert code == 2 and f"ERGOREACH_MAX_FRAMES='{bad}': give a whole number" in err, err
 
 
 def test_strategy_files_that_cannot_be_strategies(tmp_path):

@@ -155,6 +155,12 @@ def test_strategy_model_json_round_trip_and_refusals(tmp_path, study):
         StrategyModel.load(path)
     with pytest.raises(ErgoReachError, match="no such"):
         StrategyModel.load(tmp_path / "none.json")
+    # another version, or other features: each says which (it said "version 1 ... is not the
+    # version 1 this ErgoReach reads" of a model whose features were wrong)
+    with pytest.raises(ErgoReachError, match="version 99, but this ErgoReach reads version"):
+        StrategyModel.from_dict(dict(res["model"], version=99))
+    with pytest.raises(ErgoReachError, match=r"its features \['x'\] are not the"):
+        StrategyModel.from_dict(dict(res["model"], features=["x"]))
 
 
 def test_reach_command_with_auto_and_a_strategy_model(tmp_path, study, capsys):
