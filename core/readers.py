@@ -472,7 +472,8 @@ def read_mvnx(path: str | Path) -> Trial:
         raise _fail(p, "the file holds no frames of type 'normal'")
     P = np.stack(pos_list)  # (T, S, 3)
     Q = np.stack(ori_list)  # (T, S, 4)
-    Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero quaternion: missing (NaN)
+        Q = Q / np.linalg.norm(Q, axis=-1, keepdims=True)
     idx = np.array(seg_index)
     pts = P[:, idx] + _quat_rotate(Q[:, idx], np.array(offsets)[None])
     return _finish(

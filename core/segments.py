@@ -45,8 +45,11 @@ class Segment:
 def hand_speed(
     hand: NDArray[np.float64], rate: float, smooth_hz: float | None = 6.0
 ) -> NDArray[np.float64]:
-    """Hand speed (T,) m/s from positions (T, 3), low-passed first (zero lag) if ``smooth_hz``."""
+    """Hand speed (T,) m/s from positions (T, 3), low-passed first (zero lag) if ``smooth_hz``;
+    zero for a single frame (no movement to measure)."""
     x = hand
+    if len(x) < 2:
+        return np.zeros(len(x))
     if smooth_hz and len(x) > 6 and rate > 2.6 * smooth_hz:
         x = lowpass(x, rate, smooth_hz)
     return np.linalg.norm(np.gradient(x, 1.0 / rate, axis=0), axis=1)

@@ -186,3 +186,22 @@ def test_messages_write_numpy_numbers_as_numbers():
     assert type(RulaDefaults(wrist=np.int64(2)).wrist) is int
     with pytest.raises(ErgoReachError, match="wrist=True must be a whole score"):
         RulaDefaults(wrist=True)
+
+
+@pytest.mark.parametrize("command", ["info", "angles"])
+def test_a_trial_of_one_frame_is_a_clear_error_not_a_crash(
+    command, shared_data, tmp_path, monkeypatch, capsys
+):
+    """A TRC cut after its first frame (np.gradient needs two: a traceback from the reach
+    finder before): info says the trial cannot be used yet, angles says why, status 2."""
+    monkeypatch.chdir(tmp_path)
+    one = tmp_path / "one.trc"
+    trc = (shared_data / "pyomeca-irsst-boxlift" / "markers.trc").read_text().splitlines()
+    one.write_text("\n".join(trc[:7]) + "\n")  # the header, the blank line, frame 1
+    argv = [command, str(one)] + (["--out", "o.csv"] if command == "angles" else [])
+    from core.cli import main
+
+    code = main(argv)
+    said = capsys.readouterr()
+    assert "fewer than 2 frames remain" in said.out + said.err, said
+    assert code == (0 if command == "info" else 2)
