@@ -235,9 +235,9 @@ def _bake(args) -> int:
 
 def _fit(args) -> int:
     from ..core.batch import print_batch, run_batch
-    from ..core.cli import trial_options
+    from ..core.cli import batch_status, trial_options
 
-    _, summary, warnings = run_batch(
+    items, summary, warnings = run_batch(
         args.trials,
         out=args.out,
         criterion=args.criterion,
@@ -247,7 +247,7 @@ def _fit(args) -> int:
         trial_options=trial_options(args),
     )
     print_batch(summary, warnings, args.out)
-    return 0
+    return batch_status(items)
 
 
 def _assess(args) -> int:

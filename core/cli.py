@@ -326,7 +326,17 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         from .plots import plot_shares
 
         print(f"wrote {plot_shares(items, args.plot)}")
-    return 0
+    return batch_status(items)
+
+
+def batch_status(items) -> int:
+    """A batch's exit status: 0 when every trial was fitted, 1 when some could not be (their
+    warnings say why; they are in the summary CSV with their error), as scripts expect."""
+    failed = sum(1 for it in items if it.error)
+    if failed:
+        print(f"error: {failed} of {len(items)} trials could not be fitted (see the warnings)",
+              file=sys.stderr)  # fmt: skip
+    return 1 if failed else 0
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

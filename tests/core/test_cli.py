@@ -417,3 +417,16 @@ def test_assess_reads_any_angles_csv_and_names_what_is_wrong_in_it(tmp_path, cap
     assert "not angles a person can take: θ3 reaches 9999 deg, 9954 beyond -45..45" in err, err
     assert main(["assess", str(full)]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_a_batch_with_a_trial_that_failed_exits_1(tmp_path, capsys):
+    """The good trial is fitted and summarised, the bad one warned about and listed in the CSV,
+    and the status says not all went well (it was 0, so a script could not tell)."""
+    bad = tmp_path / "bad.c3d"
+    bad.write_text("not a c3d\n")
+    out = tmp_path / "s.csv"
+    argv = ["batch", str(EXAMPLE_TRIAL), str(bad), "--criterion", "C3", "--jobs", "1"]
+    assert main([*argv, "--out", str(out)]) == 1
+    said = capsys.readouterr()
+    assert "median" in said.out and "bad" in out.read_text()
+    assert "error: 1 of 2 trials could not be fitted" in said.err, said.err
