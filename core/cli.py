@@ -61,8 +61,8 @@ def number(lo: float, hi: float, what: str, integer: bool = False, above: bool =
         ok = math.isfinite(v) and (v > lo if above else v >= lo) and v <= hi
         if not ok:
             show = (lambda x: str(int(x))) if integer else (lambda x: f"{x:g}")
-            side = f"above {show(lo)}" if above else f"from {show(lo)}"
-            raise argparse.ArgumentTypeError(f"{what} {text!r} must be {side} to {show(hi)}")
+            side = f"above {show(lo)} and at most" if above else f"from {show(lo)} to"
+            raise argparse.ArgumentTypeError(f"{what} {text!r} must be {side} {show(hi)}")
         return v
 
     return parse

@@ -109,6 +109,13 @@ class Scenario:
                 f"scenario {spec!r}: use 4, 7 or seven comma-separated group numbers"
             ) from None
         n = max(groups) + 1 if groups else 0
+        missing = sorted(set(range(n)) - set(groups))
+        if len(groups) == 7 and missing and min(groups) >= -1:
+            raise FitError(
+                f"scenario {spec!r}: the groups are numbered from 0 with none left out (group "
+                f"{', '.join(map(str, missing))} has no angle), e.g. 0,0,1,2,2,3,3; -1 holds an "
+                "angle still"
+            )
         return cls(groups, tuple(f"group{g}" for g in range(n)))
 
     @property

@@ -60,6 +60,8 @@ def test_angles_and_predict_write_degrees(tmp_path, capsys):
             ["predict", str(EXAMPLE_TRIAL), "--weights", "a,b,c,d", "--out", "x.csv"],
             "comma-separated",
         ),
+        # it named the internal groups ('group0', 'group1')
+        (["fit", str(EXAMPLE_TRIAL), "--scenario", "1,1,1,1,1,1,1"], "group 0 has no angle"),
     ],
 )
 def test_errors_are_one_line_with_status_2(argv, words, capsys, tmp_path, monkeypatch):
