@@ -11,6 +11,7 @@ import io
 import math
 import re
 import warnings
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,9 @@ def _header(p: Path, line: str) -> list[str]:
             raise TrialFormatError(f"{p}: column {h!r} is not NAME_x, NAME_y or NAME_z")
         names.setdefault(h[:-2], None)
     columns = set(header)
+    if len(columns) < len(header):  # the last of two columns would win, silently
+        twice = sorted(h for h, n in Counter(header).items() if n > 1)
+        raise TrialFormatError(f"{p}: column(s) {', '.join(twice)} appear more than once")
     for name in names:
         for ax in "xyz":
             if f"{name}_{ax}" not in columns:

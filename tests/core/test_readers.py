@@ -466,3 +466,15 @@ def test_a_trc_error_names_the_files_own_line(shared_data, tmp_path):
     bad.write_text("\n".join(lines) + "\n")
     with pytest.raises(TrialFormatError, match="line 16: 'abc' is not a number"):
         read_trial(bad)
+
+
+def test_a_landmark_csv_with_a_column_twice_is_refused(tmp_path):
+    """Two R_ASIS_x columns: the last one was read, silently (here the left ASIS's)."""
+    lines = (ROOT / "assets" / "example_reach.csv").read_text().splitlines()
+    lines[0] = lines[0].replace("L_ASIS", "R_ASIS")
+    bad = tmp_path / "twice.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(
+        TrialFormatError, match="R_ASIS_x, R_ASIS_y, R_ASIS_z appear more than once"
+    ):
+        read_trial(bad)
