@@ -1,5 +1,6 @@
 """Assessment speed, side by side in one run: RULA and zones for 25 and 250 frames, and reach
-envelopes (20,000 sampled postures, convex hull and forward reach), torso still and free.
+envelopes (20,000 sampled postures, the farthest grip point solved in 1000 directions, convex
+hull and forward reach), torso still and free.
 Medians of repeated runs (target: an envelope under 2 s)."""
 
 from __future__ import annotations
