@@ -318,7 +318,17 @@ def main(argv: list[str]) -> int:
         args = _parser().parse_args(words)
     except SystemExit as exc:
         return int(exc.code or 0)
+    # The files and folders each command writes, checked before any work (core.cli)
+    files, folders = {
+        "bake": (["out"], ["render_dir"] if args.sub == "bake" and args.render else []),
+        "fit": (["out"], []),
+        "assess": ([], ["out"]),
+        "demo": ([], ["out"]),
+    }[args.sub]
     try:
+        from ..core.cli import check_outputs
+
+        check_outputs(args, files, folders)
         return {"bake": _bake, "fit": _fit, "assess": _assess, "demo": _demo}[args.sub](args)
     except ErgoReachError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -1107,13 +1107,18 @@ def _plot_types() -> dict[str, str]:
     return FigureCanvasAgg.get_supported_filetypes()
 
 
-def check_outputs(args: argparse.Namespace) -> list[Path]:
-    """Before any work, the files the command is to write (returned): none of them one of its
-    input files or another of them, each in a folder that exists and not itself a folder, a
-    ``--plot`` of a picture type matplotlib writes, an ``--out-dir`` a folder. So a long fit or
-    study is not lost at the end to a mistyped path, and no input is overwritten."""
-    named = {key: str(v) for key in OUTPUT_OPTIONS if (v := getattr(args, key, None))}
-    values = [v for key, v in vars(args).items() if key not in OUTPUT_OPTIONS]
+def check_outputs(
+    args: argparse.Namespace,
+    files: Sequence[str] = OUTPUT_OPTIONS,
+    folders: Sequence[str] = ("out_dir",),
+) -> list[Path]:
+    """Before any work, the files the command is to write (the options ``files``, returned):
+    none of them one of its input files or another of them, each in a folder that exists and
+    not itself a folder, a ``--plot`` of a picture type matplotlib writes; the options
+    ``folders`` name folders where they exist. So a long fit or study is not lost at the end
+    to a mistyped path, and no input is overwritten."""
+    named = {key: str(v) for key in files if (v := getattr(args, key, None))}
+    values = [v for key, v in vars(args).items() if key not in files and key not in folders]
     flat = [x for v in values for x in (v if isinstance(v, list) else [v])]
     inputs = [Path(v) for v in flat if isinstance(v, str) and v and Path(v).is_file()]
     taken: dict[str, str] = {}
@@ -1147,9 +1152,11 @@ def check_outputs(args: argparse.Namespace) -> list[Path]:
                 f"--plot {named['plot']}: {what} matplotlib writes; end the name with one of "
                 f"{known} (e.g. .png)"
             )
-    out_dir = getattr(args, "out_dir", None)
-    if out_dir and Path(out_dir).exists() and not Path(out_dir).is_dir():
-        raise ErgoReachError(f"--out-dir {out_dir} is a file, not a folder: name a folder")
+    for key in folders:
+        folder = getattr(args, key, None)
+        if folder and Path(folder).exists() and not Path(folder).is_dir():
+            opt = "--" + key.replace("_", "-")
+            raise ErgoReachError(f"{opt} {folder} is a file, not a folder: name a folder")
     return [Path(v) for v in named.values()]
 
 

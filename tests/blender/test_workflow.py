@@ -776,8 +776,24 @@ def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
         assert words in capsys.readouterr().err
     for argv, words in [(["bake", "--target", "-0.3,-0.4,0.9", "--weights", "a,b,c,d"], "comma-separated"),
                         (["bake", "--targets", str(tmp_path / "none.csv")], "no such file"),
-                        (["fit", str(trial_file), "--out", str(tmp_path / "no" / "s.csv")], "No such file")]:  # fmt: skip
+                        (["fit", str(trial_file), "--out", str(tmp_path / "no" / "s.csv")], "there is no folder"),
+                        # outputs checked before any work: not an input, in a folder, a folder
+                        (["fit", str(trial_file), "--out", str(trial_file)], "one of this command's input files"),
+                        (["bake", "--targets", str(bad_targets), "--out", str(bad_targets)], "input files"),
+                        (["bake", "--target", "0.3,-0.4,1.0", "--out", str(tmp_path / "no" / "x.blend")], "no folder"),
+                        (["bake", "--target", "0.3,-0.4,1.0", "--out", str(tmp_path)], "is a folder"),
+                        (["bake", "--target", "0.3,-0.4,1.0", "--render", "last", "--render-dir", str(bad_targets)],
+                         "is a file, not a folder"),
+                        (["assess", "--out", str(bad_targets)], "is a file, not a folder")]:  # fmt: skip
+        before = (trial_file.read_bytes(), bad_targets.read_bytes(), sorted(tmp_path.iterdir()))
+        actions = len(bpy.data.actions)
         assert command.main(argv) == 2, argv
+        assert (
+            trial_file.read_bytes(),
+            bad_targets.read_bytes(),
+            sorted(tmp_path.iterdir()),
+        ) == before
+        assert len(bpy.data.actions) == actions, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert err[-1].startswith("error: ") and words in err[-1], err
     with pytest.raises(api.ErgoReachError, match="custom weights"):
