@@ -37,6 +37,24 @@ class ERGOREACH_OT_assess_action(NeedsMannequin, bpy.types.Operator):
         return {"FINISHED"}
 
 
+#: The custom property that marks the envelopes' objects ("still RIGHT", ...), materials and
+#: collection as ours.
+ENVELOPE_MARK = "ergoreach_envelope_of"
+
+
+def _envelope_kind(o) -> str | None:
+    """Which envelope of its parent ``o`` is ("still RIGHT", ...), or None if not one of ours
+    (envelopes made before the mark: by their name and their envelope data)."""
+    if o.get(ENVELOPE_MARK):
+        return str(o[ENVELOPE_MARK])
+    if "ergoreach_envelope" in o and o.parent is not None:
+        for torso in ("still", "free"):
+            for hand, tail in (("RIGHT", ""), ("LEFT", ", left hand")):
+                if o.name == f"{o.parent.name} reach, torso {torso}{tail}":
+                    return f"{torso} {hand}"
+    return None
+
+
 def add_reach_envelopes(
     context, obj, samples: int = 20000, seed: int = 0, grip: str = "palm", hand: str = "RIGHT"
 ):
@@ -53,16 +71,20 @@ def add_reach_envelopes(
         raise ErgoReachError(f"{obj.name}'s range of motion is off: an envelope needs it on")
     L = workflow.mannequin_linkage(obj)
     envs = {t: reach_envelope(L, rom, t, grip, samples, seed) for t in ("still", "free")}
+    # Ours are marked (a user's object, material or collection of the same name is left
+    # alone: ours then gets Blender's ".001"), and only ours are made again.
     name = f"{obj.name} reach envelopes"
     coll = bpy.data.collections.get(name)
-    if coll is None:
+    if coll is None or not coll.get(ENVELOPE_MARK):
         coll = bpy.data.collections.new(name)
+        coll[ENVELOPE_MARK] = True
+    if coll not in context.scene.collection.children_recursive:  # unlinked: shown again
         context.scene.collection.children.link(coll)
     made = []
     for torso, env in envs.items():
         label = f"{obj.name} reach, torso {torso}" + (", left hand" if hand == "LEFT" else "")
-        old = bpy.data.objects.get(label)
-        if old is not None:
+        kind = f"{torso} {hand}"
+        for old in [o for o in bpy.data.objects if o.parent == obj and _envelope_kind(o) == kind]:
             rig.remove_blocks([old, old.data])
         mesh = bpy.data.meshes.new(label)
         # armature space is the rig's own metres: undo the body scale (the parent applies it)
@@ -73,7 +95,10 @@ def add_reach_envelopes(
         )
         mesh.from_pydata(local.tolist(), [], faces.tolist())
         mesh.update()
-        mat = bpy.data.materials.get(label) or bpy.data.materials.new(label)
+        mat = bpy.data.materials.get(label)
+        if mat is None or mat.get(ENVELOPE_MARK) != kind:
+            mat = bpy.data.materials.new(label)
+            mat[ENVELOPE_MARK] = kind
         mat.diffuse_color = ENVELOPE_COLOURS[torso]
         if hasattr(mat, "blend_method"):
             mat.blend_method = "BLEND"
@@ -89,6 +114,7 @@ def add_reach_envelopes(
         env_obj.show_transparent = True
         env_obj.hide_select = True
         env_obj["ergoreach_envelope"] = env.as_dict()
+        env_obj[ENVELOPE_MARK] = kind
         made.append((env_obj, env))
     return made
 

@@ -652,6 +652,34 @@ def test_reach_envelopes_follow_the_mannequin(scene):
     assert len([o for o in bpy.data.objects if "reach, torso" in o.name]) == 4
 
 
+def test_reach_envelopes_leave_the_users_namesakes_alone(scene):
+    """A user's mesh and material named like an envelope: the envelope was made again by name,
+    so the user's object was deleted and the material recoloured. Now ours get '.001', the
+    user's stay as they were, a second run replaces ours only, and a collection of envelopes
+    unlinked from the scene is linked again (they were made into it unseen)."""
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    mine = bpy.data.objects.new("Mannequin reach, torso still", bpy.data.meshes.new("mine"))
+    scene.collection.objects.link(mine)
+    paint = bpy.data.materials.new("Mannequin reach, torso free")
+    paint.diffuse_color = (0.1, 0.2, 0.3, 1.0)
+    for _ in range(2):
+        assert bpy.ops.ergoreach.add_reach_envelope(samples=3000) == {"FINISHED"}
+        ours = sorted(
+            o.name for o in bpy.data.objects if o.parent == obj and "ergoreach_envelope" in o
+        )
+        assert ours == ["Mannequin reach, torso free", "Mannequin reach, torso still.001"]
+    assert bpy.data.objects["Mannequin reach, torso still"] == mine and mine.data.name == "mine"
+    assert tuple(paint.diffuse_color) == pytest.approx((0.1, 0.2, 0.3, 1.0))
+    assert bpy.data.objects["Mannequin reach, torso free"].data.materials[0] != paint
+    coll = bpy.data.collections["Mannequin reach envelopes"]
+    scene.collection.children.unlink(coll)
+    assert bpy.ops.ergoreach.add_reach_envelope(samples=3000) == {"FINISHED"}
+    assert coll in scene.collection.children_recursive
+    assert all(o.users_collection[0] == coll for o in bpy.data.objects if o.parent == obj
+               and "ergoreach_envelope" in o)  # fmt: skip
+
+
 def test_segments_show_their_posture_zone(scene):
     from ergoreach.addon import convert
 
