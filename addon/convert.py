@@ -161,6 +161,26 @@ def angle_table(hand: str = "RIGHT"):
 MIRRORED_LEFT_RIG = 2
 
 
+def missing_bones(obj) -> list[str]:
+    """The bones the add-on poses, reads or follows that mannequin ``obj``'s rig lacks (both
+    arms' where the left is the mirrored chain), e.g. one deleted in Edit Mode."""
+    tables = ANGLE_CHANNELS + (ANGLE_CHANNELS_LEFT if has_mirrored_left(obj) else ())
+    need = dict.fromkeys([b for b, *_ in tables] + [ids.HAND])
+    bones = obj.data.bones if obj.type == "ARMATURE" else {}
+    return [b for b in need if b not in bones]
+
+
+def require_bones(obj) -> None:
+    """An error naming the bones mannequin ``obj``'s rig lacks, if any."""
+    gone = missing_bones(obj)
+    if gone:
+        raise ErgoReachError(
+            f"{obj.name}'s rig lacks the bone(s) {', '.join(gone)} (deleted or renamed?): its "
+            "pose cannot be read, baked or assessed; undo that, or add a new mannequin (Add > "
+            "Armature > Seated Mannequin)"
+        )
+
+
 def has_mirrored_left(obj) -> bool:
     """Whether mannequin ``obj``'s left arm is the right one mirrored (rigs built before it
     had a left arm resting on the thigh, with other bone frames)."""

@@ -45,8 +45,8 @@ def _field_hand(props) -> str:
 def _angle_getter(i: int):
     def get(self) -> float:
         obj = self.id_data
-        if not self.is_mannequin or obj.pose is None:
-            return 0.0
+        if not self.is_mannequin or obj.pose is None or convert.missing_bones(obj):
+            return 0.0  # drawn on every redraw: the operators say what is missing
         return float(convert.get_angles(obj, _field_hand(self))[i])
 
     return get
@@ -55,7 +55,7 @@ def _angle_getter(i: int):
 def _angle_setter(i: int):
     def set_(self, value: float) -> None:
         obj = self.id_data
-        if not self.is_mannequin or obj.pose is None:
+        if not self.is_mannequin or obj.pose is None or convert.missing_bones(obj):
             return
         hand = _field_hand(self)
         theta = convert.get_angles(obj, hand)

@@ -231,6 +231,7 @@ class ERGOREACH_OT_fit_weights(bpy.types.Operator):
             return self.execute(context)
         try:
             item = workflow.find_trial(context.scene, self.trial or None)
+            workflow.require_trial_rig(item)
             problem = workflow.trial_problem(item)
             self._trial_name = item.name
         except ErgoReachError as exc:

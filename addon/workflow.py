@@ -38,9 +38,13 @@ def active_mannequin(context, name: str | None = None):
             raise ErgoReachError(
                 f"no mannequin named {name!r}; mannequins: {', '.join(names) or 'none'}"
             )
+        convert.require_bones(obj)
         return obj
     obj = context.view_layer.objects.active if context.view_layer else None
-    return obj if obj is not None and obj.ergoreach.is_mannequin else None
+    if obj is None or not obj.ergoreach.is_mannequin:
+        return None
+    convert.require_bones(obj)
+    return obj
 
 
 def require_mannequin(context, name: str | None = None):
@@ -319,6 +323,7 @@ def store_fit(context, item, result, table, *, write_prediction: bool = True):
     obj = item.mannequin
     if write_prediction and (obj is None or not obj.ergoreach.is_mannequin):
         raise ErgoReachError(f"trial {item.name}: its mannequin is gone; import the trial again")
+    require_trial_rig(item)
     item.fitted = True
     item.fit_method, item.fit_criterion = result.method, result.criterion
     item.fit_seed = int(result.seed or 0)
@@ -368,9 +373,17 @@ def store_fit(context, item, result, table, *, write_prediction: bool = True):
     return action
 
 
+def require_trial_rig(item) -> None:
+    """The trial's mannequin, if it has one, has every bone a fit's prediction is keyed on."""
+    obj = item.mannequin
+    if obj is not None and obj.ergoreach.is_mannequin:
+        convert.require_bones(obj)
+
+
 def fit_trial(context, trial: str | None = None, **options):
     """Fit a stored trial (default: the most recent) synchronously and store the result."""
     item = find_trial(context.scene, trial)
+    require_trial_rig(item)  # before the fit, not after it
     result, table = run_fit(trial_problem(item), **options)
     store_fit(context, item, result, table)
     return item, result

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -925,3 +926,30 @@ def test_design_check_bakes_each_body_and_reports_reach_and_score(scene):
         bpy.ops.ergoreach.design_check(target="Nope")
     assert len(bpy.data.objects) == n  # a refused check leaves nothing behind
     assert len(bpy.data.objects) > before
+
+
+def test_a_rig_with_a_bone_deleted_is_named_not_a_traceback(scene, trial_file):
+    """forearm.R deleted in Edit Mode: the bake raised KeyError from the pose reader, the fit
+    keyed a prediction for the missing bone, and the sidebar's angle fields raised on every
+    redraw. Now each operation names the bone and what to do, before any work, and the fields
+    read 0."""
+    from ergoreach.addon import api
+
+    name = api.import_trial(str(trial_file))
+    obj = scene.ergoreach.trials[name].mannequin
+    add_target(scene, "T", (0.3, -0.4, 1.0))
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    obj.data.edit_bones.remove(obj.data.edit_bones["forearm.R"])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    actions = len(bpy.data.actions)
+    words = "rig lacks the bone(s) forearm.R"
+    with pytest.raises(RuntimeError, match=re.escape(words)):
+        bpy.ops.ergoreach.bake_reach(target="T")
+    with pytest.raises(api.ErgoReachError, match=re.escape(words)):
+        api.fit()
+    with pytest.raises(RuntimeError, match=re.escape(words)):
+        bpy.ops.ergoreach.assess_action()
+    assert len(bpy.data.actions) == actions
+    assert obj.ergoreach.theta7 == 0.0
+    obj.ergoreach.theta7 = 0.5  # ignored, not an error
