@@ -266,6 +266,11 @@ def _assess(args) -> int:
         if action is None:
             names = ", ".join(a.name for a in bpy.data.actions) or "none"
             raise ErgoReachError(f"no action named {args.action!r}; actions: {names}")
+        if len(mannequins) > 1:  # each would score it and write the one file over the other's
+            raise ErgoReachError(
+                f"--action {args.action}: the scene has {len(mannequins)} mannequins "
+                f"({', '.join(o.name for o in mannequins)}); say whose with --mannequin"
+            )
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -407,6 +407,15 @@ def ensure_hand_property(obj) -> None:
     )
 
 
+def keys_angles(action) -> bool:
+    """Whether ``action`` keys any of the seven angles of either hand's model."""
+    paths = {(fc.data_path, fc.array_index) for fc in read_fcurves(action)}
+    return any(
+        (f'pose.bones["{bone}"].{prop}', index) in paths
+        for bone, prop, index, _ in ANGLE_CHANNELS + ANGLE_CHANNELS_LEFT
+    )
+
+
 def action_angles(action, hand: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Every whole frame (T,) of ``action``'s range and the seven angles (T, 7) rad it keys for
     ``hand``'s model; an angle it does not key stays 0. By default, per frame, the reaching

@@ -1308,6 +1308,12 @@ def assess_action(context, obj, action=None):
         action = obj.animation_data.action if obj.animation_data else None
     if action is None:
         raise ErgoReachError(f"{obj.name} has no action to assess: bake a reach or import a trial")
+    if not convert.keys_angles(action):
+        raise ErgoReachError(
+            f"action {action.name!r} keys none of a mannequin's angles (the spine, clavicle, "
+            "upper arm and forearm bones' rotations): it is not a posture to score; give a "
+            "baked reach or a trial's measured or predicted action"
+        )
     frames, theta = convert.action_angles(action)
     head = convert.action_gaze(action, frames)  # the gaze's keys score the neck
     result = assess(mannequin_linkage(obj), theta, scene_rate(context.scene), head=head)
@@ -1322,8 +1328,11 @@ def assess_action(context, obj, action=None):
         ),
         replace=action,
     )
-    if active is not None and active != action:
-        convert.assign_action(obj, active)  # assessing never changes what the mannequin shows
+    if active != action:  # assessing never changes what the mannequin shows
+        if active is not None:
+            convert.assign_action(obj, active)
+        else:
+            obj.animation_data.action = None
     summary = result.summary()
     action[ASSESSMENT_KEY] = {
         "frames": summary["frames"],

@@ -618,6 +618,25 @@ def test_bakes_are_assessed_per_frame_like_the_core(scene, tmp_path, capsys):
     data = json.loads(next(out.glob("*.json")).read_text())
     assert len(data["frames"]) == 26 and data["summary"]["rula_max"] >= 1
     assert command.main(["assess", "--out", str(out), "--action", "Nope"]) == 2
+    # an action that keys no angle (a cube's location) was scored as a posture (RULA 2) and
+    # written into; a mannequin with no action was left showing the assessed one; with two
+    # mannequins the one JSON was written twice
+    cube = bpy.data.objects.new("Cube", None)
+    scene.collection.objects.link(cube)
+    cube.keyframe_insert("location", frame=1)
+    cube.location.x = 1.0
+    cube.keyframe_insert("location", frame=20)
+    moved = cube.animation_data.action
+    channels = len(list(convert.read_fcurves(moved)))
+    with pytest.raises(workflow.ErgoReachError, match="keys none of a mannequin's angles"):
+        workflow.assess_action(bpy.context, obj, moved)
+    assert len(list(convert.read_fcurves(moved))) == channels
+    bpy.ops.ergoreach.add_mannequin()
+    other = bpy.context.object
+    assert command.main(["assess", "--out", str(out), "--action", action.name]) == 2
+    assert "say whose with --mannequin" in capsys.readouterr().err
+    workflow.assess_action(bpy.context, other, action)
+    assert other.animation_data is None or other.animation_data.action is None
 
 
 def test_reach_envelopes_follow_the_mannequin(scene):
