@@ -121,24 +121,41 @@ class ERGOREACH_OT_import_trial(bpy.types.Operator, ImportHelper):
         paths = self.paths()
         if not paths:
             raise ErgoReachError("no trial file given: pick one (File > Import > Marker Trial)")
-        done = []
+        done, failed = [], []
         for path in paths:
-            item, warnings = workflow.import_trial(
-                context,
-                path,
-                markers=self.markers,
-                mapping=self.mapping,
-                side=self.side,
-                segment=self.segment,
-                filter_hz=self.filter_hz,
-                max_gap=self.max_gap,
-                cut=self.cut,
-                adjust_scene=self.adjust_scene,
-            )
+            try:
+                item, warnings = workflow.import_trial(
+                    context,
+                    path,
+                    markers=self.markers,
+                    mapping=self.mapping,
+                    side=self.side,
+                    segment=self.segment,
+                    filter_hz=self.filter_hz,
+                    max_gap=self.max_gap,
+                    cut=self.cut,
+                    adjust_scene=self.adjust_scene,
+                )
+            except ErgoReachError as exc:
+                if len(paths) == 1:
+                    raise
+                failed.append(str(exc))  # each file is all or nothing; the others still come in
+                continue
             for w in warnings:
                 self.report({"WARNING"}, f"{item.name}: {w}")
             done.append(f"{item.name} ({item.frames} frames at {item.rate:g} fps, {item.preset})")
-        self.report({"INFO"}, "Imported " + "; ".join(done))
+        if not done:
+            raise ErgoReachError(
+                f"none of the {len(paths)} files was imported: " + "; ".join(failed)
+            )
+        for why in failed:
+            self.report({"WARNING"}, f"not imported: {why}")  # an ERROR would raise in scripts
+        self.report(
+            {"INFO"},
+            f"Imported {len(done)} of {len(paths)} files: " + "; ".join(done)
+            if failed
+            else "Imported " + "; ".join(done),
+        )
         return {"FINISHED"}
 
 

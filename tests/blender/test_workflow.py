@@ -807,6 +807,17 @@ def test_import_several_files_at_once(scene, tmp_path):
     assert [t.name for t in scene.ergoreach.trials] == ["a", "b"]
     with pytest.raises(RuntimeError, match="no trial file given"):
         bpy.ops.ergoreach.import_trial()
+    # one file of three refused: the other two come in (it cancelled with them kept, so with
+    # no undo step and no word of them); none at all: cancelled, nothing made
+    write_paper_c3d(tmp_path / "broken.c3d", drop="R_WRIST")
+    write_paper_c3d(tmp_path / "c.c3d", seed=3)
+    files = [{"name": "a.c3d"}, {"name": "broken.c3d"}, {"name": "c.c3d"}]
+    assert bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=files) == {"FINISHED"}
+    assert [t.name for t in scene.ergoreach.trials] == ["a", "b", "a.001", "c"]
+    objects = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="none of the 2 files was imported"):
+        bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=[{"name": "broken.c3d"}] * 2)
+    assert len(bpy.data.objects) == objects
 
 
 def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
