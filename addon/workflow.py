@@ -138,7 +138,8 @@ def import_trial(
     target = active_mannequin(context, mannequin)
     created: list = []
     try:
-        name = _unique(bpy.data.objects, path.stem)
+        # unique among the objects and the stored trials (whose empties may have been deleted)
+        name = _unique(set(bpy.data.objects.keys()) | set(scene.ergoreach.trials.keys()), path.stem)
         W = convert.up_to_z(prepared.landmarks.vertical)
         start = scene.frame_start
         hand = trial_hand(prepared.landmarks.side)

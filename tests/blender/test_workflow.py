@@ -814,6 +814,12 @@ def test_import_several_files_at_once(scene, tmp_path):
     files = [{"name": "a.c3d"}, {"name": "broken.c3d"}, {"name": "c.c3d"}]
     assert bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=files) == {"FINISHED"}
     assert [t.name for t in scene.ergoreach.trials] == ["a", "b", "a.001", "c"]
+    # the trial's empties deleted: the next import of the same file still gets a name of its
+    # own (it got 'c' again, and fits and removals by name found the old one)
+    for o in [o for o in bpy.data.objects if o.name == "c" or o.parent and o.parent.name == "c"]:
+        bpy.data.objects.remove(o)
+    assert bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=[{"name": "c.c3d"}])
+    assert [t.name for t in scene.ergoreach.trials][-2:] == ["c", "c.001"]
     objects = len(bpy.data.objects)
     with pytest.raises(RuntimeError, match="none of the 2 files was imported"):
         bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=[{"name": "broken.c3d"}] * 2)
