@@ -137,6 +137,7 @@ def import_trial(
     reach = prepared.reach
     target = active_mannequin(context, mannequin)
     created: list = []
+    placed = None  # an existing mannequin's place before the import moves it (put back on failure)
     try:
         # unique among the objects and the stored trials (whose empties may have been deleted)
         name = _unique(set(bpy.data.objects.keys()) | set(scene.ergoreach.trials.keys()), path.stem)
@@ -150,6 +151,8 @@ def import_trial(
         if target is None:
             target = _mannequin_for(context, reach.linkage, f"{name} mannequin", created)
         unit = convert.metres_per_unit(scene)
+        if placed is None and target is not None and target not in created:
+            placed = (target, target.matrix_world.copy())
         convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W, unit))
         convert.ensure_degree_properties(target)
         measured = convert.write_action(
@@ -172,11 +175,34 @@ def import_trial(
             target, reach.theta, f"the measured motion of {name}", hand
         )
         warnings = list(prepared.warnings) + ([released] if released else [])
+        moved = _moved_note(target, placed, unit)
+        if moved:
+            warnings.append(moved)
         item.warnings = "\n".join(warnings)
         return item, warnings
     except Exception:
         rig.remove_blocks(created)
+        if placed is not None:
+            placed[0].matrix_world = placed[1]
         raise
+
+
+def _moved_note(obj, placed, unit: float) -> str | None:
+    """What importing onto an existing mannequin did to its place, if it moved it (by more than
+    1 mm or 0.1 deg): its reaches baked where it stood no longer meet their targets."""
+    if placed is None:
+        return None
+    before = placed[1]
+    after = obj.matrix_world
+    shift = (after.translation - before.translation).length * unit
+    turn = math.degrees(before.to_quaternion().rotation_difference(after.to_quaternion()).angle)
+    if shift <= 1e-3 and turn <= 0.1:
+        return None
+    return (
+        f"{obj.name} was moved {shift:.2f} m and turned {turn:.0f} deg from where it stood, to "
+        "the trial's pelvis: reaches baked where it stood no longer meet their targets; to keep "
+        "it there, import with no mannequin active (a new one is added)"
+    )
 
 
 def trial_hand(side: str) -> str:

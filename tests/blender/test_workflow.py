@@ -989,3 +989,18 @@ def test_a_rig_with_a_bone_deleted_is_named_not_a_traceback(scene, trial_file):
     assert len(bpy.data.actions) == actions
     assert obj.ergoreach.theta7 == 0.0
     obj.ergoreach.theta7 = 0.5  # ignored, not an error
+
+
+def test_importing_onto_a_placed_mannequin_says_it_moved_it(scene, trial_file):
+    """A mannequin placed at a workstation is moved to the trial's pelvis by an import onto it:
+    that now says so (it was silent, and its baked reaches no longer met their targets)."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    obj.location, obj.rotation_euler.z = (2.0, 1.0, 0.0), 1.0
+    bpy.context.view_layer.update()
+    where = obj.matrix_world.copy()
+    _, warnings = workflow.import_trial(bpy.context, str(trial_file))
+    (note,) = [w for w in warnings if "was moved" in w]
+    assert "import with no mannequin active" in note and obj.matrix_world != where
