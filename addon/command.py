@@ -96,7 +96,7 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--criterion", default="C1")
     f.add_argument("--scenario", default="4")
     f.add_argument("--method", default="fast")
-    f.add_argument("--jobs", type=int, default=1)
+    f.add_argument("--jobs", type=number(1, 256, "--jobs", integer=True), default=1)
     a = sub.add_parser("assess", help="RULA and posture zones of the scene's baked actions")
     a.add_argument("--mannequin", help="mannequin object (default: every mannequin)")
     a.add_argument("--action", help="action to assess (default: each mannequin's active one)")
@@ -104,9 +104,14 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="build, fit, bake, save and render the demo scene")
     d.add_argument("--out", default="out", help="folder for demo.blend and the frames")
     d.add_argument("--trial", help="trial file (default: the bundled example)")
-    d.add_argument("--samples", type=int, default=16)
-    d.add_argument("--size", type=int, default=480)
-    d.add_argument("--frames", type=int, default=4, help="how many frames to render")
+    d.add_argument("--samples", type=number(1, 4096, "--samples", integer=True), default=16)
+    d.add_argument("--size", type=number(16, 8192, "--size", integer=True), default=480)
+    d.add_argument(
+        "--frames",
+        type=number(0, 4, "--frames", integer=True),
+        default=4,
+        help="how many of the reaches' last frames to render (0-4)",
+    )
     return ap
 
 
@@ -152,18 +157,37 @@ def _targets(args, scene) -> list[tuple[str, tuple[float, float, float] | None, 
     return out
 
 
-def _frames(spec: str, last: int) -> list[int]:
-    if spec == "last":
-        return [last]
-    try:
-        return [int(v) for v in spec.split(",") if v.strip()]
-    except ValueError:
-        raise ErgoReachError(
-            f"--render {spec!r}: give frame numbers like 1,25,50 or 'last'"
-        ) from None
+def _frames(spec: str, first: int | None = None, last: int | None = None) -> list[int]:
+    """The frames of ``--render`` (numbers and 'last', comma-separated), each within the scene's
+    ``first..last`` once those are known (the syntax is checked before the bake)."""
+    out = []
+    for v in (w.strip() for w in spec.split(",")):
+        if not v:
+            continue
+        if v == "last":
+            out.append(last if last is not None else 0)
+            continue
+        try:
+            out.append(int(v))
+        except ValueError:
+            raise ErgoReachError(
+                f"--render {spec!r}: give frame numbers like 1,25,50 or 'last'"
+            ) from None
+    if not out:
+        raise ErgoReachError(f"--render {spec!r}: give frame numbers like 1,25,50 or 'last'")
+    if first is not None and last is not None:
+        outside = [f for f in out if not first <= f <= last]
+        if outside:
+            raise ErgoReachError(
+                f"--render: frame(s) {', '.join(map(str, outside))} are outside the scene's "
+                f"{first}-{last}: give frames of the bake (or 'last')"
+            )
+    return out
 
 
 def _bake(args) -> int:
+    if args.render:
+        _frames(args.render)  # its syntax, before the bake
     context = bpy.context
     scene = context.scene
     name = args.mannequin
@@ -227,7 +251,7 @@ def _bake(args) -> int:
         print(f"saved {args.out}")
     if args.render:
         for p in render.render_frames(
-            scene, _frames(args.render, scene.frame_end), Path(args.render_dir)
+            scene, _frames(args.render, scene.frame_start, scene.frame_end), Path(args.render_dir)
         ):
             print(f"rendered {p}")
     return 0

@@ -44,6 +44,14 @@ def export_reach(
     key = fmt.upper()
     if key not in FORMATS:
         raise ErgoReachError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
+    module, ext = FORMATS[key]
+    path = Path(bpy.path.abspath(filepath))
+    if path.is_dir():  # a sibling file named after the folder was written instead
+        raise ErgoReachError(f"{path} is a folder: give the name of the {ext} file to write in it")
+    if path.suffix.lower() != ext:
+        path = path.with_suffix(ext)
+    if not path.parent.is_dir():
+        raise ErgoReachError(f"{path.parent}: no such folder to export into")
     obj = require_mannequin(context, mannequin)
     action = obj.animation_data.action if obj.animation_data else None
     if action is None:
@@ -53,12 +61,6 @@ def export_reach(
     fe = last if frame_end is None else int(frame_end)
     if fe < fs:
         raise ErgoReachError(f"frame range {fs}-{fe} is empty: the end must follow the start")
-    module, ext = FORMATS[key]
-    path = Path(bpy.path.abspath(filepath))
-    if path.suffix.lower() != ext:
-        path = path.with_suffix(ext)
-    if not path.parent.is_dir():
-        raise ErgoReachError(f"{path.parent}: no such folder to export into")
     _enable(module)
     view = context.view_layer
     selected = [o for o in view.objects if o.select_get()]

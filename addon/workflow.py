@@ -1269,6 +1269,11 @@ def save_strategy(*strategies) -> None:
     read and one write of the file however many there are."""
     from ..core.strategies import save_strategies
 
+    for s in strategies:
+        if not s.name.strip():
+            raise ErgoReachError(
+                f"a strategy needs a name to be saved and chosen by (got {s.name!r})"
+            )
     names = {s.name for s in strategies}
     kept = [s for s in saved_strategies() if s.name not in names]
     latest = {s.name: s for s in strategies}  # the last of a repeated name wins

@@ -502,6 +502,9 @@ def test_command_line_bake_and_fit(scene, tmp_path, trial_file, capsys):
     bpy.ops.ergoreach.add_mannequin()
     assert command.main(["bake", "--target", "-0.3,-0.4,0.9", "--render", "1"]) == 2
     assert "no active camera" in capsys.readouterr().err
+    # a frame far outside the bake (each would render for minutes): refused before rendering
+    assert command.main(["bake", "--target", "-0.3,-0.4,0.9", "--render", "1,99999999"]) == 2
+    assert "frame(s) 99999999 are outside the scene's" in capsys.readouterr().err
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
     scene.collection.objects.link(cam)
     cam.location = (-2.0, -2.5, 1.2)
@@ -517,7 +520,9 @@ def test_command_line_bake_and_fit(scene, tmp_path, trial_file, capsys):
     text = capsys.readouterr().out
     assert code == 0, text
     assert text.count("baked ") == 3 and out.exists() and list((tmp_path / "frames").glob("*.png"))
-    assert text.count("into Mannequin reach.001 ") == 3  # one action, three reaches
+    assert (
+        text.count("into Mannequin reach.002 ") == 3
+    )  # one action (the 2nd bake above), three reaches
     summary = tmp_path / "summary.csv"
     assert command.main(["fit", str(trial_file), str(trial_file), "--out", str(summary)]) == 0
     assert summary.read_text().count("trial,") == 2
@@ -849,7 +854,10 @@ def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
                         (["bake", "--target", "0.3,-0.4,1.0", "--out", str(tmp_path)], "is a folder"),
                         (["bake", "--target", "0.3,-0.4,1.0", "--render", "last", "--render-dir", str(bad_targets)],
                          "is a file, not a folder"),
-                        (["assess", "--out", str(bad_targets)], "is a file, not a folder")]:  # fmt: skip
+                        (["assess", "--out", str(bad_targets)], "is a file, not a folder"),
+                        # numbers checked at the parser, frames before the bake (were accepted)
+                        (["fit", str(trial_file), "--jobs", "0"], "--jobs '0' must be from 1"),
+                        (["bake", "--target", "0.3,-0.4,1.0", "--render", "1,x"], "give frame numbers")]:  # fmt: skip
         before = (trial_file.read_bytes(), bad_targets.read_bytes(), sorted(tmp_path.iterdir()))
         actions = len(bpy.data.actions)
         assert command.main(argv) == 2, argv
@@ -863,6 +871,13 @@ def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
         assert err[-1].startswith("error: ") and words in err[-1], err
     with pytest.raises(api.ErgoReachError, match="custom weights"):
         api.bake(target="x", weights="CUSTOM", custom="abc")
+    # a folder to export into wrote a sibling file named after it; an empty strategy name was
+    # saved and then chosen by strategy=""
+    with pytest.raises(api.ErgoReachError, match="is a folder: give the name of the .bvh file"):
+        api.export(str(tmp_path))
+    assert not tmp_path.with_suffix(".bvh").exists()
+    with pytest.raises(api.ErgoReachError, match="a strategy needs a name"):
+        api.save_strategy(" ", weights=[1, 1, 1, 1])
     with pytest.raises(RuntimeError, match="keyframes keep"):
         add_target(scene, "T", (-0.25, -0.45, 1.0))
         bpy.ops.ergoreach.bake_reach(target="T", frame_start=20_000_000)
