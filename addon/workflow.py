@@ -605,8 +605,23 @@ def _hand_path(
             f"{kind[opts.source]} {opts.target!r} not found; objects: "
             + ", ".join(o.name for o in bpy.data.objects)
         )
+    if t == obj:
+        raise ErgoReachError(
+            f"{kind[opts.source]} {t.name!r} is the mannequin itself: give the object to reach for"
+        )
+    if t.name not in scene.objects:
+        raise ErgoReachError(
+            f"{kind[opts.source]} {t.name!r} is not in the scene {scene.name!r} (its place there "
+            "is undefined): link it into the scene or pick one that is"
+        )
     if opts.source == "TARGET":
-        goal = convert.world_to_model(obj, np.array(t.matrix_world.translation))
+        where = np.array(t.matrix_world.translation)
+        if not np.all(np.isfinite(where)) or np.max(np.abs(where)) > 1e6:
+            raise ErgoReachError(
+                f"target object {t.name!r} stands at {tuple(round(float(v), 3) for v in where)}: "
+                "not a place to reach (move it near the mannequin)"
+            )
+        goal = convert.world_to_model(obj, where)
         toward = BOW_DIRECTIONS[opts.bow_toward] * (1.0 if side == "RIGHT" else MIRROR_X)
         return minimum_jerk_path(hand, goal, opts.duration, rate, opts.bow * toward)
     if opts.source == "OBJECT_PATH":

@@ -1019,3 +1019,22 @@ def test_importing_onto_a_placed_mannequin_says_it_moved_it(scene, trial_file):
     _, warnings = workflow.import_trial(bpy.context, str(trial_file))
     (note,) = [w for w in warnings if "was moved" in w]
     assert "import with no mannequin active" in note and obj.matrix_world != where
+
+
+def test_a_target_that_is_no_place_to_reach_says_why(scene):
+    """The mannequin itself, an object not in the scene, and one at an infinite place all gave
+    'the hand stops 35 mm short' (or baked, with clamping, toward 3.4e38 m); now each is named
+    before anything is made."""
+    from ergoreach.addon import api
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    away = bpy.data.objects.new("Away", None)  # in no scene
+    far = add_target(scene, "Far", (0.3, -0.4, 1.0))
+    far.location.x = float("inf")
+    actions = len(bpy.data.actions)
+    for target, words in [(obj.name, "is the mannequin itself"), ("Away", "is not in the scene"),
+                          ("Far", "not a place to reach")]:  # fmt: skip
+        with pytest.raises(api.ErgoReachError, match=words):
+            api.bake(target=target, allow_clamp=True)
+    assert len(bpy.data.actions) == actions and away.users_scene == ()
