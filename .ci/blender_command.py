@@ -24,6 +24,10 @@ def main() -> int:
 
     argv = sys.argv[1:]
     if argv[:1] == ["--file"]:
+        if len(argv) < 2 or not Path(argv[1]).is_file():
+            print(f"error: --file {argv[1] if len(argv) > 1 else ''}: no such .blend file",
+                  file=sys.stderr)  # fmt: skip
+            return 2
         bpy.ops.wm.open_mainfile(filepath=argv[1])
         argv = argv[2:]
     import ergoreach

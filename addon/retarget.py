@@ -105,7 +105,12 @@ def _rotation(m: np.ndarray, what: str) -> np.ndarray:
 
 def _character(name: str, mannequin):
     obj = bpy.data.objects.get(name) if name else None
-    if obj is None or obj.type != "ARMATURE" or obj == mannequin:
+    if obj is not None and obj == mannequin:
+        raise ErgoReachError(
+            f"{obj.name} is the mannequin whose motion is to be applied: give your character's "
+            "armature"
+        )
+    if obj is None or obj.type != "ARMATURE":
         armatures = [
             o.name
             for o in bpy.data.objects

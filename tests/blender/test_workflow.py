@@ -1038,3 +1038,8 @@ def test_a_target_that_is_no_place_to_reach_says_why(scene):
         with pytest.raises(api.ErgoReachError, match=words):
             api.bake(target=target, allow_clamp=True)
     assert len(bpy.data.actions) == actions and away.users_scene == ()
+    # the mannequin as the character to retarget onto: it said it was 'not an armature'
+    add_target(scene, "Near", (-0.25, -0.45, 1.0))
+    api.bake(target="Near")
+    with pytest.raises(api.ErgoReachError, match="is the mannequin whose motion is to be applied"):
+        api.apply_to_character(obj.name)
