@@ -152,7 +152,11 @@ def prepare_trial(
         rate = float(opts.rate)
     n = len(pos["R_WRIST"])
     if n < 2:
-        raise MarkerError(f"{Path(trial.source).name}: fewer than 2 frames remain after cleaning")
+        short = [w for w in trial.warnings if w.startswith("the header announces")]
+        cut = f" ({short[0]}: the file is probably cut off)" if short else ""
+        raise MarkerError(
+            f"{Path(trial.source).name}: fewer than 2 frames remain after cleaning{cut}"
+        )
     times = offset / trial.rate + np.arange(n) / rate
     reach = angles_from_landmarks(
         {k: pos[k] for k in LANDMARKS}, vertical=lm.vertical, pelvis=opts.pelvis

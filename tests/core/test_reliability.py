@@ -204,4 +204,7 @@ def test_a_trial_of_one_frame_is_a_clear_error_not_a_crash(
     code = main(argv)
     said = capsys.readouterr()
     assert "fewer than 2 frames remain" in said.out + said.err, said
+    assert "header announces 652 frames, the file holds 1: the file is probably cut off" in (
+        said.out + said.err
+    )
     assert code == (0 if command == "info" else 2)
