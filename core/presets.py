@@ -159,8 +159,12 @@ def Path_name(trial: Trial) -> str:
 
 
 def detect_vertical(torso: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The lab axis (as a unit vector) along which the torso (pelvis -> sternum) points most."""
-    mean = np.nanmean(torso, axis=0)
+    """The lab axis (as a unit vector) along which the torso (pelvis -> sternum) points most
+    (+z when it is missing in every frame: the check that names the missing landmark follows)."""
+    finite = np.all(np.isfinite(torso), axis=1)
+    if not finite.any():
+        return np.array([0.0, 0.0, 1.0])
+    mean = torso[finite].mean(axis=0)
     k = int(np.argmax(np.abs(mean)))
     up = np.zeros(3)
     up[k] = np.sign(mean[k]) or 1.0
