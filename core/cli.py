@@ -444,6 +444,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(
         "angles    " + "  ".join(f"t{i + 1} {lo[i]:.0f}..{hi[i]:.0f}" for i in range(7)) + " (deg)"
     )
+    if abs(prepared.rate - trial.rate) > 1e-9:
+        print(
+            f"resampled {prepared.rate:g} Hz (--rate): {len(prepared.times)} frames for the model "
+            "(the frames above are the file's)"
+        )
     for w in prepared.warnings[len(trial.warnings) :]:
         print(f"warning   {w}")
     return 0

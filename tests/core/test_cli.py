@@ -110,6 +110,10 @@ def test_info_prints_what_the_file_holds(shared_data, capsys):
     for words in ("100 Hz, 580 frames", "mm (read as metres)", "Daphnee:STYLr", "preset    isb", "gaps      3",
                   "segment 1: frames", "0.36-1.43 s"):  # fmt: skip
         assert words in out, words
+    assert "resampled" not in out
+    # with --rate it showed only the file's 100 Hz: the rate the model gets is said too
+    assert main(["info", str(path), "--max-gap", "15", "--rate", "25"]) == 0
+    assert "resampled 25 Hz (--rate): 145 frames for the model" in capsys.readouterr().out
 
 
 def test_info_describes_a_file_it_cannot_use_yet(shared_data, capsys):
