@@ -543,6 +543,7 @@ def _cmd_reach(args: argparse.Namespace) -> int:
     limits = resolve_limits(args.limits)
     out_dir = Path(args.out_dir) if args.out_dir else None
     if out_dir is not None:
+        _check_reach_files(args, out_dir, [name for name, _ in targets])
         out_dir.mkdir(parents=True, exist_ok=True)
     summary: list[dict] = []
     worst = 0
@@ -604,6 +605,34 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.json}")
     return worst
+
+
+def _reach_stems(names: Sequence[str]) -> list[str]:
+    """The file stem of each target's CSV in ``--out-dir``: two of one name get a suffix."""
+    stems: list[str] = []
+    for name in names:
+        stem = _file_stem(name)
+        while stem in stems:
+            stem += "_2"
+        stems.append(stem)
+    return stems
+
+
+def _check_reach_files(args: argparse.Namespace, out_dir: Path, names: Sequence[str]) -> None:
+    """Before any reach: no target's CSV in ``out_dir`` is one of the command's input files
+    (the targets CSV, the limits, the strategy model) or its ``--json``."""
+    inputs = [Path(v) for v in (args.targets, args.limits, args.strategy_model) if v]
+    inputs = [p for p in inputs if p.is_file()]
+    summary = os.path.realpath(args.json) if args.json else None
+    for name, stem in zip(names, _reach_stems(names)):
+        path = out_dir / f"{stem}.csv"
+        clash = [p for p in inputs if path.exists() and os.path.samefile(path, p)]
+        if clash or os.path.realpath(path) == summary:
+            what = f"the input {clash[0]}" if clash else f"the --json {args.json}"
+            raise ErgoReachError(
+                f"--out-dir {out_dir}: target {name!r}'s reach would be written to {path}, over "
+                f"{what}: write into another folder (or rename the target)"
+            )
 
 
 def body_linkage(args: argparse.Namespace):
@@ -1126,12 +1155,14 @@ def check_outputs(
     values = [v for key, v in vars(args).items() if key not in files and key not in folders]
     flat = [x for v in values for x in (v if isinstance(v, list) else [v])]
     inputs = [Path(v) for v in flat if isinstance(v, str) and v and Path(v).is_file()]
+    # the folders the command makes (--out-dir): an output may go into one
+    made = {os.path.realpath(v) for key in folders if (v := getattr(args, key, None))}
     taken: dict[str, str] = {}
     for key, value in named.items():
         opt, path = "--" + key.replace("_", "-"), Path(value)
         if path.is_dir():
             raise ErgoReachError(f"{opt} {value} is a folder: give the name of a file in it")
-        if not path.parent.is_dir():
+        if not path.parent.is_dir() and os.path.realpath(path.parent) not in made:
             raise ErgoReachError(
                 f"{opt} {value}: there is no folder {path.parent}; create it first or write "
                 "the file elsewhere"
@@ -1165,6 +1196,16 @@ def check_outputs(
     return [Path(v) for v in named.values()]
 
 
+def _written_in_part(new: Sequence[Path], failed: str | None) -> list[Path]:
+    """Of the outputs this run created (``new``), the one a failed write left cut off: the one
+    the error names, or the only one there is (a full disk or a size limit names none; with
+    several, which one is not known, and none is removed)."""
+    made = [p for p in new if p.is_file()]
+    if failed is not None:
+        return [p for p in made if os.path.realpath(p) == os.path.realpath(failed)]
+    return made if len(new) == 1 else []
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     outputs: list[Path] = []
@@ -1182,11 +1223,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path to read or write: missing, a folder, no permission, disk full
-        cut = [p for p in new if p.is_file()]
-        for p in cut:  # written only in part: a file that looks whole would mislead
+        cut = _written_in_part(new, exc.filename)
+        for p in cut:  # a file that looks whole would mislead
             p.unlink(missing_ok=True)
-        where = exc.filename if exc.filename is not None else " or ".join(map(str, outputs))
+        where = exc.filename if exc.filename is not None else " or ".join(map(str, cut or outputs))
         gone = f" (removed {', '.join(map(str, cut))}: written in part)" if cut else ""
+        unsure = [p for p in new if p.is_file()] if exc.filename is None and not cut else []
+        if len(unsure) == 1:
+            gone = f" (check that {unsure[0]} is whole)"
+        elif unsure:
+            gone = f" (one of {', '.join(map(str, unsure))} may be cut off: check them)"
         print(
             f"error: cannot use {where or 'a file'}: {exc.strerror or exc}{gone}", file=sys.stderr
         )

@@ -356,6 +356,15 @@ def test_a_write_that_fails_leaves_no_file_written_in_part(tmp_path):
     assert run.returncode == 2, run.stderr
     assert f"cannot use {out}: File too large (removed {out}: written in part)" in run.stderr
     assert not out.exists()
+    # two outputs, the second cut off (the error names neither): the first, whole, is kept
+    summary, plot = tmp_path / "s.csv", tmp_path / "p.png"
+    run = subprocess.run(
+        [sys.executable, "-m", "core", "batch", str(EXAMPLE_TRIAL), "--criterion", "C3", "--jobs",
+         "1", "--out", str(summary), "--plot", str(plot)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, preexec_fn=limit,
+    )  # fmt: skip
+    assert run.returncode == 2 and f"(check that {summary} is whole)" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr and "summary,other,other,median" in summary.read_text()
 
 
 @pytest.mark.parametrize(
@@ -436,3 +445,22 @@ def test_a_batch_with_a_trial_that_failed_exits_1(tmp_path, capsys):
     said = capsys.readouterr()
     assert "median" in said.out and "bad" in out.read_text()
     assert "error: 1 of 2 trials could not be fitted" in said.err, said.err
+
+
+def test_reach_out_dir_files_are_checked_too(tmp_path, monkeypatch, capsys):
+    """A target named like the targets CSV, written into its folder, replaced the targets; its
+    --json naming a target's CSV did too. And a --json inside the --out-dir the command makes
+    is allowed (the check of outputs refused it: 'there is no folder')."""
+    monkeypatch.chdir(tmp_path)
+    targets = tmp_path / "t.csv"
+    text = "name,x,y,z\nt,0.3,0.4,0.2\na,0.25,0.4,0.25\n"
+    targets.write_text(text)
+    assert main(["reach", "--targets", "t.csv", "--out-dir", "."]) == 2
+    assert "target 't''s reach would be written to t.csv, over the input t.csv" in (
+        capsys.readouterr().err
+    )
+    assert main(["reach", "--targets", "t.csv", "--out-dir", "d", "--json", "d/a.csv"]) == 2
+    assert "over the --json d/a.csv" in capsys.readouterr().err
+    assert targets.read_text() == text and not (tmp_path / "d").exists()
+    assert main(["reach", "--targets", "t.csv", "--out-dir", "new", "--json", "new/s.json"]) == 0
+    assert sorted(p.name for p in (tmp_path / "new").iterdir()) == ["a.csv", "s.json", "t.csv"]
