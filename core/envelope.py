@@ -4,15 +4,18 @@ Method: sample the angle space uniformly within the limits (seeded), with the to
 (theta1-theta3 held at the seated zero) or free, take the grip point of every sample by forward
 kinematics, then solve for the farthest grip point in each of :data:`SUPPORT_DIRECTIONS`
 directions spread evenly over the sphere (projected gradient ascent within the limits, from the
-sample farthest that way), and wrap the samples' hull and those points in their convex hull
-(scipy's Qhull): a closed triangle mesh and its volume. Samples alone fall short of the
-boundary, which the arm reaches only with the elbow at its straightest and, with the torso
-free, the trunk at its limits, where few uniform samples lie: 20,000 of them missed 5.8% of
-the volume with the torso still and 27% with it free, and fell up to 25 mm (still) and 194 mm
-(free) short of the farthest grip point in some directions (1.75 m body, default range of
-motion); with the solved points the volume is 0.4% (still) and 0.5-0.7% (free, some
-directions end in a local maximum) below that with 4,000 directions, the rest being the flat
-facets between the points, and the farthest points lie within 2.1 mm of the hull. The hull is the outer boundary a designer places controls inside; it also covers
+sample farthest that way, then again from the best of the neighbouring directions' ends), and
+wrap the samples' hull and those points in their convex hull (scipy's Qhull): a closed
+triangle mesh and its volume. Samples alone fall short of the boundary, which the arm reaches
+only with the elbow at its straightest and, with the torso free, the trunk at its limits,
+where few uniform samples lie: 20,000 of them missed 5.8% of the volume with the torso still
+and 27% with it free, and fell up to 25 mm (still) and 194 mm (free) short of the farthest
+grip point in 12 directions (1.75 m body, default range of motion). With the solved points,
+in 300 directions against a multi-start L-BFGS-B, the hull misses the farthest grip point by
+at most 1.9 mm (still) and 3.1 mm (free; one ascent per direction, without the neighbours'
+restarts, stopped in local maxima up to 18 mm short), and the volume is 0.4% below that with
+4,000 directions (the flat facets between the points). The hull is the outer boundary a
+designer places controls inside; it also covers
 the few hollows of the true set (near the shoulder, where the elbow cannot fold further), so it
 says where the hand cannot go, not that every inside point is reachable.
 
@@ -98,8 +101,11 @@ class Envelope:
 
 
 #: Directions in which the envelope's farthest grip points are solved for (see the module
-#: docstring), and the ascent's steps: 1000 directions cost about 0.6 s per envelope here.
+#: docstring), and the ascent's steps; then rounds of restarts from the neighbouring
+#: directions' postures (:func:`support_points`), their count and steps. About 0.8 s per
+#: envelope here.
 SUPPORT_DIRECTIONS, SUPPORT_STEPS = 1000, 100
+NEIGHBOURS, NEIGHBOUR_ROUNDS, NEIGHBOUR_STEPS = 12, 3, 60
 
 
 def fibonacci_sphere(n: int) -> NDArray[np.float64]:
@@ -111,7 +117,7 @@ def fibonacci_sphere(n: int) -> NDArray[np.float64]:
     return np.stack([r * np.cos(turn), r * np.sin(turn), z], axis=1)
 
 
-def support_points(
+def support_postures(
     chain: Linkage,
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
@@ -119,10 +125,10 @@ def support_points(
     directions: NDArray[np.float64],
     steps: int = SUPPORT_STEPS,
 ) -> NDArray[np.float64]:
-    """For each direction ``d`` (m, 3), the grip point (m, 3) of the posture within ``lo..hi``
-    (rad, 7 each; equal bounds hold an angle) that maximises ``d . p`` locally, found from the
-    posture ``starts`` (m, 7) by projected gradient ascent, all directions at once: a step of
-    ``J^T d`` clipped to the limits, its length grown by 1.5 where it gains and cut by 0.3
+    """For each direction ``d`` (m, 3), a posture (m, 7) within ``lo..hi`` (rad, 7 each; equal
+    bounds hold an angle) that maximises ``d . p`` (``p`` the grip point) locally, found from
+    the posture ``starts`` (m, 7) by projected gradient ascent, all directions at once: a step
+    of ``J^T d`` clipped to the limits, its length grown by 1.5 where it gains and cut by 0.3
     where it does not."""
     x = np.clip(np.asarray(starts, dtype=float), lo, hi)
     d = np.asarray(directions, dtype=float)
@@ -135,7 +141,33 @@ def support_points(
         gain = v > value
         x[gain], value[gain] = trial[gain], v[gain]
         length = np.where(gain, 1.5 * length, 0.3 * length)
-    return wrist_position(chain, x)
+    return x
+
+
+def support_points(
+    chain: Linkage,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    starts: NDArray[np.float64],
+    directions: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The farthest grip points (m', 3) in ``directions`` (m, 3): :func:`support_postures` from
+    ``starts``, then :data:`NEIGHBOUR_ROUNDS` rounds in which each direction starts again from
+    the best, in its own direction, of its :data:`NEIGHBOURS` nearest directions' postures (an
+    ascent that stopped in a local maximum takes a neighbour's better one); every round's
+    points."""
+    d = np.asarray(directions, dtype=float)
+    x = support_postures(chain, lo, hi, starts, d)
+    p = wrist_position(chain, x)
+    out = [p]
+    near = np.argsort(-(d @ d.T), axis=1, kind="stable")[:, : NEIGHBOURS + 1]  # itself first
+    rows = np.arange(len(d))
+    for _ in range(NEIGHBOUR_ROUNDS):
+        best = near[rows, np.argmax(np.einsum("mka,ma->mk", p[near], d), axis=1)]
+        x = support_postures(chain, lo, hi, x[best], d, NEIGHBOUR_STEPS)
+        p = wrist_position(chain, x)
+        out.append(p)
+    return np.vstack(out)
 
 
 def _sample(limits: RangeOfMotion, torso: str, n: int, rng) -> NDArray[np.float64]:

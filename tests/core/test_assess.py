@@ -226,34 +226,36 @@ def test_envelope_is_a_closed_outward_mesh(envelopes):
 
 
 def test_envelope_reaches_the_farthest_grip_points(envelopes):
-    """In 12 seeded directions the farthest grip point within the range of motion, solved
-    independently (bounded L-BFGS-B from 6 seeded starts), lies at most 5 mm outside the
-    envelope's hull (measured 1.4 mm torso still, 2.1 free); with the 20,000 samples alone
-    (before the solved points) it lay up to 25 mm outside (still) and 194 mm (free). And the
-    volume is within 1% of the envelope with 4000 directions (0.7826 m^3 still, 3.1366 free;
-    now 0.7794 and 3.1135; samples alone gave 0.7374 and 2.2789)."""
+    """In seeded directions (40 torso still, 200 free) the farthest grip point within the range
+    of motion, solved independently (bounded L-BFGS-B from 6 and 3 seeded starts), lies at most
+    4 mm outside the envelope's hull. Measured in 300 directions (8 starts): at most 1.9 mm (torso still) and
+    3.1 mm (free); with one ascent per direction and no neighbours' restarts, 2.7 and 18.2 mm;
+    with the 20,000 samples alone, in 12 directions, 25 and 194 mm. And the volume is within
+    1% of the envelope with 4000 directions (0.7827 m^3 still, 3.1409 free; now 0.7795 and
+    3.1273; samples alone gave 0.7374 and 2.2789)."""
     from scipy.optimize import minimize
 
     from core.kinematics import wrist_jacobian, wrist_position
 
     rom = default_rom()
     gen = np.random.default_rng(5)
-    dirs = gen.normal(size=(12, 3))
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     for torso, env in envelopes.items():
+        # the free torso's local maxima are rarer: more directions, fewer starts each
+        dirs = gen.normal(size=(40 if torso == "still" else 200, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         lo, hi = np.array(rom.lower), np.array(rom.upper)
         if torso == "still":
             lo[:3] = hi[:3] = 0.0
         for d in dirs:
             best = -np.inf
-            for _ in range(6):
+            for _ in range(6 if torso == "still" else 3):
                 res = minimize(lambda t, d=d: -d @ wrist_position(L, t), lo + (hi - lo) * gen.random(7),
                                jac=lambda t, d=d: -d @ wrist_jacobian(L, t), bounds=list(zip(lo, hi)),
                                method="L-BFGS-B")  # fmt: skip
                 best = max(best, -res.fun)
-            assert best <= np.max(env.vertices @ d) + 0.005, (torso, d, best)
-    assert envelopes["still"].volume_m3 == pytest.approx(0.7826, rel=0.01)
-    assert envelopes["free"].volume_m3 == pytest.approx(3.1366, rel=0.01)
+            assert best <= np.max(env.vertices @ d) + 0.004, (torso, d, best)
+    assert envelopes["still"].volume_m3 == pytest.approx(0.7827, rel=0.01)
+    assert envelopes["free"].volume_m3 == pytest.approx(3.1409, rel=0.01)
 
 
 def test_forward_reach_at_shoulder_height(envelopes):
