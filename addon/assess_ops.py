@@ -73,19 +73,27 @@ def add_reach_envelopes(
     envs = {t: reach_envelope(L, rom, t, grip, samples, seed) for t in ("still", "free")}
     # Ours are marked (a user's object, material or collection of the same name is left
     # alone: ours then gets Blender's ".001"), and only ours are made again.
+    # The collection: the one our envelopes of this mannequin are in (made before the mark
+    # too), else ours of that name, else a new one.
+    ours = [(o, _envelope_kind(o)) for o in bpy.data.objects if o.parent == obj]
+    ours = [(o, k) for o, k in ours if k]
     name = f"{obj.name} reach envelopes"
-    coll = bpy.data.collections.get(name)
-    if coll is None or not coll.get(ENVELOPE_MARK):
-        coll = bpy.data.collections.new(name)
-        coll[ENVELOPE_MARK] = True
+    coll = next((c for o, _ in ours for c in o.users_collection if c.name.startswith(name)), None)
+    if coll is None:
+        coll = bpy.data.collections.get(name)
+        if coll is None or not coll.get(ENVELOPE_MARK):
+            coll = bpy.data.collections.new(name)
+    coll[ENVELOPE_MARK] = True
     if coll not in context.scene.collection.children_recursive:  # unlinked: shown again
         context.scene.collection.children.link(coll)
     made = []
     for torso, env in envs.items():
         label = f"{obj.name} reach, torso {torso}" + (", left hand" if hand == "LEFT" else "")
         kind = f"{torso} {hand}"
-        for old in [o for o in bpy.data.objects if o.parent == obj and _envelope_kind(o) == kind]:
+        for old in [o for o, k in ours if k == kind]:
+            paints = [m for m in old.data.materials if m is not None and m.get(ENVELOPE_MARK)]
             rig.remove_blocks([old, old.data])
+            rig.remove_blocks([m for m in paints if m.users == 0])  # ours, now unused
         mesh = bpy.data.meshes.new(label)
         # armature space is the rig's own metres: undo the body scale (the parent applies it)
         model = env.vertices if hand == "RIGHT" else convert.mirror_points(env.vertices)
@@ -95,10 +103,8 @@ def add_reach_envelopes(
         )
         mesh.from_pydata(local.tolist(), [], faces.tolist())
         mesh.update()
-        mat = bpy.data.materials.get(label)
-        if mat is None or mat.get(ENVELOPE_MARK) != kind:
-            mat = bpy.data.materials.new(label)
-            mat[ENVELOPE_MARK] = kind
+        mat = bpy.data.materials.new(label)  # a user's of that name stays theirs: ours is .001
+        mat[ENVELOPE_MARK] = kind
         mat.diffuse_color = ENVELOPE_COLOURS[torso]
         if hasattr(mat, "blend_method"):
             mat.blend_method = "BLEND"

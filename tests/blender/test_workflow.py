@@ -688,16 +688,21 @@ def test_reach_envelopes_leave_the_users_namesakes_alone(scene):
     scene.collection.objects.link(mine)
     paint = bpy.data.materials.new("Mannequin reach, torso free")
     paint.diffuse_color = (0.1, 0.2, 0.3, 1.0)
-    for _ in range(2):
+    folder = bpy.data.collections.new("Mannequin reach envelopes")  # a user's, of that name
+    counts = []
+    for _ in range(3):
         assert bpy.ops.ergoreach.add_reach_envelope(samples=3000) == {"FINISHED"}
         ours = sorted(
             o.name for o in bpy.data.objects if o.parent == obj and "ergoreach_envelope" in o
         )
         assert ours == ["Mannequin reach, torso free", "Mannequin reach, torso still.001"]
+        counts.append((len(bpy.data.collections), len(bpy.data.materials), len(bpy.data.meshes)))
+    assert counts[0] == counts[1] == counts[2]  # made again, not piled up (collections did)
+    assert not folder.objects and not folder.get("ergoreach_envelope_of")
     assert bpy.data.objects["Mannequin reach, torso still"] == mine and mine.data.name == "mine"
     assert tuple(paint.diffuse_color) == pytest.approx((0.1, 0.2, 0.3, 1.0))
     assert bpy.data.objects["Mannequin reach, torso free"].data.materials[0] != paint
-    coll = bpy.data.collections["Mannequin reach envelopes"]
+    coll = bpy.data.objects["Mannequin reach, torso free"].users_collection[0]
     scene.collection.children.unlink(coll)
     assert bpy.ops.ergoreach.add_reach_envelope(samples=3000) == {"FINISHED"}
     assert coll in scene.collection.children_recursive
