@@ -135,6 +135,7 @@ class ERGOREACH_OT_import_trial(bpy.types.Operator, ImportHelper):
                     max_gap=self.max_gap,
                     cut=self.cut,
                     adjust_scene=self.adjust_scene,
+                    note_move=not done,  # the later files go onto the mannequin the first placed
                 )
             except ErgoReachError as exc:
                 if len(paths) == 1:

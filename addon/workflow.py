@@ -112,10 +112,12 @@ def import_trial(
     vertical: str = "auto",
     adjust_scene: bool = False,
     mannequin: str | None = None,
+    note_move: bool = True,
 ):
     """Import a marker trial: landmark empties, the stored trial, the measured action on the
     mannequin (a new one with the trial's link lengths if none is active), placed at the
-    trial's pelvis. Returns ``(trial item, warnings)``."""
+    trial's pelvis. Returns ``(trial item, warnings)``; among them, with ``note_move``, that an
+    existing mannequin was moved (not for the later files of one import: the first made it)."""
     scene = context.scene
     path = Path(bpy.path.abspath(filepath))
     raw = read_trial(path)
@@ -175,7 +177,7 @@ def import_trial(
             target, reach.theta, f"the measured motion of {name}", hand
         )
         warnings = list(prepared.warnings) + ([released] if released else [])
-        moved = _moved_note(target, placed, unit)
+        moved = _moved_note(target, placed, unit) if note_move else None
         if moved:
             warnings.append(moved)
         item.warnings = "\n".join(warnings)

@@ -834,6 +834,21 @@ def test_import_several_files_at_once(scene, tmp_path):
     with pytest.raises(RuntimeError, match="none of the 2 files was imported"):
         bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=[{"name": "broken.c3d"}] * 2)
     assert len(bpy.data.objects) == objects
+    # a trial recorded 0.8 m further along goes onto the mannequin the first file made: no
+    # move to warn of (it said to import with no mannequin active, which is what was done)
+    from ergoreach.core.landmark_csv import write_landmark_csv
+    from ergoreach.core.readers import read_trial
+
+    raw = read_trial(a)
+    write_landmark_csv(tmp_path / "moved.csv", np.arange(raw.frames) / raw.rate,
+                       {k: raw.positions[:, i] + [0.8, 0.0, 0.0]
+                        for i, k in enumerate(raw.labels)})  # fmt: skip
+    for o in list(bpy.data.objects):
+        o.select_set(False)
+    bpy.context.view_layer.objects.active = None
+    files = [{"name": "a.c3d"}, {"name": "moved.csv"}]
+    assert bpy.ops.ergoreach.import_trial(directory=str(tmp_path), files=files) == {"FINISHED"}
+    assert "was moved" not in scene.ergoreach.trials["moved"].warnings
 
 
 def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
