@@ -154,7 +154,7 @@ def import_trial(
             target = _mannequin_for(context, reach.linkage, f"{name} mannequin", created)
         unit = convert.metres_per_unit(scene)
         if placed is None and target is not None and target not in created:
-            placed = (target, target.matrix_world.copy())
+            placed = (target, target.matrix_basis.copy(), target.matrix_world.copy())
         convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W, unit))
         convert.ensure_degree_properties(target)
         measured = convert.write_action(
@@ -185,7 +185,7 @@ def import_trial(
     except Exception:
         rig.remove_blocks(created)
         if placed is not None:
-            placed[0].matrix_world = placed[1]
+            placed[0].matrix_basis = placed[1]  # its own values back (not through constraints)
         raise
 
 
@@ -194,7 +194,7 @@ def _moved_note(obj, placed, unit: float) -> str | None:
     1 mm or 0.1 deg): its reaches baked where it stood no longer meet their targets."""
     if placed is None:
         return None
-    before = placed[1]
+    before = placed[2]
     after = obj.matrix_world
     shift = (after.translation - before.translation).length * unit
     turn = math.degrees(before.to_quaternion().rotation_difference(after.to_quaternion()).angle)

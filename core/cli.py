@@ -344,9 +344,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     from .validate import study_problems, table, validate
 
-    given: dict[str, str] = {}
+    given: dict[object, str] = {}
     for trial in args.trials:
-        same = given.setdefault(os.path.realpath(trial), trial)
+        key = (os.stat(trial).st_dev, os.stat(trial).st_ino) if os.path.exists(trial) else trial
+        same = given.setdefault(key, trial)  # the same file by any path or link
         if same != trial or args.trials.count(trial) > 1:
             raise ErgoReachError(
                 f"{trial} is given twice{'' if same == trial else f' (also as {same})'}: give "

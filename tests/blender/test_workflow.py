@@ -516,16 +516,22 @@ def test_command_line_bake_and_fit(scene, tmp_path, trial_file, capsys):
     targets.write_text("name,x,y,z,duration\nnear,-0.25,-0.45,1.0,0.8\nfar,-0.1,-0.55,1.1,1.0\n")
     out = tmp_path / "baked.blend"
     code = command.main(["bake", "--targets", str(targets), "--target", "-0.3,-0.4,0.9", "--out", str(out),
-                         "--render", "last", "--render-dir", str(tmp_path / "frames")])  # fmt: skip
+                         "--render", "1,last", "--render-dir", str(tmp_path / "frames")])  # fmt: skip
     text = capsys.readouterr().out
     assert code == 0, text
-    assert text.count("baked ") == 3 and out.exists() and list((tmp_path / "frames").glob("*.png"))
+    assert text.count("baked ") == 3 and out.exists()
+    # numbers and 'last' together, as the README shows (it was refused)
+    assert len(list((tmp_path / "frames").glob("*.png"))) == 2
     assert (
         text.count("into Mannequin reach.002 ") == 3
     )  # one action (the 2nd bake above), three reaches
     summary = tmp_path / "summary.csv"
     assert command.main(["fit", str(trial_file), str(trial_file), "--out", str(summary)]) == 0
     assert summary.read_text().count("trial,") == 2
+    bad = tmp_path / "bad.c3d"
+    bad.write_text("not a c3d\n")
+    assert command.main(["fit", str(trial_file), str(bad), "--out", str(summary)]) == 1  # was 0
+    assert "1 of 2 trials could not be fitted" in capsys.readouterr().err
     # the core's trial options, all of them, through the same parser
     assert command.main(["fit", str(trial_file), "--out", str(summary), "--filter", "off", "--rate", "20",
                          "--side", "right", "--markers", "paper", "--max-gap", "5"]) == 0  # fmt: skip
