@@ -225,11 +225,18 @@ def test_envelope_is_a_closed_outward_mesh(envelopes):
     assert envelopes["free"].volume_m3 > 2 * envelopes["still"].volume_m3
 
 
+#: Directions in which one ascent per direction (the first version of the envelope, without the
+#: neighbours' restarts) stopped in a local maximum 17.4, 13.4, 12.3, 11.4 and 6.4 mm short of
+#: the farthest grip point with the torso free (found among 200 seeded directions).
+LOCAL_MAXIMA_FREE = ((-0.898, -0.152, 0.413), (-0.824, 0.05, 0.564), (-0.886, 0.378, 0.269),
+                     (-0.703, -0.266, 0.66), (-0.968, 0.251, 0.012))  # fmt: skip
+
+
 def test_envelope_reaches_the_farthest_grip_points(envelopes):
-    """In seeded directions (40 torso still, 200 free) the farthest grip point within the range
-    of motion, solved independently (bounded L-BFGS-B from 6 and 3 seeded starts), lies at most
-    4 mm outside the envelope's hull. Measured in 300 directions (8 starts): at most 1.9 mm (torso still) and
-    3.1 mm (free); with one ascent per direction and no neighbours' restarts, 2.7 and 18.2 mm;
+    """The farthest grip point within the range of motion, solved independently (bounded
+    L-BFGS-B from 6 seeded starts), lies at most 4 mm outside the envelope's hull: in 20
+    seeded directions per torso mode and, torso free, in :data:`LOCAL_MAXIMA_FREE` (now 0.6-2.6
+    mm). Measured in 300 directions (8 starts): at most 1.9 mm (torso still) and 3.1 mm (free);
     with the 20,000 samples alone, in 12 directions, 25 and 194 mm. And the volume is within
     1% of the envelope with 4000 directions (0.7827 m^3 still, 3.1409 free; now 0.7795 and
     3.1273; samples alone gave 0.7374 and 2.2789)."""
@@ -240,15 +247,16 @@ def test_envelope_reaches_the_farthest_grip_points(envelopes):
     rom = default_rom()
     gen = np.random.default_rng(5)
     for torso, env in envelopes.items():
-        # the free torso's local maxima are rarer: more directions, fewer starts each
-        dirs = gen.normal(size=(40 if torso == "still" else 200, 3))
+        dirs = np.vstack(
+            [gen.normal(size=(20, 3))] + ([LOCAL_MAXIMA_FREE] if torso == "free" else [])
+        )
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         lo, hi = np.array(rom.lower), np.array(rom.upper)
         if torso == "still":
             lo[:3] = hi[:3] = 0.0
         for d in dirs:
             best = -np.inf
-            for _ in range(6 if torso == "still" else 3):
+            for _ in range(6):
                 res = minimize(lambda t, d=d: -d @ wrist_position(L, t), lo + (hi - lo) * gen.random(7),
                                jac=lambda t, d=d: -d @ wrist_jacobian(L, t), bounds=list(zip(lo, hi)),
                                method="L-BFGS-B")  # fmt: skip
