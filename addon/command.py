@@ -132,9 +132,9 @@ def _targets(args, scene) -> list[tuple[str, tuple[float, float, float] | None, 
         from ..core.cli import csv_rows, target_xyz
 
         path = Path(args.targets)
-        _, rows = csv_rows(path, "--targets")
-        for i, row in enumerate(rows):
-            where = f"{path.name} row {i + 2}"
+        _, rows, lines = csv_rows(path, "--targets")
+        for row, line in zip(rows, lines):
+            where = f"{path.name} line {line}"
             try:
                 dur = float(row.get("duration") or args.duration)
             except ValueError:

@@ -119,9 +119,12 @@ def load_trial(args: argparse.Namespace):
     return prepared.times, prepared.reach, prepared
 
 
-def csv_rows(path: str | Path, what: str = "") -> tuple[list[str], list[dict[str, str]]]:
-    """The header and rows of a UTF-8 CSV file; one-line errors for a missing file or a file
-    that is not UTF-8 text (both command lines read their CSVs through this)."""
+def csv_rows(
+    path: str | Path, what: str = ""
+) -> tuple[list[str], list[dict[str, str]], list[int]]:
+    """The header, the rows and each row's line number in the file (blank lines are skipped
+    but counted) of a UTF-8 CSV file; one-line errors for a missing file or a file that is
+    not UTF-8 text (both command lines read their CSVs through this)."""
     p = Path(path)
     if not p.is_file():
         raise ErgoReachError(f"{what + ' ' if what else ''}{p}: no such file")
@@ -130,8 +133,11 @@ def csv_rows(path: str | Path, what: str = "") -> tuple[list[str], list[dict[str
     except UnicodeDecodeError:
         raise ErgoReachError(f"{p.name}: not a text CSV (not UTF-8)") from None
     reader = csv.DictReader(io.StringIO(text, newline=""))
-    rows = list(reader)
-    return list(reader.fieldnames or []), rows
+    rows, lines = [], []
+    for row in reader:
+        rows.append(row)
+        lines.append(reader.line_num)  # the record's last line (a quoted field may span lines)
+    return list(reader.fieldnames or []), rows, lines
 
 
 def target_xyz(row: dict[str, str], where: str) -> np.ndarray | None:
@@ -494,17 +500,17 @@ def _parse_degrees(text: str, what: str, count: int) -> list[float]:
 
 def _read_targets(path: str) -> list[tuple[str, np.ndarray]]:
     p = Path(path)
-    fields, rows = csv_rows(p, "targets file")
+    fields, rows, lines = csv_rows(p, "targets file")
     missing = {"x", "y", "z"} - set(fields)
     if missing:
         raise ErgoReachError(
             f"{p.name}: needs columns name,x,y,z (metres, model frame); missing {sorted(missing)}"
         )
     out = []
-    for i, row in enumerate(rows):
-        xyz = target_xyz(row, f"{p.name} row {i + 2}")
+    for i, (row, line) in enumerate(zip(rows, lines)):
+        xyz = target_xyz(row, f"{p.name} line {line}")
         if xyz is None:
-            raise ErgoReachError(f"{p.name}: row {i + 2} needs numbers in all of x, y and z")
+            raise ErgoReachError(f"{p.name}: line {line} needs numbers in all of x, y and z")
         out.append(((row.get("name") or f"target{i + 1}").strip(), xyz))
     if not out:
         raise ErgoReachError(f"{p.name}: no targets")
@@ -675,13 +681,13 @@ def write_reach_csv(path: Path, linkage, theta: np.ndarray, rate: float) -> None
 def read_angles_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """``(times (T,) s, theta (T, 7) rad)`` from a ``frame,time,theta1..theta7`` CSV (degrees),
     as ``angles``, ``predict`` and ``reach`` write it."""
-    fields, table = csv_rows(path)
+    fields, table, lines = csv_rows(path)
     need = ["time"] + [f"theta{i}" for i in range(1, 8)]
     missing = [c for c in need if c not in fields]
     if missing:
         raise ErgoReachError(f"{path.name}: not an angles CSV (missing columns {missing})")
     rows = []
-    for i, row in enumerate(table):
+    for row, line in zip(table, lines):
         for c in need:
             try:
                 ok = math.isfinite(float(row[c]))
@@ -689,7 +695,7 @@ def read_angles_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
                 ok = False
             if not ok:
                 raise ErgoReachError(
-                    f"{path.name}: line {i + 2}, column {c}: {row[c]!r} is not a finite number"
+                    f"{path.name}: line {line}, column {c}: {row[c]!r} is not a finite number"
                 )
         rows.append([float(row[c]) for c in need])
     if not rows:

@@ -434,6 +434,31 @@ def test_assess_reads_any_angles_csv_and_names_what_is_wrong_in_it(tmp_path, cap
     assert "warning" not in capsys.readouterr().err
 
 
+def test_csv_errors_name_the_files_own_line_past_blank_lines(tmp_path, capsys):
+    """A CSV with blank lines (an editor's, or rows deleted by hand): the error names the line
+    the bad cell is on in the file. Counting rows put it above the line by the blank lines
+    before it."""
+    full = tmp_path / "a.csv"
+    assert main(["angles", str(EXAMPLE_TRIAL), "--out", str(full)]) == 0
+    lines = full.read_text().splitlines()
+    rows = [line.split(",") for line in lines]
+    rows[4][2] = "oops"  # the file's line 5, then two blank lines above it: line 7
+    text = "\n".join(",".join(r) for r in rows[:2]) + "\n\n\n"
+    text += "\n".join(",".join(r) for r in rows[2:]) + "\n"
+    bad = tmp_path / "blank.csv"
+    bad.write_text(text)
+    capsys.readouterr()
+    assert main(["assess", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "blank.csv: line 7, column theta1: 'oops' is not a finite number" in err, err
+    targets = tmp_path / "targets.csv"
+    targets.write_text("name,x,y,z\n\nok,0.2,0.4,0.3\n\n\nbad,0.2,,0.3\n")
+    argv = ["reach", "--targets", str(targets), "--out-dir", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "targets.csv line 6: needs numbers in all of x, y and z" in err, err
+
+
 def test_a_batch_with_a_trial_that_failed_exits_1(tmp_path, capsys):
     """The good trial is fitted and summarised, the bad one warned about and listed in the CSV,
     and the status says not all went well (it was 0, so a script could not tell)."""
