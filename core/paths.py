@@ -51,7 +51,14 @@ def frame_count(duration: float, rate: float) -> int:
     if not (rate > 0 and math.isfinite(rate)):
         raise ErgoReachError(f"frame rate must be a positive number of Hz, got {shown(rate)}")
     check_frames(duration * rate + 1, f"a {duration:g} s reach at {rate:g} Hz")
-    return max(2, int(round(duration * rate)) + 1)
+    steps = int(round(duration * rate))
+    if steps < 1:  # its two frames would lie 1 / rate apart, far longer than the duration
+        raise ErgoReachError(
+            f"a {duration:g} s reach at {rate:g} Hz is shorter than half a frame "
+            f"({1.0 / rate:.4g} s): raise the rate to at least {0.5 / duration:.4g} Hz or "
+            f"lengthen the duration to at least {0.5 / rate:.4g} s"
+        )
+    return steps + 1
 
 
 def rate_from_times(times: ArrayLike, default: float = 25.0) -> float:

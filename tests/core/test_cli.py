@@ -489,3 +489,18 @@ def test_reach_out_dir_files_are_checked_too(tmp_path, monkeypatch, capsys):
     assert targets.read_text() == text and not (tmp_path / "d").exists()
     assert main(["reach", "--targets", "t.csv", "--out-dir", "new", "--json", "new/s.json"]) == 0
     assert sorted(p.name for p in (tmp_path / "new").iterdir()) == ["a.csv", "s.json", "t.csv"]
+
+
+def test_a_reach_shorter_than_half_a_frame_is_refused(tmp_path, capsys):
+    """``synth --rate 0.01`` wrote a 1.2 s reach as 2 frames 100 s apart without a word, and
+    ``reach`` baked a 1 s reach at 0.1 Hz the same way: the reach is shorter than half a frame,
+    and the error says which rate or duration would do."""
+    out = tmp_path / "s.csv"
+    assert main(["synth", str(out), "--code", "AP13", "--rate", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "a 1.2 s reach at 0.01 Hz is shorter than half a frame (100 s)" in err, err
+    assert "at least 0.4167 Hz" in err and "at least 50 s" in err and not out.exists()
+    argv = ["reach", "--target", "0.3,0.4,0.2", "--rate", "0.1", "--out", str(out)]
+    assert main(argv) == 2
+    assert "shorter than half a frame" in capsys.readouterr().err and not out.exists()
+    assert main(["synth", str(out), "--code", "AP13", "--rate", "1"]) == 0  # 1 step: allowed
