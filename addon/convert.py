@@ -526,6 +526,31 @@ def ensure_assessment_properties(obj) -> None:
         ensure_property(obj, key, lo, min=lo, max=hi, description=text)
 
 
+def shown_action(obj) -> tuple:
+    """What ``obj`` shows now, for :func:`show_again`: its active action, the action's slot
+    (Blender 4.4 and later) and whether the action had a fake user."""
+    ad = obj.animation_data
+    action = ad.action if ad is not None else None
+    slot = getattr(ad, "action_slot", None) if action is not None else None
+    return action, slot, bool(action is not None and action.use_fake_user)
+
+
+def show_again(obj, shown: tuple) -> None:
+    """Put back what :func:`shown_action` recorded (after a failed operation assigned another
+    action)."""
+    action, slot, fake = shown
+    ad = obj.animation_data
+    if ad is None:
+        if action is None:
+            return
+        ad = obj.animation_data_create()
+    ad.action = action
+    if action is not None:
+        action.use_fake_user = fake
+        if slot is not None and hasattr(ad, "action_slot"):
+            ad.action_slot = slot
+
+
 def assign_action(obj, action) -> None:
     """Make ``action`` the object's active action. The one it replaces keeps a fake user, so
     the user's animation is never lost."""

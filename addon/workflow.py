@@ -154,7 +154,8 @@ def import_trial(
             target = _mannequin_for(context, reach.linkage, f"{name} mannequin", created)
         unit = convert.metres_per_unit(scene)
         if placed is None and target is not None and target not in created:
-            placed = (target, target.matrix_basis.copy(), target.matrix_world.copy())
+            placed = (target, target.matrix_basis.copy(), target.matrix_world.copy(),
+                      convert.shown_action(target))  # fmt: skip
         convert.place_mannequin(target, convert.model_frame_world(bf.rotation, bf.origin, W, unit))
         convert.ensure_degree_properties(target)
         measured = convert.write_action(
@@ -186,6 +187,7 @@ def import_trial(
         rig.remove_blocks(created)
         if placed is not None:
             placed[0].matrix_basis = placed[1]  # its own values back (not through constraints)
+            convert.show_again(placed[0], placed[3])  # and the action it showed
         raise
 
 

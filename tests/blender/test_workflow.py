@@ -1047,6 +1047,31 @@ def test_importing_onto_a_placed_mannequin_says_it_moved_it(scene, trial_file):
     assert "import with no mannequin active" in note and obj.matrix_world != where
 
 
+def test_a_failed_import_onto_a_mannequin_leaves_it_showing_its_action(scene, trial_file,
+                                                                        monkeypatch):
+    """An import that fails after the measured action is made (here the assessment, its last
+    step) removes that action: the mannequin showed no action afterwards, its baked reach
+    unassigned. Now it shows the reach again, in its place, the action's fake user as it was."""
+    from ergoreach.addon import api, workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "Near", (-0.25, -0.45, 1.0))
+    api.bake(target="Near")
+    baked = obj.animation_data.action
+    fake = baked.use_fake_user
+    where, actions = obj.matrix_basis.copy(), len(bpy.data.actions)
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("the assessment failed")
+
+    monkeypatch.setattr(workflow, "assess_action", fails)
+    with pytest.raises(RuntimeError, match="the assessment failed"):
+        workflow.import_trial(bpy.context, str(trial_file))
+    assert obj.animation_data.action == baked and baked.use_fake_user == fake
+    assert len(bpy.data.actions) == actions and obj.matrix_basis == where
+
+
 def test_a_target_that_is_no_place_to_reach_says_why(scene):
     """The mannequin itself, an object not in the scene, and one at an infinite place all gave
     'the hand stops 35 mm short' (or baked, with clamping, toward 3.4e38 m); now each is named
