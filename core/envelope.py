@@ -170,12 +170,19 @@ def support_points(
     return np.vstack(out)
 
 
-def _sample(limits: RangeOfMotion, torso: str, n: int, rng) -> NDArray[np.float64]:
-    lo, hi = np.array(limits.lower), np.array(limits.upper)
-    th = lo + (hi - lo) * rng.random((n, 7))
+def _bounds(limits: RangeOfMotion, torso: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The angles' bounds (7,) each, the envelope's postures are sampled and solved within:
+    the limits, with the torso's three angles held upright (0, or the limit nearest it) when
+    it is still."""
+    lo, hi = np.array(limits.lower, dtype=float), np.array(limits.upper, dtype=float)
     if torso == "still":
-        th[:, :3] = np.clip(0.0, lo[:3], hi[:3])
-    return th
+        lo[:3] = hi[:3] = np.clip(0.0, lo[:3], hi[:3])
+    return lo, hi
+
+
+def _sample(limits: RangeOfMotion, torso: str, n: int, rng) -> NDArray[np.float64]:
+    lo, hi = _bounds(limits, torso)
+    return lo + (hi - lo) * rng.random((n, 7))
 
 
 def max_forward_reach(
@@ -190,11 +197,7 @@ def max_forward_reach(
     upright height, within ``limits``."""
     chain = grip_linkage(linkage, grip)
     shoulder = forward_kinematics(linkage, np.zeros(7))[2]
-    lo, hi = np.array(limits.lower), np.array(limits.upper)
-    if torso == "still":
-        fixed = np.clip(0.0, lo[:3], hi[:3])
-        lo, hi = lo.copy(), hi.copy()
-        lo[:3], hi[:3] = fixed, fixed
+    lo, hi = _bounds(limits, torso)
     gen = np.random.default_rng(rng)
     best = -math.inf
     x0s = [np.clip(np.radians([0, 0, 0, 90, 0, 0, 0]), lo, hi)]
@@ -247,9 +250,7 @@ def reach_envelope(
     pts = wrist_position(chain, th)
     outer = ConvexHull(pts).vertices  # the farthest sample in any direction is one of these
     directions = fibonacci_sphere(SUPPORT_DIRECTIONS)
-    lo, hi = np.array(limits.lower), np.array(limits.upper)
-    if torso == "still":
-        lo[:3] = hi[:3] = th[0, :3]
+    lo, hi = _bounds(limits, torso)
     first = outer[np.argmax(pts[outer] @ directions.T, axis=0)]
     pts = np.vstack([pts[outer], support_points(chain, lo, hi, th[first], directions)])
     hull = ConvexHull(pts)
