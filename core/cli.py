@@ -549,13 +549,13 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         fixed = preset(choice).weights
     limits = resolve_limits(args.limits)
     out_dir = Path(args.out_dir) if args.out_dir else None
+    stems = _reach_stems([name for name, _ in targets])
     if out_dir is not None:
-        _check_reach_files(args, out_dir, [name for name, _ in targets])
+        _check_reach_files(args, out_dir, targets, stems)
         out_dir.mkdir(parents=True, exist_ok=True)
     summary: list[dict] = []
     worst = 0
-    stems: set[str] = set()
-    for name, xyz in targets:
+    for (name, xyz), stem in zip(targets, stems):
         weights = (
             fixed
             if fixed is not None
@@ -575,10 +575,6 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         )
         csv_path = None
         if r.prediction is not None:
-            stem = _file_stem(name)
-            while stem in stems:  # two targets of one name: the second gets a suffix
-                stem += "_2"
-            stems.add(stem)
             csv_path = Path(args.out) if args.out else out_dir / f"{stem}.csv"  # type: ignore[operator]
             write_reach_csv(csv_path, linkage, r.prediction.theta, args.rate)
         entry = {
@@ -615,7 +611,8 @@ def _cmd_reach(args: argparse.Namespace) -> int:
 
 
 def _reach_stems(names: Sequence[str]) -> list[str]:
-    """The file stem of each target's CSV in ``--out-dir``: two of one name get a suffix."""
+    """The file stem of each target's CSV in ``--out-dir``: two of one name get a suffix (the
+    second of them ``_2``, reachable or not, so a target's file does not depend on the others')."""
     stems: list[str] = []
     for name in names:
         stem = _file_stem(name)
@@ -625,13 +622,15 @@ def _reach_stems(names: Sequence[str]) -> list[str]:
     return stems
 
 
-def _check_reach_files(args: argparse.Namespace, out_dir: Path, names: Sequence[str]) -> None:
+def _check_reach_files(
+    args: argparse.Namespace, out_dir: Path, targets: Sequence[tuple], stems: Sequence[str]
+) -> None:
     """Before any reach: no target's CSV in ``out_dir`` is one of the command's input files
     (the targets CSV, the limits, the strategy model) or its ``--json``."""
     inputs = [Path(v) for v in (args.targets, args.limits, args.strategy_model) if v]
     inputs = [p for p in inputs if p.is_file()]
     summary = os.path.realpath(args.json) if args.json else None
-    for name, stem in zip(names, _reach_stems(names)):
+    for (name, _), stem in zip(targets, stems):
         path = out_dir / f"{stem}.csv"
         clash = [p for p in inputs if path.exists() and os.path.samefile(path, p)]
         if clash or os.path.realpath(path) == summary:

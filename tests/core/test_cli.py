@@ -504,3 +504,18 @@ def test_a_reach_shorter_than_half_a_frame_is_refused(tmp_path, capsys):
     assert main(argv) == 2
     assert "shorter than half a frame" in capsys.readouterr().err and not out.exists()
     assert main(["synth", str(out), "--code", "AP13", "--rate", "1"]) == 0  # 1 step: allowed
+
+
+def test_reach_files_are_named_by_target_not_by_which_were_reached(tmp_path, capsys):
+    """Two targets of one name: the second's CSV is ``_2`` whether the first was reachable or
+    not, the same names the check before any reach looked at (the loop named only the reached
+    ones, so the second took ``a.csv`` when the first was out of reach)."""
+    targets = tmp_path / "targets.csv"
+    targets.write_text("name,x,y,z\na,0.2,3.0,0.3\na,0.2,0.4,0.3\n")
+    out, summary = tmp_path / "out", tmp_path / "s.json"
+    argv = ["reach", "--targets", str(targets), "--out-dir", str(out), "--json", str(summary)]
+    assert main(argv) == 2  # one target out of reach
+    assert sorted(p.name for p in out.iterdir()) == ["a_2.csv"]
+    entries = json.loads(summary.read_text())["targets"]
+    assert [e["status"] for e in entries][0] == "unreachable" and entries[0]["csv"] is None
+    assert entries[1]["csv"] == str(out / "a_2.csv")
