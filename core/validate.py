@@ -260,7 +260,7 @@ def table(result: dict) -> str:
     for r in result["held_out"]:
         cells = [f"{r['c1'][m]:>7.2f}" for m in METHODS]
         if r.get("own_chaotic"):
-            cells[METHODS.index("own")] = f"{r['c1']['own']:>6.2f}*"
+            cells[METHODS.index("own")] += "*"  # after the number: its digits stay aligned
         lines.append(f"{r['trial']:<{width}} " + " ".join(cells))
     s = result["summary"]
     lines.append("-" * len(head))

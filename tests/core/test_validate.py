@@ -253,3 +253,16 @@ def test_the_model_learns_from_the_smooth_own_fits_or_from_all_if_none_is():
     row = {"trial": "a", "group": "a", "c1": dict.fromkeys(METHODS, 1.0)}
     assert summarise([row])["own_chaotic"] is None
     assert summarise([{**row, "own_chaotic": False}])["own_chaotic"] == 0
+
+
+def test_the_table_keeps_its_columns_aligned_past_a_marked_own_fit():
+    """A chaotic own fit's ``*`` follows its number: it was put in the number's last place, so
+    the marked row's digits stood one column left of the others'."""
+    from core.validate import summarise, table
+
+    rows = [{"trial": name, "group": name, "c1": dict.fromkeys(METHODS, v), "own_chaotic": chaotic}
+            for name, v, chaotic in (("a", 5.23, False), ("b", 20.08, True))]  # fmt: skip
+    lines = table({"held_out": rows, "summary": summarise(rows)}).splitlines()
+    a, b = lines[3], lines[4]
+    assert b.endswith("20.08*") and a.endswith("5.23")
+    assert len(b) == len(a) + 1 and b.rindex("20.08") + 5 == len(a)
