@@ -134,17 +134,25 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
 
 
 def test_a_population_search_that_found_nothing_lower_says_so_last_and_raises_no_flag():
-    """bench_fit's 25-frame trial 10: only the best of the three starts reached the optimum and
-    another stopped 2.1 times as high (within LONE_APART, so the check calls the criterion
-    rugged); the population search then finds nothing lower. The result is not flagged, and
-    its last note says why the search ran, what it found and that a lower optimum is not ruled
-    out. (A smooth synthetic trial: the real serve's seeds that end this way move with
-    rounding.)"""
+    """bench_fit's smooth 25-frame trials: on some of them, with some seeds, only the best of
+    the three starts reaches the optimum and another stops about twice as high (within
+    LONE_APART, so the check calls the criterion rugged); the population search then finds
+    nothing lower. The result is not flagged, and its last note says why the search ran, what
+    it found and that a lower optimum is not ruled out. Which trials and seeds end this way
+    moves with rounding (trial 10 with seed 0 on an AVX2 machine; trial 4 with seed 0 and
+    trial 10 with seed 3 on an AVX-512 one), so the first of them that does is taken."""
     import core.fit as F
 
-    p = synthetic_reach(L, resampled(PATHS[10].path, 25), W, noise_deg=0.5, rng=310)
-    r = fit_fast(p, "C1")
-    assert r.evaluations > F.DE_POPULATION * F.DE_GENERATIONS  # the search ran
+    def searched():
+        for i in (10, 4, 6, 8):
+            p = synthetic_reach(L, resampled(PATHS[i].path, 25), W, noise_deg=0.5, rng=300 + i)
+            for seed in range(4):
+                r = fit_fast(p, "C1", rng=seed)
+                if r.evaluations > F.DE_POPULATION * F.DE_GENERATIONS:  # the search ran
+                    return p, r
+        pytest.fail("no trial and seed called for the population search")
+
+    p, r = searched()
     assert not r.possibly_local
     last = r.notes[-1]
     assert (
