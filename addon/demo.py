@@ -16,10 +16,15 @@ from . import convert, ids, render, rig, workflow
 EXAMPLE = Path(__file__).resolve().parent.parent / "assets" / "example_reach.c3d"
 
 
-def _box(name, size, location, color, collection):
+def _box(name, size, location, color, collection, shift=(0.0, 0.0, 0.0)):
+    """A box ``size`` (m) at ``location``; ``shift`` moves the mesh from its origin (the
+    object's own axes), e.g. a button whose origin is on its front face."""
     mesh = bpy.data.meshes.new(name)
     sx, sy, sz = (s / 2.0 for s in size)
-    verts = [(x * sx, y * sy, z * sz) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    dx, dy, dz = shift
+    verts = [
+        (x * sx + dx, y * sy + dy, z * sz + dz) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)
+    ]
     faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     mesh.from_pydata(verts, [], faces)
     mat = bpy.data.materials.get(f"demo {name}") or bpy.data.materials.new(f"demo {name}")
@@ -48,13 +53,23 @@ def _tilted_box(name, size, model_location, tilt, mannequin, color, collection):
 
 
 #: Where the demo's reaches go: (name, grip point, target object). The hand's grip point
-#: arrives at the object's own location: the fingertips on the button, the palm on the items.
+#: arrives at the object's own location: the fingertips on the button's front face, the palm
+#: on the items. All four with the right hand: the left one rests on the left thigh, under the
+#: desk, and would rise through it to the desk's far left (the right hand reaches across).
 REACHES = (
     ("button", "FINGERTIPS", "Button"),
     ("shelf", "PALM", "Shelf item"),
     ("desk left", "PALM", "Desk item left"),
     ("floor right", "PALM", "Floor item right"),
 )
+#: Bake options of a reach beyond the defaults, by name: from the rest over the desk, a straight
+#: path to the floor takes the hand down through the desk's front edge; bowed outward and up it
+#: leaves the desk to the right first (the hand lifted off the desk and out over its corner).
+REACH_OPTIONS = {"floor right": {"bow": 0.35, "bow_toward": "OUTWARD_UP"}}
+#: Where the right wrist rests before each reach (model frame x, y, and height above the
+#: floor, m): over the desk's front edge, 8 cm above its top, the elbow beside the body at about
+#: desk height (where the hand would be at the keyboard).
+REST = (0.20, 0.28, 0.82)
 
 
 def build_workstation(scene, mannequin) -> dict:
@@ -102,29 +117,38 @@ def build_workstation(scene, mannequin) -> dict:
     # from the seat (0.11 m below L5/S1 along the torso) up 0.5 m
     centre = (0.25 + (floor_z + seat)) * axis + behind * back
     _tilted_box("Backrest", (0.44, thick, 0.5), centre, recline, mannequin, dark, coll)
+    # The items stand tall enough that the hand, its palm at their middle, stays above what they
+    # stand on (the fingers reach about 13 cm past the palm).
     items = {
+        # 3 cm proud of the panel's front face (y 0.475), its origin on its own front face
         "Button": _box(
-            "Button", (0.05, 0.02, 0.05), at((0.42, 0.465, floor_z + 0.84)), (0.85, 0.1, 0.1), coll
+            "Button",
+            (0.05, 0.03, 0.05),
+            at((0.42, 0.445, floor_z + 0.84)),
+            (0.85, 0.1, 0.1),
+            coll,
+            shift=(0.0, 0.015, 0.0),
         ),
         "Shelf item": _box(
             "Shelf item",
-            (0.07, 0.07, 0.1),
-            at((0.05, 0.78, floor_z + 1.215)),
+            (0.08, 0.08, 0.3),
+            at((0.05, 0.77, floor_z + 1.315)),
             (0.2, 0.4, 0.8),
             coll,
         ),
-        # The two awkward ones: an item on the desk far to the left, one on the floor on the right.
+        # The two awkward ones: an item on the desk far to the left (reached across the body),
+        # one on the floor beside the chair to the right, a little behind the hip.
         "Desk item left": _box(
             "Desk item left",
-            (0.08, 0.08, 0.06),
-            at((-0.55, 0.42, floor_z + 0.77)),
+            (0.08, 0.08, 0.14),
+            at((-0.45, 0.42, floor_z + 0.81)),
             (0.9, 0.7, 0.1),
             coll,
         ),
         "Floor item right": _box(
             "Floor item right",
-            (0.1, 0.1, 0.08),
-            at((0.5, -0.12, floor_z + 0.04)),
+            (0.1, 0.1, 0.4),
+            at((0.58, -0.1, floor_z + 0.2)),
             (0.2, 0.7, 0.3),
             coll,
         ),
@@ -200,32 +224,31 @@ def run(
     _, fit = workflow.fit_trial(context, item.name)
     targets = build_workstation(scene, obj)
     frame = item.start_frame + item.frames + 10
-    # Between reaches the hand goes back to where it rests at the first one's start.
-    scene.frame_set(frame)
-    dg = context.evaluated_depsgraph_get()
+    # Before each reach the hand goes to its rest over the desk (from the trial's last pose, a
+    # reach forward over the desk, before the first).
     rest = bpy.data.objects.new("Hand rest", None)
     rest.empty_display_size = 0.02
     scene.collection.children["Workstation"].objects.link(rest)
-    rest.location = (
-        obj.evaluated_get(dg).matrix_world @ obj.evaluated_get(dg).pose.bones["hand.R"].head
+    floor_z = -obj.ergoreach.pelvis_height
+    rest.location = convert.vector(
+        convert.model_to_world(obj, (REST[0], REST[1], floor_z + REST[2]))
     )
     baked = []
     for i, (key, grip, _name) in enumerate(REACHES):
-        if i:
-            _, back, _ = workflow.bake_reach(
-                context,
-                mannequin=obj.name,
-                source="TARGET",
-                target=rest.name,
-                duration=0.8,
-                frame_start=frame,
-                weights="TRIAL",
-                trial=item.name,
-                replace=True,
-                grip="WRIST",
-                allow_clamp=True,
-            )
-            frame += len(back.theta) - 1 + 4
+        _, back, _ = workflow.bake_reach(
+            context,
+            mannequin=obj.name,
+            source="TARGET",
+            target=rest.name,
+            duration=0.8,
+            frame_start=frame,
+            weights="TRIAL",
+            trial=item.name,
+            replace=bool(i),
+            grip="WRIST",
+            allow_clamp=True,
+        )
+        frame += len(back.theta) - 1 + 4
         action, pred, described = workflow.bake_reach(
             context,
             mannequin=obj.name,
@@ -235,10 +258,11 @@ def run(
             frame_start=frame,
             weights="TRIAL",
             trial=item.name,
-            replace=bool(baked),
+            replace=True,
             grip=grip,
             allow_clamp=True,
-            hand="AUTO",  # the desk item on the left is taken with the left hand
+            hand="RIGHT",
+            **REACH_OPTIONS.get(key, {}),
         )
         limits = list(pred.warnings) + workflow.limit_report(
             pred, convert.mannequin_rom(obj, convert.action_hand(action)), frame

@@ -562,15 +562,20 @@ def test_demo_scene(ergoreach, tmp_path):
     obj = scene.ergoreach.trials[0].mannequin
     assert [b[0] for b in summary["baked"]] == ["button", "shelf", "desk left", "floor right"]
     L = workflow_linkage(obj)
-    for (key, start, end, err, final, _limits), (_k, grip, name) in zip(
+    for (key, start, end, err, final, limits), (_k, grip, name) in zip(
         summary["baked"], demo.REACHES
     ):
         assert err < 1e-3 and final < 1e-3
+        # the workstation is laid out so that no reach takes the body through its furniture
+        # (each of the four did: the hand's rest was the trial's end, over the desk and behind
+        # the button panel; the items were too low for the palm held at their middle; the left
+        # hand rose from its thigh through the desk; the floor took the head under the desk)
+        assert not [line for line in limits if "through" in line or "inside" in line], limits
         # the grip point is on the object itself, not on a target moved to make up for the hand
         scene.frame_set(end)
-        # the hand on the item's side reaches (the demo bakes with hand AUTO)
+        # the right hand reaches, across the body to the desk's far left too
         hand = "RIGHT" if obj[convert.REACHING_HAND_KEY] > 0 else "LEFT"
-        assert hand == ("LEFT" if key == "desk left" else "RIGHT"), key
+        assert hand == "RIGHT", key
         dg = bpy.context.evaluated_depsgraph_get()
         ev = obj.evaluated_get(dg)
         bone = ev.pose.bones[f"hand.{hand[0]}"]
