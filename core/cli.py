@@ -510,7 +510,7 @@ def _read_targets(path: str) -> list[tuple[str, np.ndarray]]:
     for i, (row, line) in enumerate(zip(rows, lines)):
         xyz = target_xyz(row, f"{p.name} line {line}")
         if xyz is None:
-            raise ErgoReachError(f"{p.name}: line {line} needs numbers in all of x, y and z")
+            raise ErgoReachError(f"{p.name} line {line}: needs numbers in all of x, y and z")
         out.append(((row.get("name") or f"target{i + 1}").strip(), xyz))
     if not out:
         raise ErgoReachError(f"{p.name}: no targets")

@@ -42,17 +42,22 @@ def _fast_table(lines: list[str], width: int) -> NDArray[np.float64] | None:
     return data if data.shape == (len(lines), width) else None
 
 
-def _exact_table(p: Path, lines: list[str], header: list[str]) -> NDArray[np.float64]:
-    """Cell by cell, with the row and column of the first cell that is not a number."""
+def _exact_table(
+    p: Path, lines: list[str], header: list[str], numbers: list[int] | None = None
+) -> NDArray[np.float64]:
+    """Cell by cell, with the line (``numbers``: each of ``lines``' line in the file, by default
+    the lines after a header) and column of the first cell that is not a number."""
+    if numbers is None:
+        numbers = list(range(2, len(lines) + 2))
     try:
-        body = [r for r in csv.reader(lines) if any(c.strip() for c in r)]
+        body = [(n, r) for n, r in zip(numbers, csv.reader(lines)) if any(c.strip() for c in r)]
     except csv.Error as exc:
         raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
     data = np.full((len(body), len(header)), np.nan)
-    for i, row in enumerate(body):
+    for i, (line, row) in enumerate(body):
         if len(row) != len(header):
             raise TrialFormatError(
-                f"{p}: row {i + 2} has {len(row)} cells, the header {len(header)}"
+                f"{p}: line {line} has {len(row)} cells, the header {len(header)}"
             )
         for j, cell in enumerate(row):
             cell = cell.strip()
@@ -61,7 +66,7 @@ def _exact_table(p: Path, lines: list[str], header: list[str]) -> NDArray[np.flo
                     data[i, j] = float(cell)
                 except ValueError:
                     raise TrialFormatError(
-                        f"{p}: row {i + 2}, column {header[j]!r}: {cell!r} is not a number"
+                        f"{p}: line {line}, column {header[j]!r}: {cell!r} is not a number"
                     ) from None
     return data
 
@@ -139,8 +144,12 @@ def read_landmark_csv(
         try:
             with p.open(newline="", encoding="utf-8-sig") as fh:
                 # Blank lines are dropped as they are read (our CSV has no quoted line breaks):
-                # a header and millions of empty lines cost little time and no memory.
-                lines = [line for line in fh if not _is_blank(line)]
+                # a header and millions of empty lines cost little time and no memory. Each
+                # kept line's number in the file is kept for the errors.
+                numbered = [(n, line) for n, line in enumerate(fh, 1) if not _is_blank(line)]
+                numbers = [n for n, _ in numbered]
+                lines = [line for _, line in numbered]
+                del numbered
         except (OSError, UnicodeDecodeError) as exc:
             raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
         if not lines:
@@ -149,7 +158,7 @@ def read_landmark_csv(
         if len(lines) > 1:
             data = _fast_table(lines[1:], len(header))
             if data is None:
-                data = _exact_table(p, lines[1:], header)
+                data = _exact_table(p, lines[1:], header, numbers[1:])
     if data is None or len(data) == 0:
         raise TrialFormatError(f"{p}: the file has a header but no frames")
     times = data[:, 0]

@@ -51,14 +51,13 @@ def frame_count(duration: float, rate: float) -> int:
     if not (rate > 0 and math.isfinite(rate)):
         raise ErgoReachError(f"frame rate must be a positive number of Hz, got {shown(rate)}")
     check_frames(duration * rate + 1, f"a {duration:g} s reach at {rate:g} Hz")
-    steps = int(round(duration * rate))
-    if steps < 1:  # its two frames would lie 1 / rate apart, far longer than the duration
+    if duration * rate < 0.5:  # its two frames would lie 1 / rate apart, far longer than it
         raise ErgoReachError(
-            f"a {duration:g} s reach at {rate:g} Hz is shorter than half a frame "
-            f"({1.0 / rate:.4g} s): raise the rate to at least {0.5 / duration:.4g} Hz or "
+            f"a {duration:g} s reach at {rate:g} Hz is shorter than half a frame (a frame is "
+            f"{1.0 / rate:.4g} s): raise the rate to at least {0.5 / duration:.4g} Hz or "
             f"lengthen the duration to at least {0.5 / rate:.4g} s"
         )
-    return steps + 1
+    return max(1, int(round(duration * rate))) + 1  # half a frame, rounded to even: one step
 
 
 def rate_from_times(times: ArrayLike, default: float = 25.0) -> float:

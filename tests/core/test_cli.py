@@ -498,12 +498,17 @@ def test_a_reach_shorter_than_half_a_frame_is_refused(tmp_path, capsys):
     out = tmp_path / "s.csv"
     assert main(["synth", str(out), "--code", "AP13", "--rate", "0.01"]) == 2
     err = capsys.readouterr().err
-    assert "a 1.2 s reach at 0.01 Hz is shorter than half a frame (100 s)" in err, err
+    assert "a 1.2 s reach at 0.01 Hz is shorter than half a frame (a frame is 100 s)" in err, err
     assert "at least 0.4167 Hz" in err and "at least 50 s" in err and not out.exists()
     argv = ["reach", "--target", "0.3,0.4,0.2", "--rate", "0.1", "--out", str(out)]
     assert main(argv) == 2
     assert "shorter than half a frame" in capsys.readouterr().err and not out.exists()
     assert main(["synth", str(out), "--code", "AP13", "--rate", "1"]) == 0  # 1 step: allowed
+    from core.paths import frame_count
+
+    # exactly half a frame is the limit the message names: allowed, one step (round() takes
+    # 0.5 to 0); Blender's 0.5 s approach of a path at 1 fps is one
+    assert frame_count(50.0, 0.01) == frame_count(1.0, 0.5) == frame_count(0.5, 1.0) == 2
 
 
 def test_reach_files_are_named_by_target_not_by_which_were_reached(tmp_path, capsys):

@@ -404,8 +404,18 @@ def test_landmark_csv_reads_the_same_by_every_path(tmp_path):
     bad = tmp_path / "bad.csv"
     cells[5] = "abc"
     bad.write_text("".join(lines[:4] + [",".join(cells) + "\n"] + lines[5:]))
-    with pytest.raises(TrialFormatError, match="row 5.*'abc' is not a number"):
+    with pytest.raises(TrialFormatError, match="line 5.*'abc' is not a number"):
         read_trial(bad)
+    # past blank lines, the line of the file (rows counted without them named line 5 here)
+    spaced = tmp_path / "spaced.csv"
+    spaced.write_text("".join(lines[:2] + ["\n", ",,\n"] + lines[2:4] + [",".join(cells) + "\n"]
+                              + lines[5:]))  # fmt: skip
+    with pytest.raises(TrialFormatError, match="line 7, column .*'abc' is not a number"):
+        read_trial(spaced)
+    cells.append("1")
+    spaced.write_text("".join(lines[:2] + ["\n"] + lines[2:4] + [",".join(cells) + "\n"]))
+    with pytest.raises(TrialFormatError, match=r"line 6 has \d+ cells, the header"):
+        read_trial(spaced)
 
 
 def test_empty_cells_without_blanks_are_missing_samples(tmp_path):
