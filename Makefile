@@ -39,7 +39,7 @@ venv: $(STAMP)
 
 venv42: .venv-42/.installed
 
-# The demo scene: workstation, mannequin, the bundled trial imported and fitted, two reaches
+# The demo scene: workstation, mannequin, the bundled trial imported and fitted, four reaches
 # baked, out/demo.blend saved and frames rendered with Cycles on the CPU (out/frame_*.png).
 demo: $(STAMP)
 	$(PY) .ci/blender_command.py demo --out out

@@ -248,6 +248,8 @@ def run(
             grip="WRIST",
             allow_clamp=True,
         )
+        if not i:  # the hand at rest (for the envelopes' picture)
+            rest_frame = frame + len(back.theta) - 1
         frame += len(back.theta) - 1 + 4
         action, pred, described = workflow.bake_reach(
             context,
@@ -283,7 +285,6 @@ def run(
         from .assess_ops import add_reach_envelopes
 
         envelopes = add_reach_envelopes(context, obj)
-        rest_frame = item.start_frame + item.frames + 10
         for m in scene.timeline_markers:
             m.camera = bpy.data.objects["Camera"] if m.name == "side" else m.camera
         shot = render.render_frames(scene, [rest_frame], out / "envelopes")[0]

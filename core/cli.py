@@ -119,9 +119,7 @@ def load_trial(args: argparse.Namespace):
     return prepared.times, prepared.reach, prepared
 
 
-def csv_rows(
-    path: str | Path, what: str = ""
-) -> tuple[list[str], list[dict[str, str]], list[int]]:
+def csv_rows(path: str | Path, what: str = "") -> tuple[list[str], list[dict[str, str]], list[int]]:
     """The header, the rows and each row's line number in the file (blank lines are skipped
     but counted) of a UTF-8 CSV file; one-line errors for a missing file or a file that is
     not UTF-8 text (both command lines read their CSVs through this)."""

@@ -552,7 +552,7 @@ def test_cli_command_is_registered(ergoreach):
 
 
 def test_demo_scene(ergoreach, tmp_path):
-    from ergoreach.addon import convert, demo
+    from ergoreach.addon import convert, demo, workflow
     from ergoreach.core.linkage import grip_offset
 
     summary = demo.run(tmp_path, samples=1, size=48, frames=1)
@@ -589,6 +589,15 @@ def test_demo_scene(ergoreach, tmp_path):
             scene.frame_set(f)
             assert rom.contains(convert.get_angles(obj, hand), tol=1e-5), (key, f)
     assert convert.load_array(scene.ergoreach.trials[0], "theta").shape[1] == 7
+    # What the scene check stored, the moves back to rest included: nothing in any reach, and
+    # every frame checked. A move back starts with the hand in what it held and may leave it
+    # through its side (the forearm, from the tall shelf item).
+    action = obj.animation_data.action
+    assert list(action.get(workflow.UNCHECKED_KEY, [])) == []
+    reaching = {f for _k, start, end, *_ in summary["baked"] for f in range(start, end + 1)}
+    stored = {**workflow.contacts(action), **workflow.own_contacts(action)}
+    items = {name for _k, _g, name in demo.REACHES}
+    assert set(stored) <= items and not reaching & {f for v in stored.values() for f in v}, stored
 
 
 # --- assessment ------------------------------------------------------------------------------------
@@ -1052,8 +1061,9 @@ def test_importing_onto_a_placed_mannequin_says_it_moved_it(scene, trial_file):
     assert "import with no mannequin active" in note and obj.matrix_world != where
 
 
-def test_a_failed_import_onto_a_mannequin_leaves_it_showing_its_action(scene, trial_file,
-                                                                        monkeypatch):
+def test_a_failed_import_onto_a_mannequin_leaves_it_showing_its_action(
+    scene, trial_file, monkeypatch
+):
     """An import that fails after the measured action is made (here the assessment, its last
     step) removes that action: the mannequin showed no action afterwards, its baked reach
     unassigned. Now it shows the reach again, in its place, the action's fake user as it was."""
@@ -1065,6 +1075,7 @@ def test_a_failed_import_onto_a_mannequin_leaves_it_showing_its_action(scene, tr
     api.bake(target="Near")
     baked = obj.animation_data.action
     fake = baked.use_fake_user
+    slot = getattr(obj.animation_data, "action_slot", None)  # Blender 4.4 and later
     where, actions = obj.matrix_basis.copy(), len(bpy.data.actions)
 
     def fails(*args, **kwargs):
@@ -1074,6 +1085,7 @@ def test_a_failed_import_onto_a_mannequin_leaves_it_showing_its_action(scene, tr
     with pytest.raises(RuntimeError, match="the assessment failed"):
         workflow.import_trial(bpy.context, str(trial_file))
     assert obj.animation_data.action == baked and baked.use_fake_user == fake
+    assert getattr(obj.animation_data, "action_slot", None) == slot
     assert len(bpy.data.actions) == actions and obj.matrix_basis == where
 
 

@@ -154,12 +154,12 @@ SMOOTH = ("real/boxlift/right-gap15/seg1/25Hz", "real/tennis/right-default/seg3/
 NEEDLE_SEEDS = range(8)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _real_problems() -> dict:
     return {p.name: p for p in fit_corpus.real_problems(verbose=False)}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _needle_seed(name: str) -> int:
     """The first of :data:`NEEDLE_SEEDS` whose default fit of the real segment ``name`` ends on
     a needle, measured from outside the fit (moving one segment's weight by
