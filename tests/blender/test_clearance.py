@@ -128,8 +128,8 @@ def _panel_across_the_path(scene, moved=False):
 
 @pytest.mark.parametrize("hand", ["RIGHT", "LEFT"])
 def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand, capsys):
-    """A small panel (10 x 2 x 10 cm, square to the path) 9 cm below the middle of the
-    straight path's chord, which the hand clips on its way up: the straight bake
+    """A small panel (10 x 2 x 10 cm, square to the path) 9 cm below the straight path's chord,
+    45% of the way along it, which the hand clips on its way up: the straight bake
     (``avoid_scene=False``) takes the hand through it in the middle of the reach; by default
     the path bows around it, the action keeps no contact with it, and the first line says what
     the straight path did and which bow passes it by. The left hand bows the mirrored way."""
@@ -149,7 +149,9 @@ def test_a_path_through_a_small_panel_on_the_way_is_bowed_around_it(scene, hand,
     path = path_of(action)
     chord = path[-1] - path[0]
     along = (path - path[0]) @ chord / (chord @ chord)
-    middle = path[int(np.argmin(np.abs(along - 0.5)))]
+    # 45%, not half way: at half way the pass ends in the last frame the hand is tested (on
+    # Blender 4.2 on an AVX-512 machine), so it cannot be told from one that goes on to the end
+    middle = path[int(np.argmin(np.abs(along - 0.45)))]
     up = np.array([0.0, 0.0, 1.0]) - chord[2] / (chord @ chord) * chord
     size = 1.0 / convert.metres_per_unit(scene)
     panel = add_box(
