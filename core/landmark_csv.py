@@ -144,12 +144,13 @@ def read_landmark_csv(
         try:
             with p.open(newline="", encoding="utf-8-sig") as fh:
                 # Blank lines are dropped as they are read (our CSV has no quoted line breaks):
-                # a header and millions of empty lines cost little time and no memory. Each
-                # kept line's number in the file is kept for the errors.
-                numbered = [(n, line) for n, line in enumerate(fh, 1) if not _is_blank(line)]
-                numbers = [n for n, _ in numbered]
-                lines = [line for _, line in numbered]
-                del numbered
+                # a header and millions of empty lines cost little time and no memory.
+                lines: list[str] = []
+                numbers: list[int] = []  # each kept line's number in the file, for the errors
+                for n, line in enumerate(fh, 1):
+                    if not _is_blank(line):
+                        lines.append(line)
+                        numbers.append(n)
         except (OSError, UnicodeDecodeError) as exc:
             raise TrialFormatError(f"{p}: cannot read as a text CSV ({exc})") from None
         if not lines:
