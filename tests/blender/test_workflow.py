@@ -528,6 +528,13 @@ def test_command_line_bake_and_fit(scene, tmp_path, trial_file, capsys):
     summary = tmp_path / "summary.csv"
     assert command.main(["fit", str(trial_file), str(trial_file), "--out", str(summary)]) == 0
     assert summary.read_text().count("trial,") == 2
+    # on two processes forked from Blender's: the same summary, byte for byte
+    pooled = tmp_path / "pooled.csv"
+    assert (
+        command.main(["fit", str(trial_file), str(trial_file), "--out", str(pooled), "--jobs", "2"])
+        == 0
+    )
+    assert pooled.read_bytes() == summary.read_bytes()
     bad = tmp_path / "bad.c3d"
     bad.write_text("not a c3d\n")
     assert command.main(["fit", str(trial_file), str(bad), "--out", str(summary)]) == 1  # was 0
