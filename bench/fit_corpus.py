@@ -17,6 +17,9 @@ The question it answers: how far above the best C1 we know of does the default f
 * :func:`evaluate`: a fitter's C1 against the references, per kind of problem.
 
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py [--n 500] [--limit N] [--refs-only]
+    # the default fit with seeds 0, 1 and 2 (a miss rate over seeds; which seeds miss moves
+    # with a machine's rounding):
+    PYTHONPATH=. .venv/bin/python bench/fit_corpus.py --fit-seeds 0-2
     # the same problems fitted under Blender 5.x's NumPy 2:
     PYTHONPATH=. .venv/bin/python bench/fit_corpus.py --refs-only --save-problems out/corpus.pkl
     PYTHONPATH=. .venv-53/bin/python bench/fit_corpus.py --problems out/corpus.pkl
@@ -32,6 +35,7 @@ import json
 import math
 import multiprocessing as mp
 import pickle
+import re
 import statistics
 import subprocess
 import sys
@@ -527,18 +531,25 @@ def references(
 
 
 def evaluate(
-    fitter: Callable[[ReachProblem], object], problems: Iterable[ReachProblem], refs: dict
+    fitter: Callable[[ReachProblem], object],
+    problems: Iterable[ReachProblem],
+    refs: dict,
+    seed: int | None = None,
 ) -> list[dict]:
     """One row per problem: the fitter's C1 (recomputed from its weights), the reference best,
-    their ratio and the time the fit took."""
+    their ratio, whether the result is flagged ``possibly_local`` or (unflagged) its last note
+    says a lower optimum is not ruled out (``noted``), and the time the fit took; ``seed`` is
+    only recorded."""
     rows = []
     for p in problems:
         t = time.perf_counter()
-        error, flagged, sharpness = "", False, math.nan
+        error, flagged, noted, sharpness = "", False, False, math.nan
         try:
             res = fitter(p)
             value = float(p.criterion("C1", res.weights))  # type: ignore[attr-defined]
             flagged = bool(getattr(res, "possibly_local", False))
+            notes = getattr(res, "notes", ())
+            noted = not flagged and bool(notes) and "not ruled out" in notes[-1]
             sharpness = float(getattr(res, "sharpness", math.nan))
         except Exception as e:  # a fitter that fails on a problem scores inf, and says why
             value, error = math.inf, f"{type(e).__name__}: {e}"
@@ -549,18 +560,18 @@ def evaluate(
             "frames": p.frames, "value": value, "best": best,
             "ratio": value / best if best > 0 else (1.0 if value <= 0 else math.inf),
             "ms": ms, "best_of": refs[p.name].get("best_of", ""), "error": error,
-            "flagged": flagged, "sharpness": sharpness,
+            "flagged": flagged, "noted": noted, "sharpness": sharpness, "seed": seed,
         })  # fmt: skip
     return rows
 
 
 def _summary_line(label: str, rows: list[dict]) -> str:
     r = [x["ratio"] for x in rows]
-    silent = sum(x["ratio"] > 1.01 and not x["flagged"] for x in rows)
+    silent = [x for x in rows if x["ratio"] > 1.01 and not x["flagged"]]
     return (
         f"{label:<26} {len(rows):>5} {statistics.median(r):>8.4f} {max(r):>8.3f} "
-        f"{sum(v > 1.01 for v in r):>6} {silent:>7} {sum(_needle(x) for x in rows):>7} "
-        f"{statistics.median(x['ms'] for x in rows):>9.0f}"
+        f"{sum(v > 1.01 for v in r):>6} {len(silent):>7} {sum(x.get('noted', False) for x in silent):>6} "
+        f"{sum(_needle(x) for x in rows):>7} {statistics.median(x['ms'] for x in rows):>9.0f}"
     )
 
 
@@ -571,13 +582,20 @@ def _needle(row: dict) -> bool:
 
 def table(rows: list[dict], worst: int = 10) -> str:
     """Per kind (and per synthetic mismatch letter): count, median and worst ratio value/best,
-    count above 1.01, of them not flagged ``possibly_local`` (silent), fits whose optimum is a
-    needle (chaotic), median ms per fit; then the ``worst`` problems."""
+    count above 1.01, of them not flagged ``possibly_local`` (silent) and of those the ones
+    whose last note says a lower optimum is not ruled out (noted), fits whose optimum is a
+    needle (chaotic), median ms per fit; then the ``worst`` problems. Rows of several seeds
+    (``--seeds``) count once per seed; then a line per seed follows each kind."""
     head = (f"{'kind':<26} {'count':>5} {'median':>8} {'worst':>8} {'>1.01':>6} {'silent':>7} "
-            f"{'chaotic':>7} {'ms/fit':>9}")  # fmt: skip
+            f"{'noted':>6} {'chaotic':>7} {'ms/fit':>9}")  # fmt: skip
     lines = [head, "-" * len(head)]
+    seeds = sorted({x["seed"] for x in rows if x.get("seed") is not None})
     for kind in sorted({x["kind"] for x in rows}):
         lines.append(_summary_line(kind, [x for x in rows if x["kind"] == kind]))
+        if len(seeds) > 1:
+            for seed in seeds:
+                sub = [x for x in rows if x["kind"] == kind and x.get("seed") == seed]
+                lines.append(_summary_line(f"  seed {seed}", sub))
     for tag, (short, _) in MISMATCHES.items():
         sub = [x for x in rows if tag in x["tags"]]
         if sub:
@@ -585,12 +603,13 @@ def table(rows: list[dict], worst: int = 10) -> str:
     lines.append(_summary_line("all", rows))
     lines += ["", "mismatches: " + "; ".join(f"{k} {v[1]}" for k, v in MISMATCHES.items())]
     lines += ["", f"{worst} worst (ratio value/best):"]
-    lines.append(f"{'name':<60} {'frames':>6} {'value':>8} {'best':>8} {'ratio':>7} "
+    lines.append(f"{'name':<60} {'seed':>4} {'frames':>6} {'value':>8} {'best':>8} {'ratio':>7} "
                  f"{'best by':>9} {'flagged':>7} {'2% rise':>7}")  # fmt: skip
     for x in sorted(rows, key=lambda x: -x["ratio"])[:worst]:
+        flag = "yes" if x["flagged"] else "noted" if x.get("noted") else "no"
         lines.append(
-            f"{x['name']:<60} {x['frames']:>6} {x['value']:>8.4f} {x['best']:>8.4f} "
-            f"{x['ratio']:>7.3f} {x['best_of']:>9} {'yes' if x['flagged'] else 'no':>7} "
+            f"{x['name']:<60} {x.get('seed', ''):>4} {x['frames']:>6} {x['value']:>8.4f} "
+            f"{x['best']:>8.4f} {x['ratio']:>7.3f} {x['best_of']:>9} {flag:>7} "
             f"{x['sharpness']:>7.0%}"
         )
     failed = [x for x in rows if x["error"]]
@@ -600,10 +619,28 @@ def table(rows: list[dict], worst: int = 10) -> str:
     return "\n".join(lines)
 
 
+def _seed_list(text: str) -> list[int]:
+    """``0-2`` or ``0,3,5`` (or a mix): the seeds, in order, each once."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if m is None or int(m[2] or m[1]) < int(m[1]):
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a list of seeds: give e.g. 0-2 or 0,3,5"
+            )
+        seeds += range(int(m[1]), int(m[2] or m[1]) + 1)
+    return list(dict.fromkeys(seeds))
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="synthetic problems (default 500)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="the corpus's seed (default 0)")
+    ap.add_argument(
+        "--fit-seeds", type=_seed_list, default=[0],
+        help="the default fit's seeds, e.g. 0-2 or 0,3 (default 0): which seeds miss moves with "
+        "a machine's rounding, so a miss rate over seeds says more than one seed",
+    )  # fmt: skip
     ap.add_argument("--limit", type=int, default=None, help="only the first N problems")
     ap.add_argument("--refs-only", action="store_true", help="compute the references and stop")
     ap.add_argument("--workers", type=int, default=1, help="reference processes (default 1)")
@@ -653,9 +690,12 @@ def main(argv: list[str] | None = None) -> None:
             check=True, capture_output=True, text=True,
         ).stdout.strip()  # fmt: skip
     fit_fast = load_fit(args.fit_rev).fit_fast
-    rows = evaluate(lambda p: fit_fast(p, "C1"), problems, refs)
+    rows = []
+    for seed in args.fit_seeds:
+        rows += evaluate(lambda p, s=seed: fit_fast(p, "C1", rng=s), problems, refs, seed)
+    seeds = ", ".join(map(str, args.fit_seeds))
     print(
-        f"\ndefault fit: fit_fast(problem, 'C1') (3 starts) of core/fit.py at "
+        f"\ndefault fit: fit_fast(problem, 'C1', rng=seed) (3 starts; seeds {seeds}) of core/fit.py at "
         f"{_source_id(args.fit_rev)}, against the best reference C1 (references: "
         f"{', '.join(sorted({r.get('fit_source', '?') for r in refs.values()}))}; the real "
         f"segments' sweep over seeds: {REAL_SWEEP_REV[:12]})\n"

@@ -9,6 +9,7 @@ global 20-start fit over six seeds), computed once by that script
 ``python bench/fit_corpus.py``.
 """
 
+import argparse
 import functools
 import math
 import sys
@@ -325,3 +326,37 @@ def test_a_population_search_always_says_what_it_found(searched):
         if not r.possibly_local:
             assert said[0].startswith("the criterion looked rugged") and "not ruled out" in said[0]
             assert said[0] == r.notes[-1]  # after the notes on the weights themselves
+
+
+def test_the_corpus_bench_counts_misses_per_seed():
+    """``--fit-seeds`` takes ranges and lists; the table then counts each seed's fits and says
+    which unflagged misses at least note that a lower optimum is not ruled out."""
+    assert fit_corpus._seed_list("0-2") == [0, 1, 2]
+    assert fit_corpus._seed_list("3,0-1,3") == [3, 0, 1]
+    for bad in ("x", "0-", "", "2-1", "-1"):
+        with pytest.raises(argparse.ArgumentTypeError, match="give e.g. 0-2"):
+            fit_corpus._seed_list(bad)
+
+    class Fit:
+        def __init__(self, w, flagged, notes):
+            self.weights, self.possibly_local, self.notes, self.sharpness = w, flagged, notes, 0.0
+
+    problem = fit_corpus._synthetic_one(0, 0)
+    best = problem.criterion("C1", (1.0,) * 7)
+    refs = {problem.name: {"best": best * 0.9, "best_of": "fast30"}}
+    rows = []
+    for seed, flagged, notes in ((0, False, ("a lower one is not ruled out",)), (1, False, ()),
+                                 (2, True, ())):  # fmt: skip
+        rows += fit_corpus.evaluate(lambda p, f=flagged, n=notes: Fit((1.0,) * 7, f, n),
+                                    [problem], refs, seed)  # fmt: skip
+    assert [(r["seed"], r["flagged"], r["noted"]) for r in rows] == [
+        (0, False, True), (1, False, False), (2, True, False)
+    ]  # fmt: skip
+    lines = fit_corpus.table(rows).splitlines()
+    kind = next(i for i, line in enumerate(lines) if line.startswith("syn/"))
+    assert lines[kind].split()[1:7] == ["3", "1.1111", "1.111", "3", "2", "1"]
+    assert [line.split()[:2] for line in lines[kind + 1 : kind + 4]] == [
+        ["seed", "0"], ["seed", "1"], ["seed", "2"]
+    ]  # fmt: skip
+    assert lines[kind + 1].split()[5:8] == ["1", "1", "1"]  # seed 0: above, silent, noted
+    assert lines[kind + 2].split()[5:8] == ["1", "1", "0"]
