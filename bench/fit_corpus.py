@@ -568,9 +568,10 @@ def evaluate(
 def _summary_line(label: str, rows: list[dict]) -> str:
     r = [x["ratio"] for x in rows]
     silent = [x for x in rows if x["ratio"] > 1.01 and not x["flagged"]]
+    noted = sum(x.get("noted", False) for x in silent)
     return (
         f"{label:<26} {len(rows):>5} {statistics.median(r):>8.4f} {max(r):>8.3f} "
-        f"{sum(v > 1.01 for v in r):>6} {len(silent):>7} {sum(x.get('noted', False) for x in silent):>6} "
+        f"{sum(v > 1.01 for v in r):>6} {len(silent):>7} {noted:>6} "
         f"{sum(_needle(x) for x in rows):>7} {statistics.median(x['ms'] for x in rows):>9.0f}"
     )
 
@@ -585,7 +586,7 @@ def table(rows: list[dict], worst: int = 10) -> str:
     count above 1.01, of them not flagged ``possibly_local`` (silent) and of those the ones
     whose last note says a lower optimum is not ruled out (noted), fits whose optimum is a
     needle (chaotic), median ms per fit; then the ``worst`` problems. Rows of several seeds
-    (``--seeds``) count once per seed; then a line per seed follows each kind."""
+    (``--fit-seeds``) count once per seed, and a line per seed follows each kind."""
     head = (f"{'kind':<26} {'count':>5} {'median':>8} {'worst':>8} {'>1.01':>6} {'silent':>7} "
             f"{'noted':>6} {'chaotic':>7} {'ms/fit':>9}")  # fmt: skip
     lines = [head, "-" * len(head)]
@@ -695,8 +696,8 @@ def main(argv: list[str] | None = None) -> None:
         rows += evaluate(lambda p, s=seed: fit_fast(p, "C1", rng=s), problems, refs, seed)
     seeds = ", ".join(map(str, args.fit_seeds))
     print(
-        f"\ndefault fit: fit_fast(problem, 'C1', rng=seed) (3 starts; seeds {seeds}) of core/fit.py at "
-        f"{_source_id(args.fit_rev)}, against the best reference C1 (references: "
+        f"\ndefault fit: fit_fast(problem, 'C1', rng=seed) (3 starts; seeds {seeds}) of "
+        f"core/fit.py at {_source_id(args.fit_rev)}, against the best reference C1 (references: "
         f"{', '.join(sorted({r.get('fit_source', '?') for r in refs.values()}))}; the real "
         f"segments' sweep over seeds: {REAL_SWEEP_REV[:12]})\n"
     )
