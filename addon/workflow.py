@@ -535,6 +535,30 @@ def _curve_world_points(context, obj) -> np.ndarray:
     return local @ m[:3, :3].T + m[:3, 3]
 
 
+#: A scale below this (any axis of a parent's world matrix) collapses a child's offset onto it.
+ZERO_SCALE = 1e-6
+
+
+def _zero_scaled_parent(obj):
+    """The parent up ``obj``'s chain whose zero scale collapses ``obj``'s offset from it, or None:
+    ``obj`` then stands at that parent's origin (on its plane or line where only some axes are
+    zero), wherever its own location puts it, and is drawn flat or not at all. The highest
+    parent whose world matrix is singular is the one scaled to zero."""
+    parent = obj.parent
+    if parent is None:
+        return None
+    offset = np.array(obj.matrix_parent_inverse @ obj.matrix_basis)[:3, 3]
+    _, s, vh = np.linalg.svd(np.array(parent.matrix_world)[:3, :3])
+    if np.linalg.norm(vh[s < ZERO_SCALE] @ offset) < 1e-4:  # nothing of the offset is lost
+        return None
+    while parent.parent is not None and (
+        np.linalg.svd(np.array(parent.parent.matrix_world)[:3, :3], compute_uv=False).min()
+        < ZERO_SCALE
+    ):
+        parent = parent.parent
+    return parent
+
+
 def _with_approach(hand: np.ndarray, path: np.ndarray, rate: float) -> np.ndarray:
     """Prefix a minimum-jerk move from the hand to the path's start when it is elsewhere."""
     from ..core.paths import minimum_jerk_path
@@ -619,6 +643,14 @@ def _hand_path(
             "is undefined): link it into the scene or pick one that is"
         )
     if opts.source == "TARGET":
+        flat = _zero_scaled_parent(t)
+        if flat is not None:
+            raise ErgoReachError(
+                f"target object {t.name!r} is not where its location puts it: {flat.name!r} is "
+                f"scaled to zero (scale {tuple(round(float(v), 3) for v in flat.scale)}), which "
+                f"collapses {t.name!r}'s offset from its parent; give {flat.name!r} a scale "
+                f"other than 0, or clear {t.name!r}'s parent"
+            )
         where = np.array(t.matrix_world.translation)
         if not np.all(np.isfinite(where)) or np.max(np.abs(where)) > 1e6:
             raise ErgoReachError(

@@ -878,6 +878,48 @@ def test_import_several_files_at_once(scene, tmp_path):
     assert "was moved" not in scene.ergoreach.trials["moved"].warnings
 
 
+def test_a_target_whose_parent_is_scaled_to_zero_is_refused_by_name(scene):
+    """A parent scaled to zero puts its child at its own origin, wherever the child's location
+    puts it, and draws the child nowhere: the hand went there (25 cm from where the target
+    had been) and the bake said nothing. It is refused, naming the parent scaled to zero."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    shelf = add_target(scene, "Shelf", (0.0, 0.0, 0.0))
+    tray = add_target(scene, "Tray", (-0.2, -0.5, 0.75))
+    tray.parent = shelf
+    cup = add_target(scene, "Cup", (-0.05, 0.0, 0.25))
+    cup.parent = tray
+    bpy.context.view_layer.update()
+    workflow.bake_reach(bpy.context, source="TARGET", target="Cup")  # reachable
+    action = m.animation_data.action
+    actions = len(bpy.data.actions)
+    for scaled, scale in (
+        (tray, (0.0, 0.0, 0.0)),
+        (shelf, (0.0, 0.0, 0.0)),
+        (tray, (1.0, 1.0, 0.0)),
+    ):
+        scaled.scale = scale
+        bpy.context.view_layer.update()
+        with pytest.raises(workflow.ErgoReachError) as err:
+            workflow.bake_reach(bpy.context, source="TARGET", target="Cup")
+        assert f"'Cup' is not where its location puts it: '{scaled.name}' is scaled" in str(
+            err.value
+        )
+        assert f"give '{scaled.name}' a scale other than 0" in str(err.value)
+        with pytest.raises(RuntimeError, match="is scaled to zero"):
+            bpy.ops.ergoreach.bake_reach(target="Cup")
+        assert len(bpy.data.actions) == actions and m.animation_data.action == action
+        scaled.scale = (1.0, 1.0, 1.0)
+    # flattened along an axis the child's offset does not use: its place is kept
+    tray.scale = (1.0, 1.0, 0.0)
+    cup.location = (-0.05, 0.05, 0.0)
+    bpy.context.view_layer.update()
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="Cup")
+    assert pred.final_error < 1e-3
+
+
 def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
     scene, tmp_path, capsys, trial_file
 ):
