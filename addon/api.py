@@ -108,7 +108,7 @@ def trials() -> list[str]:
 def get_limits(mannequin: str | None = None) -> dict | None:
     """The mannequin's range of motion as ``{"limits_deg", "names", "sources"}`` (degrees, the
     model's signs), or None when its limits are off."""
-    obj = workflow.require_mannequin(bpy.context, mannequin)
+    obj = workflow.require_mannequin(bpy.context, mannequin, bones=False)
     rom = convert.mannequin_rom(obj)
     return None if rom is None else rom.as_dict()
 
@@ -118,7 +118,7 @@ def set_limits(limits, mannequin: str | None = None) -> None:
     core ``RangeOfMotion`` or a dict with ``"limits_deg": [[lower, upper] x 7]`` (degrees)."""
     from ..core.rom import resolve_limits, rom_from_dict
 
-    obj = workflow.require_mannequin(bpy.context, mannequin)
+    obj = workflow.require_mannequin(bpy.context, mannequin, bones=False)
     rom = rom_from_dict(limits) if isinstance(limits, dict) else resolve_limits(limits)
     if rom is None:
         obj.ergoreach.use_limits = False

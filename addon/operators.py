@@ -125,7 +125,7 @@ class ERGOREACH_OT_load_range_of_motion(NeedsMannequin, bpy.types.Operator, Impo
     def execute(self, context):
         from ..core.rom import load_rom
 
-        obj = workflow.require_mannequin(context)
+        obj = workflow.require_mannequin(context, bones=False)  # its limits only
         convert.set_mannequin_rom(obj, load_rom(self.filepath))
         obj.ergoreach.use_limits = True
         self.report({"INFO"}, f"{obj.name}: range of motion from {self.filepath}")
@@ -144,7 +144,7 @@ class ERGOREACH_OT_save_range_of_motion(NeedsMannequin, bpy.types.Operator, Expo
     def execute(self, context):
         from ..core.rom import save_rom
 
-        obj = workflow.require_mannequin(context)
+        obj = workflow.require_mannequin(context, bones=False)  # its limits only
         was = obj.ergoreach.use_limits
         obj.ergoreach.use_limits = True  # read the table even while it is switched off
         try:
@@ -167,7 +167,7 @@ class ERGOREACH_OT_reset_range_of_motion(NeedsMannequin, bpy.types.Operator):
     def execute(self, context):
         from ..core.rom import default_rom
 
-        obj = workflow.require_mannequin(context)
+        obj = workflow.require_mannequin(context, bones=False)  # its limits only
         convert.set_mannequin_rom(obj, default_rom())
         obj.ergoreach.use_limits = True
         self.report({"INFO"}, f"{obj.name}: default range of motion")

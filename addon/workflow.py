@@ -29,8 +29,10 @@ def scene_rate(scene) -> float:
     return scene.render.fps / scene.render.fps_base
 
 
-def active_mannequin(context, name: str | None = None):
-    """The named mannequin, else the active object if it is one, else None."""
+def active_mannequin(context, name: str | None = None, *, bones: bool = True):
+    """The named mannequin, else the active object if it is one, else None. With ``bones`` (for
+    whatever reads or writes its pose), a rig that lacks a bone is an error naming it; without
+    (its range of motion, its place), it is not."""
     if name:
         obj = bpy.data.objects.get(name)
         if obj is None or not obj.ergoreach.is_mannequin:
@@ -38,18 +40,18 @@ def active_mannequin(context, name: str | None = None):
             raise ErgoReachError(
                 f"no mannequin named {name!r}; mannequins: {', '.join(names) or 'none'}"
             )
+    else:
+        obj = context.view_layer.objects.active if context.view_layer else None
+        if obj is None or not obj.ergoreach.is_mannequin:
+            return None
+    if bones:
         convert.require_bones(obj)
-        return obj
-    obj = context.view_layer.objects.active if context.view_layer else None
-    if obj is None or not obj.ergoreach.is_mannequin:
-        return None
-    convert.require_bones(obj)
     return obj
 
 
-def require_mannequin(context, name: str | None = None):
+def require_mannequin(context, name: str | None = None, *, bones: bool = True):
     """:func:`active_mannequin`, or an error that says how to get one."""
-    obj = active_mannequin(context, name)
+    obj = active_mannequin(context, name, bones=bones)
     if obj is None:
         raise ErgoReachError(
             "no mannequin is active: select one or add one (Add > Armature > Seated Mannequin)"
@@ -1494,7 +1496,7 @@ def design_check(context, target: str, bodies=DESIGN_CHECK_BODIES, *, layout: st
     goal = bpy.data.objects.get(target) if target else None
     if goal is None:
         raise ErgoReachError(f"target object {target!r} not found")
-    ref = active_mannequin(context)
+    ref = active_mannequin(context, bones=False)  # only its place and size are read
     base = (np.array(ref.matrix_world) if ref is not None
             else np.array(context.scene.cursor.matrix))  # fmt: skip
     scale = 1.0 / convert.metres_per_unit(context.scene)

@@ -1093,6 +1093,17 @@ def test_a_rig_with_a_bone_deleted_is_named_not_a_traceback(scene, trial_file):
     assert len(bpy.data.actions) == actions
     assert obj.ergoreach.theta7 == 0.0
     obj.ergoreach.theta7 = 0.5  # ignored, not an error
+    # what needs no pose still works (the rig check refused these too): its range of motion,
+    # and a design check placed where it sits
+    assert api.get_limits()["limits_deg"] == api.get_limits(obj.name)["limits_deg"]
+    api.set_limits("off")
+    assert api.get_limits() is None
+    assert bpy.ops.ergoreach.reset_range_of_motion() == {"FINISHED"}
+    assert api.get_limits() is not None
+    from ergoreach.addon import workflow
+
+    (row,) = workflow.design_check(bpy.context, "T", "M50", hand="RIGHT", check_scene=False)
+    assert row["reached"], row
 
 
 def test_importing_onto_a_placed_mannequin_says_it_moved_it(scene, trial_file):
