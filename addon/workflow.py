@@ -512,16 +512,28 @@ def _object_world_path(scene, obj, frame_start: int, frame_end: int) -> np.ndarr
         raise ErgoReachError(
             f"frame range {frame_start}-{frame_end} is empty: the end must follow the start"
         )
+    from ..core.cleaning import runs_of_true
+
     keep = scene.frame_current
-    pts = []
-    for f in range(frame_start, frame_end + 1):
-        scene.frame_set(f)
-        pts.append(np.array(obj.matrix_world.translation, dtype=float))
-    scene.frame_set(keep)
+    pts, flat = [], []
+    try:
+        for f in range(frame_start, frame_end + 1):
+            scene.frame_set(f)
+            pts.append(np.array(obj.matrix_world.translation, dtype=float))
+            flat.append(_zero_scaled(obj) is not None)
+        if any(flat):  # named at the first such frame
+            first, n = runs_of_true(np.array(flat))[0]
+            scene.frame_set(frame_start + first)
+            when = f"frame {frame_start + first}" if n == 1 else (
+                f"frames {frame_start + first}-{frame_start + first + n - 1}")  # fmt: skip
+            _require_unscaled("animated object", obj, frames=f" in {when}")
+    finally:
+        scene.frame_set(keep)
     return np.array(pts)
 
 
 def _curve_world_points(context, obj) -> np.ndarray:
+    _require_unscaled("curve", obj, own=True)
     dg = context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(dg)
     mesh = ev.to_mesh()
@@ -537,28 +549,49 @@ def _curve_world_points(context, obj) -> np.ndarray:
     return local @ m[:3, :3].T + m[:3, 3]
 
 
-#: A scale below this (any axis of a parent's world matrix) collapses a child's offset onto it.
+#: A scale below this (any axis of a world matrix) collapses what it carries.
 ZERO_SCALE = 1e-6
 
 
-def _zero_scaled_parent(obj):
-    """The parent up ``obj``'s chain whose zero scale collapses ``obj``'s offset from it, or None:
-    ``obj`` then stands at that parent's origin (on its plane or line where only some axes are
-    zero), wherever its own location puts it, and is drawn flat or not at all. The highest
-    parent whose world matrix is singular is the one scaled to zero."""
-    parent = obj.parent
-    if parent is None:
-        return None
-    offset = np.array(obj.matrix_parent_inverse @ obj.matrix_basis)[:3, 3]
-    _, s, vh = np.linalg.svd(np.array(parent.matrix_world)[:3, :3])
-    if np.linalg.norm(vh[s < ZERO_SCALE] @ offset) < 1e-4:  # nothing of the offset is lost
-        return None
-    while parent.parent is not None and (
-        np.linalg.svd(np.array(parent.parent.matrix_world)[:3, :3], compute_uv=False).min()
-        < ZERO_SCALE
-    ):
-        parent = parent.parent
-    return parent
+def _singular(matrix) -> bool:
+    return bool(np.linalg.svd(np.array(matrix)[:3, :3], compute_uv=False).min() < ZERO_SCALE)
+
+
+def _zero_scaled(obj, own: bool = False):
+    """The object up ``obj``'s parent chain whose zero scale collapses ``obj``'s offset from its
+    parent, or None: ``obj`` then stands at that parent's origin (on its plane or line where
+    only some axes are zero), wherever its own location puts it, and is drawn flat or not at
+    all. With ``own`` (a curve, whose points its own scale carries), ``obj``'s own world scale
+    counts too. The highest object whose world matrix is singular is the one scaled to zero."""
+    if own and _singular(obj.matrix_world):
+        flat = obj
+    else:
+        flat = obj.parent
+        if flat is None:
+            return None
+        offset = np.array(obj.matrix_parent_inverse @ obj.matrix_basis)[:3, 3]
+        _, s, vh = np.linalg.svd(np.array(flat.matrix_world)[:3, :3])
+        if np.linalg.norm(vh[s < ZERO_SCALE] @ offset) < 1e-4:  # nothing of the offset is lost
+            return None
+    while flat.parent is not None and _singular(flat.parent.matrix_world):
+        flat = flat.parent
+    return flat
+
+
+def _require_unscaled(kind: str, obj, own: bool = False, frames: str = "") -> None:
+    """An error when :func:`_zero_scaled` finds the object scaled to zero that carries ``obj``
+    (``kind`` names it, ``frames`` says when)."""
+    flat = _zero_scaled(obj, own)
+    if flat is None:
+        return
+    what = "points put" if own else "location puts"
+    carried = "them" if own else f"{obj.name!r}'s offset from its parent"
+    fix = "" if flat is obj else f", or clear {obj.name!r}'s parent"
+    raise ErgoReachError(
+        f"{kind} {obj.name!r} is not where its {what} it{frames}: {flat.name!r} is scaled to zero "
+        f"(scale {tuple(round(float(v), 3) for v in flat.scale)}), which collapses {carried}; "
+        f"give {flat.name!r} a scale other than 0{fix}"
+    )
 
 
 def _with_approach(hand: np.ndarray, path: np.ndarray, rate: float) -> np.ndarray:
@@ -645,14 +678,7 @@ def _hand_path(
             "is undefined): link it into the scene or pick one that is"
         )
     if opts.source == "TARGET":
-        flat = _zero_scaled_parent(t)
-        if flat is not None:
-            raise ErgoReachError(
-                f"target object {t.name!r} is not where its location puts it: {flat.name!r} is "
-                f"scaled to zero (scale {tuple(round(float(v), 3) for v in flat.scale)}), which "
-                f"collapses {t.name!r}'s offset from its parent; give {flat.name!r} a scale "
-                f"other than 0, or clear {t.name!r}'s parent"
-            )
+        _require_unscaled("target object", t)
         where = np.array(t.matrix_world.translation)
         if not np.all(np.isfinite(where)) or np.max(np.abs(where)) > 1e6:
             raise ErgoReachError(

@@ -918,6 +918,37 @@ def test_a_target_whose_parent_is_scaled_to_zero_is_refused_by_name(scene):
     bpy.context.view_layer.update()
     _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="Cup")
     assert pred.final_error < 1e-3
+    tray.scale = (1.0, 1.0, 1.0)
+    # an animated object whose parent is scaled to zero for a few frames, and a curve scaled
+    # to zero (its points all at its origin): the same, with the frames
+    for f, k in ((1, 1.0), (5, 0.0), (8, 1.0)):
+        tray.scale = (k, k, k)
+        tray.keyframe_insert("scale", frame=f)
+    from ergoreach.addon import convert
+
+    for fc in convert.read_fcurves(tray.animation_data.action):
+        for key in fc.keyframe_points:
+            key.interpolation = "CONSTANT"
+    path = bpy.data.curves.new("Path", "CURVE")
+    spline = path.splines.new("POLY")
+    spline.points.add(1)
+    spline.points[0].co, spline.points[1].co = (-0.2, -0.4, 0.9, 1.0), (-0.25, -0.5, 1.0, 1.0)
+    curve = bpy.data.objects.new("Path", path)
+    scene.collection.objects.link(curve)
+    curve.scale = (0.0, 0.0, 0.0)
+    scene.frame_set(1)
+    action, actions = m.animation_data.action, len(bpy.data.actions)  # the tray's own too
+    for fields, words in (
+        ({"source": "OBJECT_PATH", "target": "Cup", "path_frame_start": 1, "path_frame_end": 10},
+         "animated object 'Cup' is not where its location puts it in frames 5-7: 'Tray' is scaled"),
+        ({"source": "CURVE", "target": "Path"},
+         "curve 'Path' is not where its points put it: 'Path' is scaled to zero (scale (0.0, 0.0, "
+         "0.0)), which collapses them; give 'Path' a scale other than 0"),
+    ):  # fmt: skip
+        with pytest.raises(workflow.ErgoReachError, match=re.escape(words)):
+            workflow.bake_reach(bpy.context, **fields)
+        assert len(bpy.data.actions) == actions and m.animation_data.action == action
+        assert scene.frame_current == 1
 
 
 def test_bad_input_from_scripts_and_the_command_line_changes_nothing(
