@@ -40,6 +40,14 @@ HARD = {
     440: 0.6126003099393776,
 }
 REAL = {"real/tennis/right-default/seg4/25Hz": 20.919}
+
+
+@functools.cache
+def _real_problems() -> dict:
+    """The shared real segments by name, built once for all the tests (none changes them)."""
+    return {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+
+
 #: Problem 80's best optimum is a narrow basin behind a ridge half as high again (C1 2.54 deg
 #: midway on the line to the other basin's 1.69): on an AVX-512 machine 7 of the default fit's
 #: seeds 0-19 end in the other basin, 9.7% above, without a flag (seed 0 among them; on the
@@ -58,7 +66,7 @@ def test_default_fit_reaches_the_best_known_optimum(index):
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
 def test_on_a_rugged_real_recording_the_fit_searches_globally_and_says_so():
-    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    problems = _real_problems()
     for name, best in REAL.items():
         r = fit_fast(problems[name], "C1")
         # the paper's annealing found 23.18 and 21.15 with two seeds; the fit before, 29.39
@@ -92,7 +100,7 @@ def test_a_fit_that_may_miss_the_optimum_says_so():
     """Either the fit reaches the best known optimum (within 1%) or its result says the optimum
     may not be global, with the reason first among the notes (where the population search
     found nothing lower, at least that a lower optimum is not ruled out)."""
-    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    problems = _real_problems()
     for (name, seed), best in {**MISSED, **NOTED}.items():
         r = fit_fast(problems[name], "C1", rng=seed)
         if r.value <= 1.01 * best:
@@ -134,7 +142,7 @@ MISLED_BY_THE_COPY = {
 
 @pytest.mark.skipif(not fit_corpus.REAL_TRIALS[2][1].is_file(), reason="shared real data absent")
 def test_a_sampled_copy_that_misleads_calls_for_the_global_search(searched):
-    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    problems = _real_problems()
     for (name, seed), (before, best) in MISLED_BY_THE_COPY.items():
         searched.clear()
         r = fit_fast(problems[name], "C1", rng=seed)
@@ -153,11 +161,6 @@ SMOOTH = ("real/boxlift/right-gap15/seg1/25Hz", "real/tennis/right-default/seg3/
 #: one it ends in a smooth basin 41% above the best known (flagged possibly local), and seeds
 #: 1-5 end on needles.
 NEEDLE_SEEDS = range(8)
-
-
-@functools.cache
-def _real_problems() -> dict:
-    return {p.name: p for p in fit_corpus.real_problems(verbose=False)}
 
 
 @functools.cache
@@ -292,7 +295,7 @@ def test_a_dask_cluster_gives_the_pools_batch_on_chaotic_real_segments_too(tmp_p
 
     from core.batch import run_batch
 
-    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    problems = _real_problems()
     probs = [problems[name] for name in CHAOTIC + SMOOTH[:1]]
     names = ["serve2", "serve4", "lift1"]
     local, dist = tmp_path / "local.csv", tmp_path / "dask.csv"
@@ -314,7 +317,7 @@ def test_a_population_search_always_says_what_it_found(searched):
     (a note, not a flag: the serve's first segment with seeds 1 and 4 ends 46% above its needle
     that way on this machine; which seeds do moves with rounding, so the branch of a search
     that found nothing lower is tested on a synthetic trial in test_fit.py)."""
-    problems = {p.name: p for p in fit_corpus.real_problems(verbose=False)}
+    problems = _real_problems()
     for name, seed in [("real/tennis/right-default/seg1/25Hz", 1),
                        ("real/tennis/right-default/seg1/25Hz", 4),
                        ("real/tennis/right-default/seg3/25Hz", 0)]:  # fmt: skip
