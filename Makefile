@@ -54,8 +54,11 @@ lint: $(STAMP)
 # first; each suite's output is printed whole when it ends, and any failure fails the target.
 # -k: a failing suite does not cancel those not yet started (make still fails); the output is
 # synchronised where make can (GNU make 4.0 and later; macOS's 3.81 interleaves it).
-test: lint $(LINE_STAMPS)
-	$(MAKE) --no-print-directory -k -j2 $(if $(filter output-sync,$(.FEATURES)),--output-sync=target) $(SUITES)
+# The venvs are installed two at a time too, and lint runs as soon as .venv is there.
+SYNC := $(if $(filter output-sync,$(.FEATURES)),--output-sync=target)
+test:
+	$(MAKE) --no-print-directory -j2 $(SYNC) lint $(LINE_STAMPS)
+	$(MAKE) --no-print-directory -k -j2 $(SYNC) $(SUITES)
 
 test-50: $(STAMP)
 	$(PY) -m pytest

@@ -27,6 +27,11 @@ T = TypeVar("T")
 _ADDRESS = re.compile(r"^(?:[a-z][a-z0-9+.-]*://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$")
 
 
+#: How long a client keeps trying to reach the scheduler before the study gives up (a Dask
+#: duration: a cluster just submitted to a queue may take a while to come up).
+CONNECT_TIMEOUT = "20s"
+
+
 def _client(scheduler: str):
     if not _ADDRESS.match(scheduler):
         # checked here: a Client given such an address fails, and its clean-up then waits 40 s
@@ -42,7 +47,7 @@ def _client(scheduler: str):
             "'pip install \"dask[distributed]\"', or leave --scheduler out to use local processes"
         ) from None
     try:
-        return Client(scheduler, timeout="20s", set_as_default=False)
+        return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise ErgoReachError(
             f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({exc}); give the "

@@ -224,23 +224,28 @@ def test_side_auto_takes_the_arm_that_moves():
     assert prepare_trial(mirrored, side="auto", max_gap=30).landmarks.side == "left"
 
 
-def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, study):
+def test_a_dask_cluster_gives_the_process_pools_numbers(tmp_path, monkeypatch):
     pytest.importorskip("distributed", reason="Dask is an optional dependency")
     from distributed import LocalCluster
 
     from core.batch import run_batch
 
-    probs, res = study
+    # six reaches: each study's tasks are the same whatever their number, and the whole
+    # population's study on the cluster cost 42 s of the suite's 7 minutes
+    probs = population(6)
+    on_pool = validate(probs, jobs=2)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster:  # fmt: skip
         address = cluster.scheduler_address
         local, dist = tmp_path / "local.csv", tmp_path / "dask.csv"
-        run_batch(probs[:6], out=local, jobs=2)
-        run_batch(probs[:6], out=dist, scheduler=address)
+        run_batch(probs, out=local, jobs=2)
+        run_batch(probs, out=dist, scheduler=address)
         assert local.read_bytes() == dist.read_bytes()
         on_cluster = validate(probs, jobs=1, scheduler=address)
-    assert json.dumps(on_cluster, sort_keys=True) == json.dumps(res, sort_keys=True)
-    with pytest.raises(ErgoReachError, match="cannot reach a Dask scheduler"):
+    assert json.dumps(on_cluster, sort_keys=True) == json.dumps(on_pool, sort_keys=True)
+    # nothing listens there: the client gives up after CONNECT_TIMEOUT (20 s, here 2)
+    monkeypatch.setattr("core.parallel.CONNECT_TIMEOUT", "2s")
+    with pytest.raises(ErgoReachError, match="cannot reach a Dask scheduler.* after 2 s"):
         run_batch(probs[:2], scheduler="tcp://127.0.0.1:9")
 
 
