@@ -346,27 +346,52 @@ def vector(v) -> Vector:
 # --- keyframes ---------------------------------------------------------------------------------
 
 
+#: On a layered action we wrote (Blender 4.4 and later): the identifier of the slot our keys
+#: went into, the mannequin's, which need not be the action's first (an action shared with
+#: other objects, each animated through its own slot).
+SLOT_KEY = "ergoreach_slot"
+
+
+def _object_slot(obj, action):
+    """``obj``'s slot in the layered ``action``: the one it shows the action through, else the
+    one made for it (by its identifier, ``OB`` and its name), else a new one."""
+    ad = obj.animation_data
+    slot = getattr(ad, "action_slot", None) if ad is not None and ad.action == action else None
+    if slot is None:
+        slot = next((s for s in action.slots if s.identifier == "OB" + obj.name), None)
+    return slot or action.slots.new(id_type="OBJECT", name=obj.name)
+
+
+def _slot_written(action):
+    """The slot our keys of ``action`` are in (:data:`SLOT_KEY`), else its first; None when it
+    has none."""
+    ident = action.get(SLOT_KEY)
+    slot = next((s for s in action.slots if s.identifier == ident), None) if ident else None
+    return slot or (action.slots[0] if len(action.slots) else None)
+
+
 def _channel_fcurves(obj, action):
     """The F-curve collection ``action`` writes into for ``obj``: the action itself before
-    Blender 4.4, a slot's channel bag in the layered actions of 4.4 and later (5.0 has only
-    those)."""
+    Blender 4.4, ``obj``'s slot's channel bag in the layered actions of 4.4 and later (5.0 has
+    only those), recorded on the action (:data:`SLOT_KEY`)."""
     if not hasattr(action, "layers"):
         return action.fcurves
-    slot = (
-        action.slots[0] if len(action.slots) else action.slots.new(id_type="OBJECT", name=obj.name)
-    )
+    slot = _object_slot(obj, action)
+    action[SLOT_KEY] = slot.identifier
     layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
     strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
     return strip.channelbag(slot, ensure=True).fcurves
 
 
 def read_fcurves(action) -> list:
-    """The F-curves of ``action`` (read only: nothing is created on a layered action)."""
+    """The F-curves of ``action`` (read only: nothing is created on a layered action): on a
+    layered one, those of the slot we wrote (:func:`_slot_written`)."""
     if not hasattr(action, "layers"):
         return list(action.fcurves)
-    if not len(action.layers) or not len(action.layers[0].strips) or not len(action.slots):
+    slot = _slot_written(action)
+    if not len(action.layers) or not len(action.layers[0].strips) or slot is None:
         return []
-    bag = action.layers[0].strips[0].channelbag(action.slots[0])
+    bag = action.layers[0].strips[0].channelbag(slot)
     return [] if bag is None else list(bag.fcurves)
 
 
@@ -558,9 +583,13 @@ def assign_action(obj, action) -> None:
     previous = ad.action
     if previous is not None and previous != action:
         previous.use_fake_user = True
+    # its slot (Blender 4.4 and later): ours, or the one it showed, or the one made for it
+    shown = getattr(ad, "action_slot", None) if previous == action else None
     ad.action = action
     if hasattr(ad, "action_slot") and len(action.slots):
-        ad.action_slot = action.slots[0]
+        named = next((s for s in action.slots if s.identifier == "OB" + obj.name), None)
+        ours = _slot_written(action) if action.get(SLOT_KEY) else None
+        ad.action_slot = ours or shown or named or action.slots[0]
 
 
 def write_action(obj, name: str, start_frame: int, channels, replace=None):

@@ -412,6 +412,52 @@ def test_new_action_unless_replace(scene):
     assert obj.animation_data.action == second
 
 
+def test_a_bake_into_an_action_shared_with_a_camera_keys_the_mannequins_own_slot(scene):
+    """Blender 4.4 and later: one action may animate several objects, each through its own
+    slot. The bake (Replace Action) wrote into the first slot, the camera's, and moved the
+    mannequin onto it: the mannequin then followed the camera's location keys (the palm 485 mm
+    from the target) and lost its own, and the camera took the arm's channels."""
+    from ergoreach.addon import convert, workflow
+    from ergoreach.core.linkage import grip_offset
+
+    if "slots" not in bpy.types.Action.bl_rna.properties:
+        pytest.skip("actions have no slots before Blender 4.4")
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    cam.keyframe_insert("location", frame=1)
+    cam.location = (1.0, 0.0, 0.0)
+    cam.keyframe_insert("location", frame=50)
+    shared = cam.animation_data.action
+    obj.animation_data_create().action = shared
+    obj.keyframe_insert("location", frame=1)  # the mannequin's own key, in its own slot
+    mine = obj.animation_data.action_slot
+    assert [s.identifier for s in shared.slots] == ["OBCam", mine.identifier]
+    target = add_target(scene, "T", (-0.25, -0.45, 1.0))
+    action, pred, _ = workflow.bake_reach(
+        bpy.context, source="TARGET", target="T", replace=True, check_scene=False
+    )
+    assert action == shared and obj.animation_data.action_slot == mine
+    bags = {s.identifier: shared.layers[0].strips[0].channelbag(s) for s in shared.slots}
+    assert {fc.data_path for fc in bags["OBCam"].fcurves} == {"location"}
+    assert "location" in {fc.data_path for fc in bags[mine.identifier].fcurves}
+    assert convert.keys_angles(shared)  # read from the slot the bake wrote
+    scene.frame_set(len(pred.theta))
+    dg = bpy.context.evaluated_depsgraph_get()
+    wrist = convert.evaluated_bone_head_world(obj, "hand.R", dg)
+    tip = np.array(
+        obj.evaluated_get(dg).matrix_world @ obj.evaluated_get(dg).pose.bones["hand.R"].tail
+    )
+    palm = wrist + grip_offset(workflow.mannequin_linkage(obj), "palm") * (tip - wrist) / (
+        np.linalg.norm(tip - wrist)
+    )
+    assert np.linalg.norm(palm - np.array(target.location)) < 0.002
+    scene.frame_set(50)
+    assert tuple(cam.location) == pytest.approx((1.0, 0.0, 0.0))
+    assert tuple(obj.location) == pytest.approx((0.0, 0.0, 0.0))
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
