@@ -594,6 +594,25 @@ def _require_unscaled(kind: str, obj, own: bool = False, frames: str = "") -> No
     )
 
 
+def _require_evaluated(context, kind: str, obj) -> None:
+    """Refuse an object the view layer does not evaluate: its place (``matrix_world``) is the
+    one it had when it last was, not where its location, parent and animation put it now."""
+    if obj.evaluated_get(context.evaluated_depsgraph_get()).is_evaluated:
+        return
+    layer = context.view_layer
+    if obj.name not in layer.objects:
+        why = (f"its collection is excluded from the view layer {layer.name!r}; include it (the "
+               "checkbox beside it in the Outliner)")  # fmt: skip
+    elif obj.hide_viewport:
+        why = "it is disabled in viewports; enable it (Object Properties > Visibility)"
+    else:
+        why = ("a collection it is in is disabled in viewports; enable that collection (its "
+               "monitor icon in the Outliner)")  # fmt: skip
+    raise ErgoReachError(
+        f"{kind} {obj.name!r} is not evaluated, so where it stands is out of date: {why}"
+    )
+
+
 def _with_approach(hand: np.ndarray, path: np.ndarray, rate: float) -> np.ndarray:
     """Prefix a minimum-jerk move from the hand to the path's start when it is elsewhere."""
     from ..core.paths import minimum_jerk_path
@@ -677,6 +696,7 @@ def _hand_path(
             f"{kind[opts.source]} {t.name!r} is not in the scene {scene.name!r} (its place there "
             "is undefined): link it into the scene or pick one that is"
         )
+    _require_evaluated(context, kind[opts.source], t)
     if opts.source == "TARGET":
         _require_unscaled("target object", t)
         where = np.array(t.matrix_world.translation)

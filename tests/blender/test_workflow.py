@@ -458,6 +458,49 @@ def test_a_bake_into_an_action_shared_with_a_camera_keys_the_mannequins_own_slot
     assert tuple(obj.location) == pytest.approx((0.0, 0.0, 0.0))
 
 
+def test_a_target_the_view_layer_does_not_evaluate_is_refused_saying_why(scene):
+    """An object in an excluded collection, or disabled in viewports (itself or a collection of
+    its), is not evaluated: its place is where it was when it last was. A target moved since
+    then was reached at its old place, 0.27 m from its new one, without a word."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    coll = bpy.data.collections.new("Targets")
+    scene.collection.children.link(coll)
+    cup = bpy.data.objects.new("Cup", None)
+    coll.objects.link(cup)
+    cup.location = (-0.25, -0.45, 1.0)
+    layer = bpy.context.view_layer.layer_collection.children["Targets"]
+    cases = (
+        ("exclude", layer, "its collection is excluded from the view layer"),
+        ("hide_viewport", coll, "a collection it is in is disabled in viewports"),
+        ("hide_viewport", cup, "it is disabled in viewports"),
+    )
+    for prop, owner, why in cases:
+        bpy.context.view_layer.update()
+        workflow.bake_reach(bpy.context, source="TARGET", target="Cup", check_scene=False)
+        action, actions = m.animation_data.action, len(bpy.data.actions)
+        setattr(owner, prop, True)
+        cup.location = (-0.3, -0.2, 0.9)  # moved while not evaluated
+        bpy.context.view_layer.update()
+        for source in ("TARGET", "OBJECT_PATH"):
+            with pytest.raises(workflow.ErgoReachError) as err:
+                workflow.bake_reach(bpy.context, source=source, target="Cup", check_scene=False)
+            assert "'Cup' is not evaluated, so where it stands is out of date: " + why in str(
+                err.value
+            )
+        assert len(bpy.data.actions) == actions and m.animation_data.action == action
+        setattr(owner, prop, False)
+        cup.location = (-0.25, -0.45, 1.0)
+    # hidden (the eye) it is still evaluated, and reached where it stands
+    cup.hide_set(True)
+    cup.location = (-0.3, -0.2, 0.9)
+    bpy.context.view_layer.update()
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="Cup", check_scene=False)
+    assert pred.final_error < 1e-3
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
