@@ -532,19 +532,49 @@ def _object_world_path(scene, obj, frame_start: int, frame_end: int) -> np.ndarr
     return np.array(pts)
 
 
+#: What gives a curve a body around its spline, and the values that give it none: a reach
+#: follows the spline itself, not the vertices of its tube or ribbon.
+_CURVE_BODY = {"bevel_depth": 0.0, "extrude": 0.0, "bevel_object": None}
+
+
 def _curve_world_points(context, obj) -> np.ndarray:
+    """The world points (N, 3) of the curve's one spline, as evaluated (its modifiers too)
+    without its bevel or extrusion; a cyclic spline ends where it began."""
     _require_unscaled("curve", obj, own=True)
-    dg = context.evaluated_depsgraph_get()
-    ev = obj.evaluated_get(dg)
-    mesh = ev.to_mesh()
+    data = obj.data
+    splines = list(data.splines)
+    if len(splines) != 1:
+        sizes = [len(sp.bezier_points) if sp.type == "BEZIER" else len(sp.points) for sp in splines]
+        raise ErgoReachError(
+            f"curve {obj.name!r} has {len(splines)} splines"
+            + (f" (of {', '.join(map(str, sizes))} points)" if splines else "")
+            + ": a reach follows one; delete the others, or separate them into curves of their "
+            "own (Edit Mode > Separate)"
+        )
+    body = {k: getattr(data, k) for k, v in _CURVE_BODY.items() if getattr(data, k) != v}
     try:
-        co = np.empty(3 * len(mesh.vertices), dtype=np.float64)
-        mesh.vertices.foreach_get("co", co)
+        for k in body:
+            setattr(data, k, _CURVE_BODY[k])
+        dg = context.evaluated_depsgraph_get()
+        if body:
+            dg.update()
+        ev = obj.evaluated_get(dg)
+        mesh = ev.to_mesh()
+        try:
+            co = np.empty(3 * len(mesh.vertices), dtype=np.float64)
+            mesh.vertices.foreach_get("co", co)
+        finally:
+            ev.to_mesh_clear()
     finally:
-        ev.to_mesh_clear()
+        for k, v in body.items():
+            setattr(data, k, v)
+        if body:
+            context.evaluated_depsgraph_get().update()
     if len(co) < 6:
         raise ErgoReachError(f"curve {obj.name} has fewer than 2 points to follow")
     local = co.reshape(-1, 3)
+    if splines[0].use_cyclic_u:
+        local = np.vstack([local, local[:1]])
     m = np.array(obj.matrix_world)
     return local @ m[:3, :3].T + m[:3, 3]
 

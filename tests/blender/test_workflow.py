@@ -501,6 +501,51 @@ def test_a_target_the_view_layer_does_not_evaluate_is_refused_saying_why(scene):
     assert pred.final_error < 1e-3
 
 
+def test_a_curve_is_followed_along_its_one_spline_whatever_gives_it_a_body(scene):
+    """A curve's evaluated mesh is its tube when bevelled, its ribbon when extruded: the palm
+    ended 20 mm (bevel) and 50 mm (extrusion) off the spline, along a path 44% longer. Several
+    splines were joined into one path (through a stray point of an empty one). A cyclic
+    spline's closing segment was left out."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    points = [(-0.2, -0.45, 0.85), (-0.3, -0.45, 0.95), (-0.4, -0.35, 1.0), (-0.45, -0.3, 0.9)]
+    data = bpy.data.curves.new("Path", "CURVE")
+    data.dimensions = "3D"
+    spline = data.splines.new("POLY")
+    spline.points.add(len(points) - 1)
+    for p, q in zip(spline.points, points):
+        p.co = (*q, 1.0)
+    scene.collection.objects.link(bpy.data.objects.new("Path", data))
+
+    def path():
+        _, pred, _ = workflow.bake_reach(bpy.context, source="CURVE", target="Path",
+                                         check_scene=False)  # fmt: skip
+        return workflow.convert.model_to_world(m, np.asarray(m.animation_data.action[
+            workflow.convert.BAKE_KEY]["path"]).reshape(-1, 3)), pred  # fmt: skip
+
+    plain, _ = path()
+    assert np.linalg.norm(plain[-1] - points[-1]) < 1e-4
+    for prop, value in (("bevel_depth", 0.02), ("extrude", 0.05)):
+        setattr(data, prop, value)
+        followed, pred = path()
+        assert np.abs(followed - plain).max() < 1e-6 and pred.final_error < 1e-3
+        assert getattr(data, prop) == pytest.approx(value)  # given back
+        setattr(data, prop, 0.0)
+    data.splines[0].use_cyclic_u = True
+    looped, _ = path()
+    assert np.linalg.norm(looped[-1] - points[0]) < 1e-4
+    data.splines[0].use_cyclic_u = False
+    data.splines.new("POLY")  # what splines.new() makes: one point at the origin
+    action, actions = m.animation_data.action, len(bpy.data.actions)
+    with pytest.raises(workflow.ErgoReachError, match=re.escape(
+        "curve 'Path' has 2 splines (of 4, 1 points): a reach follows one; delete the others"
+    )):  # fmt: skip
+        workflow.bake_reach(bpy.context, source="CURVE", target="Path")
+    assert len(bpy.data.actions) == actions and m.animation_data.action == action
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
