@@ -828,6 +828,8 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         raise ErgoReachError(f"hand {opts.hand!r}: use RIGHT, LEFT or AUTO")
     rate = scene_rate(scene)
     start = scene.frame_current if opts.frame_start is None else int(opts.frame_start)
+    if not opts.replace:
+        _require_own_motion_kept(obj)
     scene.frame_set(start)
     body = mannequin_linkage(obj)
     L = grip_linkage(body, opts.grip.lower())
@@ -858,6 +860,7 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         limits=limits,
     )
     check_frames(start, len(pred.theta))
+    _require_still(scene, obj, start, len(pred.theta))
     size = obj.ergoreach.stature * convert.body_scale(obj)  # the body's stature in metres
     intrusion = _intrusion_lines(pred, L, size, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
@@ -914,6 +917,74 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
     if hand == "LEFT":
         described += "; left hand (the right-arm model mirrored)"
     return _Baked(action, pred, described, obj, hand, start, size, found, own, released)
+
+
+#: The channels that move an object itself (not its bones or properties).
+_TRANSFORMS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
+               "scale", "delta_location", "delta_rotation_euler", "delta_rotation_quaternion",
+               "delta_scale")  # fmt: skip
+
+
+def _require_own_motion_kept(obj) -> None:
+    """Refuse a bake into a new action when the mannequin's action moves the mannequin itself:
+    the new one would not, and it would stand still from then on (its action kept, unshown)."""
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        return
+    moving = sorted({fc.data_path for fc in convert.read_fcurves(ad.action)
+                     if fc.data_path in _TRANSFORMS and len(fc.keyframe_points) > 1
+                     and np.ptp([k.co[1] for k in fc.keyframe_points]) > 1e-9})  # fmt: skip
+    if moving:
+        raise ErgoReachError(
+            f"{obj.name}'s action {ad.action.name!r} moves the mannequin itself (its "
+            f"{', '.join(moving)}): a bake into a new action would not, and it would stop moving; "
+            "bake with Replace Action (the arms are then keyed into that action), or move the "
+            "mannequin by a parent"
+        )
+
+
+#: How far (m) and how much (entries of its rotation) the mannequin may move during a reach.
+STILL_M, STILL_ROTATION = 1e-4, 1e-4
+
+
+def _require_still(scene, obj, start: int, count: int) -> None:
+    """Refuse a reach during which the mannequin moves in the world (a keyed parent, its own
+    keys, a constraint): the reach is predicted in its frame at ``start``, so the hand would
+    miss where it has moved to. Every third frame and the last are compared with the first."""
+    frames = [*range(start, start + count, 3), start + count - 1]
+    scene.frame_set(start)
+    first = np.array(obj.matrix_world)
+    try:
+        for f in frames[1:]:
+            scene.frame_set(f)
+            m = np.array(obj.matrix_world)
+            moved = float(np.linalg.norm(m[:3, 3] - first[:3, 3]))
+            turned = float(np.abs(m[:3, :3] - first[:3, :3]).max())
+            if moved > STILL_M or turned > STILL_ROTATION:
+                raise ErgoReachError(
+                    f"the mannequin {obj.name!r} moves during the reach (frames {start}-"
+                    f"{start + count - 1}; by frame {f} it has moved {moved * 1000:.0f} mm"
+                    + (", and turned" if turned > STILL_ROTATION else "")
+                    + f"{_what_moves(obj)}): a reach is predicted where the mannequin sits at "
+                    f"frame {start}, and the hand would miss; bake it where the mannequin "
+                    "stands still"
+                )
+    finally:
+        scene.frame_set(start)
+
+
+def _what_moves(obj) -> str:
+    """``", its parent 'Seat' is animated"`` for the first of the mannequin and its parents
+    that is animated or constrained, or nothing."""
+    ob = obj
+    while ob is not None:
+        ad = ob.animation_data
+        if (ad is not None and (ad.action is not None or len(ad.drivers) or len(ad.nla_tracks))
+                or len(ob.constraints)):  # fmt: skip
+            who = "it" if ob == obj else f"its parent {ob.name!r}"
+            return f": {who} is {'constrained' if len(ob.constraints) else 'animated'}"
+        ob = ob.parent
+    return ""
 
 
 #: How the line about a bow around the body (:func:`_around_the_body`) begins.

@@ -546,6 +546,58 @@ def test_a_curve_is_followed_along_its_one_spline_whatever_gives_it_a_body(scene
     assert len(bpy.data.actions) == actions and m.animation_data.action == action
 
 
+def test_a_mannequin_that_moves_during_the_reach_is_refused_and_its_own_motion_kept(scene):
+    """The reach is predicted where the mannequin sits at its first frame. Carried by a keyed
+    seat 0.3 m back over the reach, its palm ended 300 mm from the target, and the bake said
+    it arrived. With its own location keyed, the bake's new action replaced that one, and the
+    mannequin stopped moving."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    add_target(scene, "T", (-0.25, -0.45, 1.0))
+    seat = add_target(scene, "Seat", (0.0, 0.0, 0.0))
+    m.parent = seat
+    seat.keyframe_insert("location", frame=1)
+    seat.location = (0.0, -0.3, 0.0)
+    seat.keyframe_insert("location", frame=25)
+    scene.frame_set(1)
+    actions = len(bpy.data.actions)
+    with pytest.raises(workflow.ErgoReachError, match=re.escape(
+        "the mannequin 'Mannequin' moves during the reach (frames 1-25; by frame 4 it has moved "
+        "13 mm: its parent 'Seat' is animated): a reach is predicted where the mannequin sits "
+        "at frame 1"
+    )):  # fmt: skip
+        workflow.bake_reach(bpy.context, source="TARGET", target="T", check_scene=False)
+    assert len(bpy.data.actions) == actions and m.animation_data is None
+    # once the seat has stopped, the reach is baked
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
+                                     check_scene=False)  # fmt: skip
+    assert pred.final_error < 1e-3
+    m.parent = None
+    m.animation_data_clear()
+    # its own location keyed: a new action would drop that motion; Replace Action keeps it
+    m.location = (0.0, 0.0, 0.0)
+    m.keyframe_insert("location", frame=1)
+    m.location = (0.0, -0.3, 0.0)
+    m.keyframe_insert("location", frame=25)
+    own = m.animation_data.action
+    with pytest.raises(workflow.ErgoReachError, match=re.escape(
+        f"Mannequin's action {own.name!r} moves the mannequin itself (its location): a bake "
+        "into a new action would not, and it would stop moving; bake with Replace Action"
+    )):  # fmt: skip
+        workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
+                            check_scene=False)  # fmt: skip
+    assert m.animation_data.action == own
+    workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30, replace=True,
+                        check_scene=False)  # fmt: skip
+    assert m.animation_data.action == own
+    scene.frame_set(1)
+    assert m.location[1] == pytest.approx(0.0)
+    scene.frame_set(25)
+    assert m.location[1] == pytest.approx(-0.3)
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
