@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,14 +20,16 @@ from .parallel import run_tasks
 MOVEMENT_TYPES = ("AP", "ML", "UD")
 
 
+#: A movement type's code in a trial's name: not inside a word (``AP13``, ``s1_ML``, ``UD-2``;
+#: not the AP of "capture" or the UD of "study").
+_MOVEMENT_CODE = re.compile(r"(?<![A-Za-z])(AP|ML|UD)(?![A-Za-z])")
+
+
 def movement_type(name: str) -> str:
-    """``'AP'``, ``'ML'`` or ``'UD'`` from a trial name that contains the code (e.g. ``s1_AP13``);
-    ``'other'`` if none does."""
-    base = Path(name).stem.upper()
-    for t in MOVEMENT_TYPES:
-        if t in base:
-            return t
-    return "other"
+    """``'AP'``, ``'ML'`` or ``'UD'`` from a trial name that contains the code on its own
+    (e.g. ``s1_AP13``, ``ap_reach``); ``'other'`` if none does."""
+    found = _MOVEMENT_CODE.search(Path(name).stem.upper())
+    return found.group(1) if found else "other"
 
 
 @dataclass(frozen=True)

@@ -35,10 +35,9 @@ from .criteria import ReachProblem
 from .errors import ErgoReachError
 from .fit import fit_pooled, fit_weights
 from .parallel import run_tasks
-from .readers import Trial
 from .strategies import STRATEGY_PRESETS
 from .strategy_model import StrategyModel, auto_strategy, path_target, problem_features
-from .trials import TrialOptions, prepare_trial
+from .trials import PreparedTrial, TrialOptions, prepare_trial
 
 #: Ridge penalties the inner cross-validation chooses from (on standardised features).
 RIDGES = (0.1, 1.0, 10.0, 100.0, 1000.0)
@@ -180,13 +179,13 @@ def _learnable(indices: list[int], needle: Sequence[bool]) -> list[int]:
     return [i for i in indices if not needle[i]] or indices
 
 
-def subject_of(trial: Trial) -> str:
-    """The subject of a recording: the one prefix of its marker labels (``Daphnee:STER``), or
-    else the file's name."""
-    prefixes = {label.split(":", 1)[0] for label in trial.labels if ":" in label}
-    if len(prefixes) == 1:
-        return prefixes.pop()
-    return Path(trial.source).stem
+def subject_of(prepared: PreparedTrial) -> str | None:
+    """The subject of a recording: the one prefix of the labels its landmarks were taken from
+    (``Daphnee:STER``; the labels of other things recorded, a box's, do not count), or None
+    when they carry none (or several)."""
+    labels = [part for src in prepared.landmarks.sources.values() for part in src.split(" + ")]
+    prefixes = {label.split(":", 1)[0] for label in labels if ":" in label}
+    return prefixes.pop() if len(prefixes) == 1 and all(":" in x for x in labels) else None
 
 
 def study_problems(
@@ -195,21 +194,38 @@ def study_problems(
     *,
     all_segments: bool = False,
     warn=None,
+    by_subject: bool = False,
 ) -> tuple[list[ReachProblem], list[str]]:
     """The reaches of a study and the subject of each: one per file, or with ``all_segments``
     one per reach segment of each file (``info`` lists them). A segment that cannot be used
-    is skipped with a warning (``warn(message)``); a file that cannot be read raises."""
+    is skipped with a warning (``warn(message)``); a file that cannot be read raises. A file
+    whose labels name no subject (:func:`subject_of`) is a subject of its own, named after
+    the file (and its folder, where another file has its name); ``by_subject`` says so."""
     say = warn or (lambda msg: None)
     opts = options or TrialOptions()
+    if all_segments and opts.segment is not None:
+        raise ErgoReachError(
+            f"--all-segments makes each reach segment a trial, and --segment {opts.segment} "
+            "picks one: give one of them"
+        )
     problems: list[ReachProblem] = []
     subjects: list[str] = []
     seen: set[str] = set()
+    unnamed: dict[str, Path] = {}  # the subjects named after files, and their files
     for path in paths:
         p = Path(path)
         if not p.is_file():
             raise ErgoReachError(f"{p}: no such file")
         whole = prepare_trial(p, opts)
-        subject = subject_of(whole.trial)
+        subject = subject_of(whole)
+        if subject is None:
+            subject = p.stem
+            if unnamed.setdefault(subject, p) != p:
+                subject = f"{p.parent.name}/{p.stem}"
+                unnamed[subject] = p
+            if by_subject:
+                say(f"{p.name}: its landmarks' labels name no subject (SUBJECT:LABEL); it is a "
+                    f"subject of its own, {subject!r}")  # fmt: skip
         if all_segments:
             if not whole.segments:
                 say(f"{p.name}: no reach segment found; the whole trial is used")
@@ -250,7 +266,7 @@ def summarise(rows: Sequence[dict]) -> dict:
 
 def table(result: dict) -> str:
     """The printed table: one row per held-out trial, C1 in degrees per method, then the summary."""
-    width = max([5] + [len(r["trial"]) for r in result["held_out"]])
+    width = max([len("held out")] + [len(r["trial"]) for r in result["held_out"]])
     head = f"{'held out':<{width}} " + " ".join(f"{m:>7}" for m in METHODS)
     lines = [
         "C1 (deg) predicting each held-out trial; own = its own fit (the lower bound)",

@@ -376,6 +376,9 @@ def test_batch_reports_bad_files_without_stopping(tmp_path):
     items = fit_many([EXAMPLE_TRIAL, bad], "C1", jobs=1)
     assert items[0].result is not None and items[1].result is None and "time" in items[1].error
     assert movement_type("s2_ML34.c3d") == "ML" and movement_type("walk.c3d") == "other"
+    # the code on its own, not the AP of "capture" or the UD of "study"
+    assert [movement_type(n) for n in ("ML12_capture.c3d", "study_01.csv", "reach_ud.trc",
+                                       "capture.c3d", "AP13")] == ["ML", "other", "UD", "other", "AP"]  # fmt: skip
 
 
 def test_the_notes_users_read(noisy_trials):

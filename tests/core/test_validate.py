@@ -25,7 +25,7 @@ from core.strategy_model import (
     reach_features,
 )
 from core.synthetic import synthetic_reach
-from core.trials import prepare_trial
+from core.trials import TrialOptions, prepare_trial
 from core.validate import METHODS, validate
 
 L = Linkage.from_stature(1.75)
@@ -271,3 +271,34 @@ def test_the_table_keeps_its_columns_aligned_past_a_marked_own_fit():
     a, b = lines[3], lines[4]
     assert b.endswith("20.08*") and a.endswith("5.23")
     assert len(b) == len(a) + 1 and b.rindex("20.08") + 5 == len(a)
+    # names shorter than the header's "held out" (they stood 3 columns left of its heads)
+    head, median = lines[1], lines[6]
+    assert len(a) == len(head) == len(median) and median.startswith("median ")
+
+
+@pytest.mark.skipif(not (DATA / "pyomeca-irsst-boxlift").is_dir(),
+                    reason="shared real data (../shared/data) not present")  # fmt: skip
+def test_a_subject_is_the_prefix_of_the_labels_its_landmarks_came_from(tmp_path):
+    """The box lift's labels are Daphnee:'s and the box's (boite:): two prefixes, so its
+    subject was its file's name. Files without prefixes were grouped by their names, so one
+    subject's reach.csv and another's reach.c3d made one group."""
+    from core.validate import study_problems
+
+    box = DATA / "pyomeca-irsst-boxlift" / "markers_analogs.c3d"
+    _, subjects = study_problems([box], TrialOptions(cut=True))
+    assert subjects == ["Daphnee"]
+    files = []
+    for folder, code in (("ann", "AP13"), ("bob", "AP13"), ("ann", "ML34")):
+        (tmp_path / folder).mkdir(exist_ok=True)
+        name = "reach.csv" if code == "AP13" else "reach2.csv"
+        f = tmp_path / folder / name
+        assert main(["synth", str(f), "--code", code, "--seed", "1"]) == 0
+        files.append(f)
+    said: list[str] = []
+    _, subjects = study_problems(files, warn=said.append, by_subject=True)
+    assert subjects == ["reach", "bob/reach", "reach2"]
+    assert said[1] == ("reach.csv: its landmarks' labels name no subject (SUBJECT:LABEL); it is "
+                       "a subject of its own, 'bob/reach'")  # fmt: skip
+    with pytest.raises(ErgoReachError, match="--all-segments makes each reach segment a trial, "
+                       "and --segment 2 picks one: give one of them"):  # fmt: skip
+        study_problems(files, TrialOptions(segment=2), all_segments=True)
