@@ -127,10 +127,17 @@ def csv_rows(path: str | Path, what: str = "") -> tuple[list[str], list[dict[str
     if not p.is_file():
         raise ErgoReachError(f"{what + ' ' if what else ''}{p}: no such file")
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # Excel's "CSV UTF-8" starts with a BOM
     except UnicodeDecodeError:
         raise ErgoReachError(f"{p.name}: not a text CSV (not UTF-8)") from None
     reader = csv.DictReader(io.StringIO(text, newline=""))
+    header = [str(name).strip() for name in reader.fieldnames or []]
+    twice = sorted({name for name in header if header.count(name) > 1})
+    if twice:  # a dict row keeps only the last of them
+        raise ErgoReachError(
+            f"{p.name}: column(s) {', '.join(repr(n) for n in twice)} appear twice in its header "
+            "line: give each column once"
+        )
     rows, lines = [], []
     for row in reader:
         rows.append(row)
@@ -362,6 +369,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         trial_options(args),
         all_segments=args.all_segments,
         warn=lambda msg: print(f"warning: {msg}", file=sys.stderr),
+        by_subject=args.group_by == "subject",
     )
     groups = subjects if args.group_by == "subject" else None
     result = validate(
@@ -731,7 +739,7 @@ def _cmd_assess(args: argparse.Namespace) -> int:
     defaults = RulaDefaults()
     if args.defaults:
         try:
-            data = json.loads(Path(args.defaults).read_text(encoding="utf-8"))
+            data = json.loads(Path(args.defaults).read_text(encoding="utf-8-sig"))
         except FileNotFoundError:
             raise ErgoReachError(f"{args.defaults}: no such file") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
@@ -1142,7 +1150,9 @@ def _plot_types() -> dict[str, str]:
     _pyplot()  # the error that names the missing matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    return FigureCanvasAgg.get_supported_filetypes()
+    types = dict(FigureCanvasAgg.get_supported_filetypes())
+    types.pop("pgf", None)  # written through LaTeX (xelatex), which failed after the work
+    return types
 
 
 def check_outputs(
@@ -1166,6 +1176,11 @@ def check_outputs(
         opt, path = "--" + key.replace("_", "-"), Path(value)
         if path.is_dir():
             raise ErgoReachError(f"{opt} {value} is a folder: give the name of a file in it")
+        if value.endswith(("/", os.sep)):  # a folder that does not exist (pathlib drops the /)
+            raise ErgoReachError(
+                f"{opt} {value}: there is no folder {value}, and a file is written here: give "
+                "the name of a file in a folder that exists"
+            )
         if not path.parent.is_dir() and os.path.realpath(path.parent) not in made:
             raise ErgoReachError(
                 f"{opt} {value}: there is no folder {path.parent}; create it first or write "

@@ -23,8 +23,10 @@ T = TypeVar("T")
 
 
 #: A scheduler's address: ``[PROTOCOL://]HOST:PORT`` (HOST a name, an IPv4 or a bracketed IPv6
-#: address), as Dask's schedulers print it.
-_ADDRESS = re.compile(r"^(?:[a-z][a-z0-9+.-]*://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$")
+#: address, PROTOCOL one of Dask's: tcp, tls, ws, wss, ucx, inproc), as its schedulers print it.
+_ADDRESS = re.compile(
+    r"^(?:(?:tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$"
+)
 
 
 #: How long a client keeps trying to reach the scheduler before the study gives up (a Dask

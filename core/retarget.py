@@ -254,7 +254,7 @@ def load_bone_maps(path: str | Path) -> list[BoneMap]:
     try:
         if p.stat().st_size > MAX_FILE_BYTES:
             raise ErgoReachError(f"{p.name}: larger than 16 MiB: not a bone maps file")
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = json.loads(p.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise ErgoReachError(f"{p}: no such file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:

@@ -237,7 +237,7 @@ def load_rom(path: str | Path) -> RangeOfMotion:
     """Read a range-of-motion JSON file (the form :meth:`RangeOfMotion.as_dict` writes)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = json.loads(p.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise ErgoReachError(f"{p}: no such range-of-motion file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:

@@ -93,7 +93,7 @@ def load_strategies(path: str | Path) -> list[Strategy]:
             raise ErgoReachError(
                 f"{p.name}: larger than {MAX_FILE_BYTES // 2**20} MiB: not a strategies file"
             )
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = json.loads(p.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise ErgoReachError(f"{p}: no such file") from None
     except RecursionError:

@@ -253,7 +253,7 @@ class StrategyModel:
         try:
             if p.stat().st_size > 2**20:
                 raise ErgoReachError(f"{p}: over 1 MB, not a strategy model")
-            data = json.loads(p.read_text(encoding="utf-8"))
+            data = json.loads(p.read_text(encoding="utf-8-sig"))
         except FileNotFoundError:
             raise ErgoReachError(f"{p}: no such strategy model file") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:

@@ -318,6 +318,12 @@ def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_pat
             "is a file, not a folder",
         ),
         (["batch", "{c3d}", "--scheduler", "garbage"], "not a scheduler's address"),
+        # not a protocol of Dask's: asked anyway, it waited 40 s and then left a traceback
+        (["batch", "{c3d}", "--scheduler", "http://x:8786"], "not a scheduler's address"),
+        # matplotlib writes .pgf through LaTeX: it failed after the fit, the --json unwritten
+        (["fit", "{c3d}", "--plot", "p.pgf", "--json", "f.json"], "type .pgf is not one"),
+        # a folder that does not exist: a file of that name was written
+        (["fit", "{c3d}", "--json", "new/"], "there is no folder new/, and a file is written"),
     ],
 )
 def test_outputs_are_checked_before_any_work(argv, words, tmp_path, monkeypatch, capsys):
@@ -457,6 +463,17 @@ def test_csv_errors_name_the_files_own_line_past_blank_lines(tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "targets.csv line 6: needs numbers in all of x, y and z" in err, err
+    # a column twice: the row kept the last (x 9, out of reach)
+    targets.write_text("name,x,y,z,x\nA,0.2,0.4,0.3,9\n")
+    assert main(argv) == 2
+    assert "targets.csv: column(s) 'x' appear twice in its header line" in capsys.readouterr().err
+    # saved as Excel's "CSV UTF-8", with a byte-order mark: the first column's name was lost
+    for header in ("name,x,y,z", "x,y,z,name"):
+        values = "A,0.2,0.4,0.3" if header.startswith("name") else "0.2,0.4,0.3,A"
+        targets.write_bytes(("\ufeff" + header + "\n" + values + "\n").encode("utf-8"))
+        out = tmp_path / f"bom_{header[0]}"
+        assert main(["reach", "--targets", str(targets), "--out-dir", str(out)]) == 0
+        assert [p.name for p in out.iterdir()] == ["A.csv"]
 
 
 def test_a_batch_with_a_trial_that_failed_exits_1(tmp_path, capsys):

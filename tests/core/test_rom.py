@@ -384,3 +384,22 @@ def test_cli_rom_and_reach(tmp_path, capsys):
     capsys.readouterr()
     assert main(["reach", "--target", "1,2", "--out", str(one)]) == 2
     assert "3 finite comma-separated numbers" in capsys.readouterr().err
+
+
+def test_json_files_saved_with_a_byte_order_mark_are_read(tmp_path):
+    """Windows editors and Excel save UTF-8 with a byte-order mark; json refused those files
+    ("Unexpected UTF-8 BOM"): the range of motion and strategies here (the strategy models
+    and bone maps are read the same way)."""
+    from core.rom import default_rom, load_rom, save_rom
+    from core.strategies import STRATEGY_PRESETS, load_strategies, save_strategies
+
+    def with_bom(path):
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+        return path
+
+    rom = default_rom()
+    save_rom(tmp_path / "rom.json", rom)
+    assert load_rom(with_bom(tmp_path / "rom.json")).lower == rom.lower
+    presets = list(STRATEGY_PRESETS.values())
+    save_strategies(tmp_path / "s.json", presets)
+    assert load_strategies(with_bom(tmp_path / "s.json"))[0].name == presets[0].name
