@@ -11,11 +11,13 @@ Every function takes explicit arguments, needs no UI context and raises
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import bpy
+from mathutils import Vector
 
-from ..core.errors import ErgoReachError
+from ..core.errors import ErgoReachError, real_number, shown
 from ..core.linkage import Linkage
 from . import convert, rig, workflow
 
@@ -42,7 +44,19 @@ def add_mannequin(
     location=(0.0, 0.0, 0.0),
     linkage: Linkage | None = None,
 ):
-    """Add a seated mannequin (its link lengths from ``linkage`` or the stature); returns it."""
+    """Add a seated mannequin (its link lengths from ``linkage`` or the stature); returns it.
+    ``seat_height`` is in metres, 0.2-1.0 as in the operator; ``location`` is (x, y, z)."""
+    lo, hi = rig.SEAT_HEIGHTS
+    if not (real_number(seat_height) and lo <= seat_height <= hi):
+        raise ErgoReachError(
+            f"seat_height={shown(seat_height)} m: give the seat's height above the floor, "
+            f"{lo}-{hi} m"
+        )
+    if not (
+        isinstance(location, (list, tuple, Vector)) and len(location) == 3
+        and all(real_number(v) and math.isfinite(v) for v in location)
+    ):  # fmt: skip
+        raise ErgoReachError(f"location={shown(location)}: give three numbers (x, y, z)")
     L = linkage or Linkage.from_stature(stature, sex)
     return rig.build_mannequin(
         bpy.context, L, stature, sex.upper(), seat_height, name, location=location

@@ -45,8 +45,8 @@ class ERGOREACH_OT_add_mannequin(bpy.types.Operator):
     seat_height: FloatProperty(
         name="Seat Height (m)",
         default=0.45,
-        min=0.2,
-        max=1.0,
+        min=rig.SEAT_HEIGHTS[0],
+        max=rig.SEAT_HEIGHTS[1],
         description="Seat surface above the floor, metres",
     )
     name: StringProperty(name="Name", default="Mannequin")

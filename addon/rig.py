@@ -259,6 +259,10 @@ def rest_angles(
     return resting_arm(linkage, t, points, limits or default_rom())
 
 
+#: The seat heights (m above the floor) a mannequin is built for.
+SEAT_HEIGHTS = (0.2, 1.0)
+
+
 def build_mannequin(
     context,
     linkage: Linkage,
@@ -302,7 +306,8 @@ def build_mannequin(
             linkage.alpha,
         )
         for o in context.view_layer.objects:
-            o.select_set(False)
+            if o is not None:  # an object just removed, until the view layer updates
+                o.select_set(False)
         context.view_layer.objects.active = obj
         obj.select_set(True)
         bpy.ops.object.mode_set(mode="EDIT")

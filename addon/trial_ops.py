@@ -408,7 +408,8 @@ class ERGOREACH_OT_show_angle_curves(bpy.types.Operator):
             fc.hide = self.only_angles and not angle
             shown += angle
         for o in context.view_layer.objects:
-            o.select_set(o == obj)
+            if o is not None:  # an object just removed, until the view layer updates
+                o.select_set(o == obj)
         context.view_layer.objects.active = obj
         for area in context.screen.areas if context.screen else ():
             if area.type == "GRAPH_EDITOR":

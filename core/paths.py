@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
-from .errors import ErgoReachError, shown
+from .errors import ErgoReachError, real_number, shown
 from .kinematics import forward_kinematics
 from .linkage import Linkage
 
@@ -44,7 +44,7 @@ def check_frames(frames: float, what: str) -> None:
 
 def frame_count(duration: float, rate: float) -> int:
     """Frames for a movement of ``duration`` seconds sampled at ``rate`` Hz, both ends included."""
-    if not (duration > 0 and math.isfinite(duration)):
+    if not (real_number(duration) and duration > 0 and math.isfinite(duration)):
         raise ErgoReachError(
             f"duration must be a positive number of seconds, got {shown(duration)}"
         )

@@ -598,6 +598,35 @@ def test_a_mannequin_that_moves_during_the_reach_is_refused_and_its_own_motion_k
     assert m.location[1] == pytest.approx(-0.3)
 
 
+def test_a_mannequin_added_from_a_script_checks_its_arguments_and_a_removed_object(scene):
+    """Removing an object from a script leaves it in the view layer's objects as None until
+    the layer updates: adding a mannequin then raised AttributeError. A seat height outside
+    the operator's 0.2-1.0 m built a pelvis below the floor; NaN, a two-number location and
+    a duration given as text raised numpy's and Python's errors."""
+    from ergoreach.addon import api
+
+    cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    scene.collection.objects.link(cube)
+    bpy.context.view_layer.update()
+    bpy.data.objects.remove(cube)
+    m = api.add_mannequin()
+    assert m.ergoreach.is_mannequin and m.select_get()
+    objects = len(bpy.data.objects)
+    for kwargs, words in (
+        ({"seat_height": -1.0}, "seat_height=-1.0 m: give the seat's height above the floor, "
+         "0.2-1.0 m"),
+        ({"seat_height": float("nan")}, "seat_height=nan m"),
+        ({"location": (1.0, 2.0)}, "location=[1.0, 2.0]: give three numbers (x, y, z)"),
+    ):  # fmt: skip
+        with pytest.raises(api.ErgoReachError, match=re.escape(words)):
+            api.add_mannequin(**kwargs)
+        assert len(bpy.data.objects) == objects
+    add_target(scene, "T", (-0.25, -0.45, 1.0))
+    with pytest.raises(api.ErgoReachError, match="duration must be a positive number of "
+                       "seconds, got '1'"):  # fmt: skip
+        api.bake(target="T", duration="1")
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
