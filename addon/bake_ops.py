@@ -105,13 +105,13 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
         description="Seconds the reach takes (target and curve paths)",
     )
     frame_start: IntProperty(
-        name="Start Frame", default=-1, description="First frame of the reach (-1: current)"
+        name="Start Frame", default=-1, description="First frame of the reach (unset: current)"
     )
     path_frame_start: IntProperty(
-        name="Path Start", default=-1, description="Object path: first frame (-1: scene's)"
+        name="Path Start", default=-1, description="Object path: first frame (unset: scene's)"
     )
     path_frame_end: IntProperty(
-        name="Path End", default=-1, description="Object path: last frame (-1: scene's)"
+        name="Path End", default=-1, description="Object path: last frame (unset: scene's)"
     )
     weights: EnumProperty(
         name="Weights",
@@ -211,6 +211,9 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
                 setattr(self, name, prefs.get(pref))
         return self.execute(context)
 
+    def _frame(self, name: str) -> int | None:
+        return getattr(self, name) if self.properties.is_property_set(name) else None
+
     @reports_errors
     def execute(self, context):
         action, pred, described = workflow.bake_reach(
@@ -219,9 +222,10 @@ class ERGOREACH_OT_bake_reach(bpy.types.Operator):
             source=self.source,
             target=self.target,
             duration=self.duration,
-            frame_start=None if self.frame_start < 0 else self.frame_start,
-            path_frame_start=None if self.path_frame_start < 0 else self.path_frame_start,
-            path_frame_end=None if self.path_frame_end < 0 else self.path_frame_end,
+            # a frame given, negative too (scenes may start before 0); unset: the default
+            frame_start=self._frame("frame_start"),
+            path_frame_start=self._frame("path_frame_start"),
+            path_frame_end=self._frame("path_frame_end"),
             weights=self.weights,
             preset=self.preset,
             trial=self.trial or None,

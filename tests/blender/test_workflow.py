@@ -627,6 +627,20 @@ def test_a_mannequin_added_from_a_script_checks_its_arguments_and_a_removed_obje
         api.bake(target="T", duration="1")
 
 
+def test_the_bake_operator_takes_negative_frames(scene):
+    """Scenes may run from negative frames; the operator took any frame below 0 for "not
+    given": asked to start at -20 it baked from the current frame, 100."""
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "T", (-0.25, -0.45, 1.0))
+    scene.frame_set(100)
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="T", frame_start=-20)
+    assert obj.animation_data.action.frame_range[0] == -20
+    scene.frame_set(100)
+    bpy.ops.ergoreach.bake_reach(source="TARGET", target="T", replace=True)  # not given
+    assert obj.animation_data.action.frame_range[:] == pytest.approx((-20, 124))
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
