@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -87,6 +89,41 @@ def _sync_limits(self, context) -> None:
         convert.sync_limit_constraints(self.id_data)
 
 
+#: The narrowest range (rad) a limit pushed by the other keeps: 0.1 deg.
+LIMIT_GAP = math.radians(0.1)
+
+
+def _mend_limits(props, edited: str) -> None:
+    """Keep each angle's limits a range: a bound moved onto or past the other pushes it on to
+    :data:`LIMIT_GAP` beyond (the one ``edited``, ``'lower'`` or ``'upper'``, wins), and a bound
+    that is not a number
+    goes back to its default. Otherwise every bake and angle field refused the mannequin."""
+    lower, upper = list(props.limit_lower), list(props.limit_upper)
+    was = (lower[:], upper[:])
+    for i in range(7):
+        if not math.isfinite(lower[i]):
+            lower[i] = _ROM.lower[i]
+        if not math.isfinite(upper[i]):
+            upper[i] = _ROM.upper[i]
+        if lower[i] >= upper[i]:  # a range needs some width: LIMIT_GAP
+            if edited == "lower":
+                upper[i] = lower[i] + LIMIT_GAP
+            else:
+                lower[i] = upper[i] - LIMIT_GAP
+    if (lower, upper) != was:  # assigning calls the updates again, which then find it mended
+        props.limit_lower, props.limit_upper = lower, upper
+
+
+def _lower_changed(self, context) -> None:
+    _mend_limits(self, "lower")
+    _sync_limits(self, context)
+
+
+def _upper_changed(self, context) -> None:
+    _mend_limits(self, "upper")
+    _sync_limits(self, context)
+
+
 def _get_show_zones(self) -> bool:
     return bool(self.id_data.get(convert.SHOW_ZONES_KEY, 0))
 
@@ -148,7 +185,7 @@ class ERGOREACH_PG_object(bpy.types.PropertyGroup):
         size=7,
         subtype="NONE",
         unit="ROTATION",
-        update=_sync_limits,
+        update=_lower_changed,
         default=_ROM.lower,
         description="Most negative angle θ1..θ7 (the model's signs: θ1 < 0 "
         "leans forward, θ2 < 0 bends left, θ3 < 0 right shoulder back, θ4 < 0 arm back, "
@@ -159,7 +196,7 @@ class ERGOREACH_PG_object(bpy.types.PropertyGroup):
         size=7,
         subtype="NONE",
         unit="ROTATION",
-        update=_sync_limits,
+        update=_upper_changed,
         default=_ROM.upper,
         description="Most positive angle θ1..θ7 (θ1 > 0 leans back against "
         "the backrest, θ2 > 0 bends right, θ3 > 0 right shoulder forward, θ4 > 0 flexes, "

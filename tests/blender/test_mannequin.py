@@ -243,6 +243,31 @@ def test_range_of_motion_file_round_trip(scene, tmp_path):
         bpy.ops.ergoreach.load_range_of_motion(filepath=str(path))
 
 
+def test_a_limit_typed_past_the_other_pushes_it_and_a_nan_one_is_reset(scene):
+    """A lower limit typed above its upper one (the elbow's 160 deg, upper 150) was stored:
+    from then on every angle field, bake and get_limits of the mannequin raised. Typed, a
+    bound now pushes the other on (0.1 deg beyond); a bound that is not a number is reset."""
+    from ergoreach.addon import api
+    from ergoreach.core.rom import default_rom
+
+    bpy.ops.ergoreach.add_mannequin()
+    p = bpy.context.object.ergoreach
+    lower = list(p.limit_lower)
+    lower[6] = math.radians(160.0)
+    p.limit_lower = lower
+    assert math.degrees(p.limit_upper[6]) == pytest.approx(160.1, abs=1e-4)
+    upper = list(p.limit_upper)
+    upper[0] = math.radians(-85.0)  # below the torso's lower limit, -80
+    p.limit_upper = upper
+    assert math.degrees(p.limit_lower[0]) == pytest.approx(-85.1, abs=1e-4)
+    assert api.get_limits()["limits_deg"][6] == pytest.approx([160.0, 160.1], abs=1e-4)
+    p.theta7 = math.radians(30.0)  # the field stops at the limits
+    assert math.degrees(p.theta7) == pytest.approx(160.0, abs=1e-3)
+    lower[6] = float("nan")
+    p.limit_lower = lower
+    assert p.limit_lower[6] == pytest.approx(default_rom().lower[6])
+
+
 def test_zero_pose_is_anatomical_and_faces_minus_y(scene):
     from ergoreach.addon import convert
 
