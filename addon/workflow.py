@@ -705,11 +705,19 @@ def _hand_path(
 ) -> np.ndarray:
     """The hand path (T, 3) in the model frame that the bake follows, from its source, for
     the ``side`` hand (which way a target's bowed path goes outward)."""
-    from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength
+    from ..core.paths import frame_count, minimum_jerk_path, resample_by_arclength, resample_path
 
     scene = context.scene
     if opts.source == "TRIAL":
-        return convert.load_array(find_trial(scene, opts.trial), "hand")
+        item = find_trial(scene, opts.trial)
+        recorded = convert.load_array(item, "hand")
+        if item.rate > 0 and abs(item.rate - rate) > 1e-6 * rate:  # the scene's rate changed
+            times = np.arange(len(recorded)) / item.rate
+            last = recorded[-1]
+            _, recorded = resample_path(times, recorded, rate)
+            if np.linalg.norm(recorded[-1] - last) > 1e-9:  # the end between two new frames
+                recorded = np.vstack([recorded, last])
+        return recorded
     kind = {"TARGET": "target object", "OBJECT_PATH": "animated object", "CURVE": "curve"}
     t = bpy.data.objects.get(opts.target) if opts.target else None
     if t is None:
@@ -860,7 +868,9 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         limits=limits,
     )
     check_frames(start, len(pred.theta))
-    _require_still(scene, obj, start, len(pred.theta))
+    moving = _moving_line(scene, obj, start, pred)
+    if moving:
+        pred = dataclass_replace(pred, warnings=(*pred.warnings, moving))
     size = obj.ergoreach.stature * convert.body_scale(obj)  # the body's stature in metres
     intrusion = _intrusion_lines(pred, L, size, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
@@ -943,38 +953,43 @@ def _require_own_motion_kept(obj) -> None:
         )
 
 
-#: How far (m) and how much (entries of its rotation) the mannequin may move during a reach.
+#: How far (m) and how much (entries of its rotation) the mannequin may move during a reach
+#: before the bake says so.
 STILL_M, STILL_ROTATION = 1e-4, 1e-4
 
 
-def _require_still(scene, obj, start: int, count: int) -> None:
-    """Refuse a reach during which the mannequin moves in the world (a keyed parent, its own
-    keys, a constraint): the reach is predicted in its frame at ``start``, so the hand would
-    miss where it has moved to. Every third frame and the last are compared with the first."""
+def _moving_line(scene, obj, start: int, pred) -> str:
+    """What a bake says when the mannequin moves in the world during the reach (a keyed
+    parent, a rolling chair's Child Of, its own keys): the reach is predicted in its frame at
+    ``start``, so the hand ends where that frame has carried the end, not where it was to go.
+    Every third frame and the last are compared with the first; empty when it stays."""
+    count = len(pred.theta)
     frames = [*range(start, start + count, 3), start + count - 1]
     scene.frame_set(start)
     first = np.array(obj.matrix_world)
-    try:
-        for f in frames[1:]:
-            scene.frame_set(f)
-            m = np.array(obj.matrix_world)
-            moved = float(np.linalg.norm(m[:3, 3] - first[:3, 3]))
-            turned = float(np.abs(m[:3, :3] - first[:3, :3]).max())
-            if moved > STILL_M or turned > STILL_ROTATION:
-                raise ErgoReachError(
-                    f"the mannequin {obj.name!r} moves during the reach (frames {start}-"
-                    f"{start + count - 1}; by frame {f} it has moved {moved * 1000:.0f} mm"
-                    + (", and turned" if turned > STILL_ROTATION else "")
-                    + f"{_what_moves(obj)}): a reach is predicted where the mannequin sits at "
-                    f"frame {start}, and the hand would miss; bake it where the mannequin "
-                    "stands still"
-                )
-    finally:
-        scene.frame_set(start)
+    end = np.asarray(pred.hand[-1], dtype=float)
+    went = np.asarray(convert.model_to_world(obj, end), dtype=float)
+    moving = False
+    for f in frames[1:]:
+        scene.frame_set(f)
+        m = np.array(obj.matrix_world)
+        moving = moving or (np.linalg.norm(m[:3, 3] - first[:3, 3]) > STILL_M
+                            or np.abs(m[:3, :3] - first[:3, :3]).max() > STILL_ROTATION)  # fmt: skip
+    ended = np.asarray(convert.model_to_world(obj, end), dtype=float)
+    scene.frame_set(start)
+    if not moving:
+        return ""
+    miss = float(np.linalg.norm(ended - went)) * convert.metres_per_unit(scene)
+    return (
+        f"the mannequin moves during the reach (frames {start}-{start + count - 1}"
+        f"{_what_moves(obj)}): the reach is predicted where it sits at frame {start}, so the "
+        f"hand ends {miss * 1000:.0f} mm from where it was to go; bake where the mannequin "
+        "stands still to reach it"
+    )
 
 
 def _what_moves(obj) -> str:
-    """``", its parent 'Seat' is animated"`` for the first of the mannequin and its parents
+    """``": its parent 'Seat' is animated"`` for the first of the mannequin and its parents
     that is animated or constrained, or nothing."""
     ob = obj
     while ob is not None:

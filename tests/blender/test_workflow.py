@@ -307,7 +307,7 @@ def workflow_linkage(obj):
 
 
 def test_bake_from_object_path_curve_and_trial(scene, trial_file):
-    from ergoreach.addon import convert
+    from ergoreach.addon import convert, workflow
 
     bpy.ops.ergoreach.import_trial(filepath=str(trial_file))
     item = scene.ergoreach.trials[0]
@@ -358,6 +358,15 @@ def test_bake_from_object_path_curve_and_trial(scene, trial_file):
     ) == {"FINISHED"}
     hand_path = convert.load_array(item, "hand")
     scene.frame_set(1 + item.frames - 1)
+    moved = convert.world_to_model(obj, evaluated_wrist(obj)) - convert.world_to_model(obj, hand0)
+    np.testing.assert_allclose(moved, hand_path[-1] - hand_path[0], atol=0.005)
+    # the scene's rate changed since the import: the trial still takes its own time (it was
+    # replayed a frame per stored sample, 2.5 times too fast at 60 fps for a 24 fps trial)
+    scene.render.fps = 2 * round(item.rate)
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TRIAL", weights="TRIAL", frame_start=1,
+                                     grip="WRIST", replace=True, check_scene=False)  # fmt: skip
+    assert len(pred.theta) == 2 * (item.frames - 1) + 1
+    scene.frame_set(len(pred.theta))
     moved = convert.world_to_model(obj, evaluated_wrist(obj)) - convert.world_to_model(obj, hand0)
     np.testing.assert_allclose(moved, hand_path[-1] - hand_path[0], atol=0.005)
 
@@ -546,7 +555,7 @@ def test_a_curve_is_followed_along_its_one_spline_whatever_gives_it_a_body(scene
     assert len(bpy.data.actions) == actions and m.animation_data.action == action
 
 
-def test_a_mannequin_that_moves_during_the_reach_is_refused_and_its_own_motion_kept(scene):
+def test_a_mannequin_that_moves_during_the_reach_says_so_and_keeps_its_own_motion(scene):
     """The reach is predicted where the mannequin sits at its first frame. Carried by a keyed
     seat 0.3 m back over the reach, its palm ended 300 mm from the target, and the bake said
     it arrived. With its own location keyed, the bake's new action replaced that one, and the
@@ -562,18 +571,16 @@ def test_a_mannequin_that_moves_during_the_reach_is_refused_and_its_own_motion_k
     seat.location = (0.0, -0.3, 0.0)
     seat.keyframe_insert("location", frame=25)
     scene.frame_set(1)
-    actions = len(bpy.data.actions)
-    with pytest.raises(workflow.ErgoReachError, match=re.escape(
-        "the mannequin 'Mannequin' moves during the reach (frames 1-25; by frame 4 it has moved "
-        "13 mm: its parent 'Seat' is animated): a reach is predicted where the mannequin sits "
-        "at frame 1"
-    )):  # fmt: skip
-        workflow.bake_reach(bpy.context, source="TARGET", target="T", check_scene=False)
-    assert len(bpy.data.actions) == actions and m.animation_data is None
-    # once the seat has stopped, the reach is baked
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", check_scene=False)
+    assert (
+        "the mannequin moves during the reach (frames 1-25: its parent 'Seat' is animated): the "
+        "reach is predicted where it sits at frame 1, so the hand ends 300 mm from where it was "
+        "to go; bake where the mannequin stands still to reach it"
+    ) in pred.warnings
+    # once the seat has stopped, the reach is baked without a word of it
     _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
-                                     check_scene=False)  # fmt: skip
-    assert pred.final_error < 1e-3
+                                     check_scene=False, replace=True)  # fmt: skip
+    assert pred.final_error < 1e-3 and not any("moves during" in w for w in pred.warnings)
     m.parent = None
     m.animation_data_clear()
     # its own location keyed: a new action would drop that motion; Replace Action keeps it
