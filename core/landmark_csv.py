@@ -172,13 +172,14 @@ def read_landmark_csv(
 
 
 def write_landmark_csv(path: str | Path, times, landmarks: dict) -> None:
-    """Write times (T,) and ``{name: (T, 3)}`` in metres; NaN is written as an empty cell."""
+    """Write times (T,) s, exactly (the shortest decimal that reads back as the same float),
+    and ``{name: (T, 3)}`` in metres (to the micrometre); NaN is written as an empty cell."""
     names = list(landmarks)
     with Path(path).open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["time"] + [f"{n}_{a}" for n in names for a in "xyz"])
         for i, t in enumerate(np.asarray(times, dtype=float)):
-            row = [f"{t:.6f}"]
+            row = [repr(float(t))]  # every digit: the rate read back is the one written
             for n in names:
                 row += ["" if not math.isfinite(v) else f"{v:.6f}" for v in landmarks[n][i]]
             w.writerow(row)

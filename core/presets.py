@@ -1,7 +1,10 @@
 """Marker presets: which labels of a file make the model's six landmarks.
 
 A landmark is one label or the midpoint of several (``"RWRA+RWRB"``). Labels are matched
-without a subject prefix (``Derrick:RASI`` matches ``RASI``) and without regard to case.
+without regard to case, and a label without a subject prefix matches the file's with any
+(``RASI`` matches ``Derrick:RASI``); a prefixed one (``Derrick:RASI``) matches only itself. A
+label that matches several of the file's (two subjects, or a label twice) is refused, never
+picked silently.
 """
 
 from __future__ import annotations
@@ -114,20 +117,74 @@ class Landmarks:
     warnings: tuple[str, ...] = ()
 
 
-def _lookup(trial: Trial) -> dict[str, int]:
-    index: dict[str, int] = {}
-    for i, lab in enumerate(trial.labels):
-        index.setdefault(_key(lab), i)
-    return index
+class _Lookup:
+    """The markers of a trial by label: by the whole label (for a prefixed label) and by the
+    label without its prefix (for one without), each to every marker index that has it."""
+
+    def __init__(self, trial: Trial) -> None:
+        self.whole: dict[str, list[int]] = {}
+        self.bare: dict[str, list[int]] = {}
+        for i, lab in enumerate(trial.labels):
+            self.whole.setdefault(lab.strip().lower(), []).append(i)
+            self.bare.setdefault(_key(lab), []).append(i)
+
+    def __call__(self, label: str) -> list[int]:
+        """The indices of the markers ``label`` names (none, one, or several: ambiguous)."""
+        if ":" in label:
+            return self.whole.get(label.strip().lower(), [])
+        return self.bare.get(_key(label), [])
 
 
 def _missing(trial: Trial, mapping: dict[str, str]) -> list[str]:
-    index = _lookup(trial)
+    find = _Lookup(trial)
     return [
         lm if spec == lm else f"{lm} (label {spec})"
         for lm, spec in mapping.items()
-        if any(_key(s) not in index for s in spec.split("+"))
+        if any(not find(s) for s in spec.split("+"))
     ]
+
+
+def _ambiguous(trial: Trial, spec: dict[str, str]) -> MarkerError | None:
+    """The error naming every landmark that several of the trial's markers could make, and how
+    to choose; None when each label names one marker."""
+    find = _Lookup(trial)
+    # The suggestion takes the subject (prefix) a whole label of the mapping already names.
+    chosen = {
+        s.rsplit(":", 1)[0].strip().lower() for v in spec.values() for s in v.split("+") if ":" in s
+    }
+
+    def prefer(names: list[str]) -> str:
+        return next((n for n in names if n.rsplit(":", 1)[0].strip().lower() in chosen), names[0])
+
+    clashes: list[str] = []
+    fix: list[str] = []  # a --map item per landmark that a whole label settles
+    twice: set[str] = set()  # labels the file has more than once: no --map tells them apart
+    for lm, labels in spec.items():
+        parts = labels.split("+")
+        choice = []
+        for s in parts:
+            names = [trial.labels[i] for i in find(s)]
+            if len(names) > 1:
+                clashes.append(f"{lm if len(parts) == 1 else f'{lm} ({s})'}: {' or '.join(names)}")
+                if len({n.strip().lower() for n in names}) < len(names):
+                    twice.add(names[0])
+            choice.append(prefer(names) if names else s)
+        if choice != parts and not twice.intersection(choice):
+            fix.append(f"{lm}={'+'.join(choice)}")
+    if not clashes:
+        return None
+    how = []
+    if fix:
+        how.append(f"choose with whole labels, e.g. --map {','.join(fix)}")
+    if twice:
+        how.append(
+            f"the file has {', '.join(sorted(twice))} more than once: rename the markers where "
+            "the file was made, or map the landmark to another label with --map"
+        )
+    return MarkerError(
+        f"{Path_name(trial)}: several markers could make a landmark ({'; '.join(clashes)}); "
+        + "; ".join(how)
+    )
 
 
 def choose_preset(trial: Trial, side: str = "right") -> str:
@@ -226,14 +283,16 @@ def resolve_landmarks(
             f"{Path_name(trial)}: missing landmark(s) {', '.join(miss)} for preset {chosen!r}. "
             f"The file has: {', '.join(trial.labels)}. Map them with --map LANDMARK=LABEL"
         )
-    index = _lookup(trial)
+    clash = _ambiguous(trial, {lm: spec[lm] for lm in LANDMARKS})
+    if clash is not None:
+        raise clash
+    find = _Lookup(trial)
     pos: dict[str, NDArray[np.float64]] = {}
     sources: dict[str, str] = {}
     for lm in LANDMARKS:
-        parts = spec[lm].split("+")
-        arr = np.mean([trial.positions[:, index[_key(s)]] for s in parts], axis=0)
-        pos[lm] = arr
-        sources[lm] = " + ".join(trial.labels[index[_key(s)]] for s in parts)
+        idx = [find(s)[0] for s in spec[lm].split("+")]
+        pos[lm] = np.mean([trial.positions[:, i] for i in idx], axis=0)
+        sources[lm] = " + ".join(trial.labels[i] for i in idx)
     warns: list[str] = []
     up = parse_vertical(vertical)
     if up is None:

@@ -252,15 +252,17 @@ def read_c3d(path: str | Path) -> Trial:
 _HEAD_BYTES = 1 << 16
 
 
-def _sniff_rows(p: Path, head: bool = False) -> list[list[str]]:
-    """The rows of a text file; with ``head`` only those in its first :data:`_HEAD_BYTES`."""
+def _sniff_rows(p: Path, head: bool = False, offset: int = 0) -> list[list[str]]:
+    """The rows of a text file from byte ``offset`` on; with ``head`` only those in its first
+    :data:`_HEAD_BYTES`."""
     try:
-        if head:
-            with p.open("rb") as fh:
+        with p.open("rb") as fh:
+            fh.seek(offset)
+            if head:
                 raw = fh.read(_HEAD_BYTES)
-            raw = raw[: raw.rfind(b"\n") + 1] or raw  # whole lines only
-        else:
-            raw = p.read_bytes()
+                raw = raw[: raw.rfind(b"\n") + 1] or raw  # whole lines only
+            else:
+                raw = fh.read()
     except OSError as exc:
         raise _fail(p, f"cannot open ({exc.strerror or exc})") from None
     if b"\x00" in raw[:4096]:
@@ -304,6 +306,21 @@ def _floats(
     return out
 
 
+def _first_frame(p: Path, row: list[str], line: int) -> int:
+    """The frame number in the first cell of a data row (1 where the cell is empty); an error
+    names the file's line and the cell."""
+    cell = row[0] if row else ""
+    if not cell:
+        return 1
+    try:
+        number = float(cell)
+    except ValueError:
+        number = math.nan
+    if not (math.isfinite(number) and number == int(number)):
+        raise _fail(p, f"line {line}: the frame number {cell!r} is not a whole number")
+    return int(number)
+
+
 def read_trc(path: str | Path) -> Trial:
     """An OpenSim TRC file (tab- or comma-separated). Units from the header; a header that
     announces more frames than the file holds gives a warning."""
@@ -335,14 +352,42 @@ def read_trc(path: str | Path) -> Trial:
     warns = []
     if n_frames and n_frames != len(body):
         warns.append(f"the header announces {n_frames} frames, the file holds {len(body)}")
-    first = int(float(body[0][0])) if body[0] and body[0][0] else 1
+    first = _first_frame(p, body[0], numbered[5][0])
     return _finish(p, labels, pos, rate, "TRC", units, first, {}, warns)
 
 
+def _trajectories_line(p: Path) -> tuple[int, int] | None:
+    """Where a Vicon Nexus export's Trajectories section starts: the byte offset and the
+    (1-based) number of its line, or None. The file is scanned line by line, not held in
+    memory: Nexus writes the Devices section (analog data, often far longer) first."""
+    offset = 0
+    try:
+        with p.open("rb") as fh:
+            for number, line in enumerate(fh, start=1):
+                if line.startswith((b"Trajectories", b"\xef\xbb\xbfTrajectories")):
+                    first = line.lstrip(b"\xef\xbb\xbf").split(b",", 1)[0].split(b"\t", 1)[0]
+                    if first.strip() == b"Trajectories":
+                        return offset, number
+                offset += len(line)
+    except OSError as exc:
+        raise _fail(p, f"cannot open ({exc.strerror or exc})") from None
+    return None
+
+
 def read_vicon_csv(path: str | Path, rows: list[list[str]] | None = None) -> Trial:
-    """The Trajectories section of a Vicon Nexus CSV export (rate line, labels, X/Y/Z, units)."""
+    """The Trajectories section of a Vicon Nexus CSV export (rate line, labels, X/Y/Z, units),
+    wherever it is in the file; ``rows``, if given, are the whole file's."""
     p = Path(path)
-    rows = rows if rows is not None else _sniff_rows(p)
+    if rows is not None:
+        return _vicon_trajectories(p, rows, 0)
+    found = _trajectories_line(p)
+    if found is None:
+        return _vicon_trajectories(p, [], 0)  # which says what is missing
+    return _vicon_trajectories(p, _sniff_rows(p, offset=found[0]), found[1] - 1)
+
+
+def _vicon_trajectories(p: Path, rows: list[list[str]], before: int) -> Trial:
+    """:func:`read_vicon_csv` from ``rows``, which follow the file's first ``before`` lines."""
     try:
         start = next(i for i, r in enumerate(rows) if r and r[0] == "Trajectories")
     except StopIteration:
@@ -365,10 +410,53 @@ def read_vicon_csv(path: str | Path, rows: list[list[str]] | None = None) -> Tri
     n = len(body)
     pos = np.full((n, len(cols), 3), np.nan)
     for m, (j, _) in enumerate(cols):
-        pos[:, m] = _floats(p, body, start + 5, 3, j)
+        pos[:, m] = _floats(p, body, before + start + 5, 3, j)
     pos *= _unit_scale(p, units)
-    first = int(float(body[0][0])) if body[0][0] else 1
+    first = _first_frame(p, body[0], before + start + 6)
     return _finish(p, [c for _, c in cols], pos, rate, "Vicon CSV", units, first)
+
+
+def _time_resolution(times: NDArray[np.float64]) -> float:
+    """The step (s) the times were rounded to when written: the largest ``10**-k`` (k = 0 to
+    9) that every time (from the first) is a whole multiple of; 0 for times not so rounded."""
+    rel = times - times[0]
+    for k in range(10):
+        scaled = rel * 10.0**k
+        if np.all(np.abs(scaled - np.round(scaled)) < 1e-3):
+            return 10.0**-k
+    return 0.0
+
+
+def _rate_from_times(times: NDArray[np.float64]) -> tuple[float, list[str]]:
+    """The rate (Hz) of increasing times (T,) s, T >= 2, and a warning if they are uneven.
+
+    Times evenly spaced to within their rounding (120 Hz written to the millisecond: steps of
+    8 and 9 ms) give (T - 1) / (last - first), to the fewest decimals (a whole number of Hz
+    first) that the rounding allows; uneven ones, the median step's (a dropped frame does not
+    change it).
+    """
+    n = len(times)
+    dt = np.diff(times)
+    span = float(times[-1] - times[0])
+    step = span / (n - 1)
+    # A step is off by at most the rounding of its two ends, and the mean step by that of the
+    # first and last time over n - 1 steps; binary floats add a few units in the last place.
+    # Steps all equal show no rounding (times of 100 Hz are whole multiples of 0.01 s).
+    ulp = 4.0 * float(np.spacing(np.max(np.abs(times))))
+    spread = float(np.ptp(dt))
+    q = _time_resolution(times) if spread > ulp else 0.0
+    tol = q * n / (n - 1) + ulp
+    # A dropped frame makes one step twice the others: not rounding, whatever the resolution.
+    if spread < step / 2 and float(np.max(np.abs(dt - step))) <= tol:
+        rate = 1.0 / step
+        # The span is known to within q + ulp: keep the digits of the rate that it sets.
+        within = rate * (q + ulp) / span
+        digits = next((d for d in range(17) if abs(rate - round(rate, d)) <= within), 17)
+        return float(round(rate, digits)), []
+    rate = 1.0 / float(np.median(dt))
+    if np.max(np.abs(dt - 1.0 / rate)) > 0.01 / rate:
+        return rate, ["the time column is not evenly spaced; the median spacing sets the rate"]
+    return rate, []
 
 
 def read_csv(path: str | Path) -> Trial:
@@ -378,18 +466,16 @@ def read_csv(path: str | Path) -> Trial:
     rows = [r for r in rows if any(r)]  # lines that look blank (white space, separators)
     if not rows:
         raise _fail(p, "the file is empty (or holds only blank lines)")
-    if any(r[0] == "Trajectories" for r in rows[:50]):
-        return read_vicon_csv(p, _sniff_rows(p))
+    # A Vicon export: its Trajectories section comes first, or after the Devices (analog) one.
+    found = None if rows[0][0].lower() == "time" else _trajectories_line(p)
+    if found is not None:
+        return _vicon_trajectories(p, _sniff_rows(p, offset=found[0]), found[1] - 1)
     from .landmark_csv import read_landmark_csv
 
     times, marks = read_landmark_csv(p)
     if len(times) < 2:
         raise _fail(p, "a trial needs at least 2 frames to have a frame rate")
-    dt = np.diff(times)
-    rate = 1.0 / float(np.median(dt))
-    warns = []
-    if np.max(np.abs(dt - 1.0 / rate)) > 0.01 / rate:
-        warns.append("the time column is not evenly spaced; the median spacing sets the rate")
+    rate, warns = _rate_from_times(times)
     labels = list(marks)
     pos = np.stack([marks[k] for k in labels], axis=1)
     return _finish(p, labels, pos, rate, "landmark CSV", "m", 1, {"times": times}, warns)
