@@ -834,6 +834,12 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         raise ErgoReachError(f"source {opts.source!r} is not one of {', '.join(SOURCES)}")
     if opts.hand not in (*ids.HANDS, "AUTO"):
         raise ErgoReachError(f"hand {opts.hand!r}: use RIGHT, LEFT or AUTO")
+    editing = [o.name for o in (obj, *obj.children_recursive) if o.mode == "EDIT"]
+    if editing:  # its bones or its skin as edited, not as the bake and its checks see them
+        raise ErgoReachError(
+            f"{', '.join(repr(n) for n in editing)} of {obj.name} is in Edit Mode: leave it "
+            "(Tab) before baking"
+        )
     rate = scene_rate(scene)
     start = scene.frame_current if opts.frame_start is None else int(opts.frame_start)
     if not opts.replace:

@@ -648,6 +648,28 @@ def test_the_bake_operator_takes_negative_frames(scene):
     assert obj.animation_data.action.frame_range[:] == pytest.approx((-20, 124))
 
 
+def test_a_bake_while_the_body_is_in_edit_mode_is_refused(scene):
+    """A script baking while the mannequin's body mesh was in Edit Mode checked the skin as
+    it was last left Object Mode with: torso, thigh and resting-arm contacts in every frame,
+    a bow search around them, and the bogus contacts stored on the action."""
+    from ergoreach.addon import workflow
+
+    bpy.ops.ergoreach.add_mannequin()
+    m = bpy.context.object
+    body = next(c for c in m.children if c.type == "MESH")
+    add_target(scene, "T", tuple(workflow.convert.model_to_world(m, [0.2, 0.4, 0.4])))
+    bpy.context.view_layer.objects.active = body
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        with pytest.raises(workflow.ErgoReachError, match=re.escape(
+            f"{body.name!r} of {m.name} is in Edit Mode: leave it (Tab) before baking"
+        )):  # fmt: skip
+            workflow.bake_reach(bpy.context, m.name, source="TARGET", target="T")
+        assert m.animation_data is None or m.animation_data.action is None
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+
 # --- strategies, API, command line -----------------------------------------------------------------
 
 
