@@ -674,6 +674,13 @@ def angle_channels(theta: np.ndarray, hand: str = "RIGHT", arm_only: bool = Fals
     return out
 
 
+def get_gaze(obj) -> np.ndarray:
+    """The head's (pitch, yaw) rad relative to the torso in the mannequin's pose now (the
+    inverse of :func:`gaze_channels`)."""
+    bones = obj.pose.bones
+    return np.array([-bones[ids.HEAD].rotation_euler[0], bones[ids.NECK].rotation_euler[1]])
+
+
 def gaze_channels(pitch_yaw: np.ndarray):
     """Channels turning the neck by the yaw and tilting the head by the pitch of (pitch, yaw)
     (T, 2) rad of ``core.rest_arm.gaze_angles`` (yaw about the neck, then pitch about the head's

@@ -861,6 +861,7 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
     hand, path, seen = _reach_path(context, obj, opts, L, rate)
     scene.frame_set(start)
     theta0 = convert.get_angles(obj, hand)
+    gaze_now = convert.get_gaze(obj)
     if opts.weights in REACH_DEPENDENT:
         w, described = reach_weights(opts.weights, L, theta0, path)
     limits = convert.mannequin_rom(obj, hand) if opts.use_limits else None
@@ -895,6 +896,7 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
             rig.NECK * size,
             rig.EYE_ABOVE_HEAD_BASE * size,
             rate,
+            start=gaze_now,  # from where the head looked (a bake appended to another's end)
         )
         channels += convert.gaze_channels(look)
     released = ""

@@ -105,14 +105,17 @@ def gaze_angles(
     eye_above_head_base: float,
     rate: float,
     time_constant: float = GAZE_TIME_CONSTANT_S,
+    start: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Head (pitch, yaw) (T, 2) rad relative to the torso for postures ``theta`` (T, 7) looking
     at ``target`` (3,) or (T, 3) (model frame). The neck (``neck`` m up the torso axis from the
     suprasternale) turns by the yaw about the torso axis, the head then tilts by the pitch about
     its base, and the eye sits ``eye_above_head_base`` m up the head: the angles put the eye's
     line of sight through the target (:func:`looking_direction`). The line of sight follows in
-    the world with a critically damped lag of ``time_constant`` s from straight ahead (the head
-    steadies it against the torso's motion), led by twice that (the eyes go first, so the lag
+    the world with a critically damped lag of ``time_constant`` s from where the head looks at
+    the first frame, ``start`` (pitch, yaw) relative to its torso (by default straight ahead:
+    a bake from the end of another starts where that one's head was), as the head steadies it
+    against the torso's motion, led by twice that (the eyes go first, so the lag
     of a steady turn is made up), and the angles stay within
     :data:`GAZE_PITCH_DEG` and :data:`GAZE_YAW_DEG` (a target behind does not flip the yaw from
     one limit to the other). Not part of the paper's model: it moves no other joint."""
@@ -134,11 +137,12 @@ def gaze_angles(
         yaw = np.unwrap(np.arctan2(-d[:, 0], d[:, 1]))
     # The head steadies its line of sight in the world (it follows the direction of the target,
     # not the torso's motion): the lag acts on the world pitch and yaw of the line of sight,
-    # from straight ahead of the first frame's torso, and the angles are relative to the torso
+    # from where the head looks at the first frame, and the angles are relative to the torso
     # again at the end.
     world = np.einsum("tij,tj->ti", r01, looking_direction(np.column_stack([pitch, yaw])))
     angles = _pitch_yaw(world)
-    x = _pitch_yaw(r01[0][:, 1])[0]  # straight ahead of the first frame's torso
+    ahead = r01[0][:, 1] if start is None else r01[0] @ looking_direction(np.atleast_2d(start))[0]
+    x = _pitch_yaw(ahead)[0]  # where the head looks at the first frame
     x[1] += 2 * math.pi * round((angles[0, 1] - x[1]) / (2 * math.pi))
     dt = 1.0 / float(rate)
     omega = 1.0 / max(float(time_constant), dt)

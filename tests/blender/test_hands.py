@@ -193,6 +193,29 @@ def test_the_head_looks_at_the_target_and_can_be_switched_off(scene):
     assert 'pose.bones["neck"].rotation_euler' not in paths
 
 
+def test_a_bake_appended_to_another_turns_the_head_from_where_it_was(scene):
+    """Left, then right, baked into one action from the next frame: the arms went on from
+    where they were, the head snapped 57 deg at the seam (its gaze started straight ahead)."""
+    from ergoreach.addon import convert, workflow
+
+    scene.render.fps = 24
+    bpy.ops.ergoreach.add_mannequin()
+    obj = bpy.context.object
+    add_target(scene, "Left", tuple(convert.model_to_world(obj, [-0.45, 0.45, 0.25])))
+    add_target(scene, "Right", tuple(convert.model_to_world(obj, [0.35, 0.50, 0.25])))
+    _, first, _ = workflow.bake_reach(bpy.context, target="Left", frame_start=1,
+                                      check_scene=False)  # fmt: skip
+    seam = len(first.theta)
+    workflow.bake_reach(bpy.context, target="Right", frame_start=seam, replace=True,
+                        check_scene=False)  # fmt: skip
+    yaw = []
+    for f in range(seam - 3, seam + 4):
+        scene.frame_set(f)
+        yaw.append(math.degrees(obj.pose.bones["neck"].rotation_euler[1]))
+    assert yaw[0] > 20.0  # looking left at the first target
+    assert np.abs(np.diff(yaw)).max() < 15.0, yaw  # 57 deg before
+
+
 def test_the_gaze_stays_within_the_necks_range(scene):
     """A target behind the shoulder: the head turns to its 60 deg limit and no further."""
     from ergoreach.addon import convert, workflow

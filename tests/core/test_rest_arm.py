@@ -96,6 +96,23 @@ def test_the_gaze_is_damped_from_straight_ahead():
         resting_arm(L, np.zeros((3, 3)), THIGH_POINT)
 
 
+def test_the_gaze_follows_from_where_the_head_looked():
+    """A bake from the end of another starts with the head where that one left it: the gaze
+    started straight ahead, and the head snapped 57 deg in one frame at the seam."""
+    posture = np.zeros((80, 7))
+    start = [math.radians(-10.0), math.radians(50.0)]
+    look = gaze_angles(L, posture, [0.3, 0.4, 0.0], 0.09, 0.0, rate=100.0, time_constant=0.1,
+                       start=start)  # fmt: skip
+    assert np.degrees(np.abs(look[0] - start)).max() < 1.0
+    final = math.atan2(-0.3, 0.4)  # the new target on the right: yaw < 0
+    assert abs(look[-1, 1] - final) < 0.05 * abs(final)
+    assert np.degrees(np.abs(np.diff(look[:, 1]))).max() < 5.0  # 100 fps: no jump
+    ahead = gaze_angles(L, posture, [0.3, 0.4, 0.0], 0.09, 0.0, rate=100.0, time_constant=0.1)
+    np.testing.assert_allclose(
+        ahead, gaze_angles(L, posture, [0.3, 0.4, 0.0], 0.09, 0.0, rate=100.0, time_constant=0.1,
+                           start=[0.0, 0.0]), atol=1e-12)  # fmt: skip
+
+
 def test_the_mirrored_range_of_motion():
     rom = default_rom().with_limits_deg(1, -20, 30).with_limits_deg(2, -45, 10)
     m = rom.mirrored()
