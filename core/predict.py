@@ -317,14 +317,16 @@ def predict(
     warnings: list[str] = []
     frame, short = _check_reach(linkage, target)
     if frame >= 0:
+        # the point's number counts from 1 (a caller knows which frame the path starts at)
         msg = (
-            f"hand target at frame {frame} is {np.linalg.norm(target[frame]):.3f} m from L5/S1 "
-            f"but the linkage reaches at most {linkage.max_reach:.3f} m: out of reach by "
-            f"{short * 1000:.0f} mm"
+            f"the hand path's point {frame + 1} of {len(target)} is "
+            f"{np.linalg.norm(target[frame]):.3f} m from L5/S1 but the linkage reaches at most "
+            f"{linkage.max_reach:.3f} m: out of reach by {short * 1000:.0f} mm"
         )
         if on_unreachable == "raise":
-            raise OutOfReachError(msg + " (move the target closer or allow clamping)", frame, short)
-        warnings.append(msg + "; the hand stops short")
+            raise OutOfReachError(
+                msg + " (move the target closer, or let the hand stop short)", frame, short
+            )
         if damping is None or damping <= 0.0:
             damping = DEFAULT_CLOSED_LOOP_DAMPING
         closed_loop = True
@@ -358,6 +360,8 @@ def predict(
     hand = wrist_position(linkage, thetas)
     err = np.linalg.norm(hand - target, axis=1)
     state = None if limits is None else limits.limit_state(thetas)
+    if frame >= 0:
+        warnings.append(f"{msg}; the hand stops {err[-1] * 1000:.0f} mm short of the path's end")
     if closed_loop and frame < 0:
         warnings += _arrival(err, limits, state, on_unreachable)
     return Prediction(thetas, hand, target, err, closed_loop, tuple(warnings), state)

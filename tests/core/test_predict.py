@@ -76,6 +76,13 @@ def test_clamped_out_of_reach_stays_finite_and_reports():
     pred = predict(L, SEATED_POSTURE, path, W4, closed_loop=True, on_unreachable="clamp")
     assert np.all(np.isfinite(pred.theta))
     assert pred.warnings and "out of reach" in pred.warnings[0]
+    # which point of the path (counted from 1: "frame 24" was an index), and how short the
+    # hand stops, measured (it said only "stops short", after a shortfall of the target's)
+    far_point = int(np.argmax(np.linalg.norm(path - path[0] + hand0, axis=1))) + 1
+    assert pred.warnings[0].startswith(f"the hand path's point {far_point} of {len(path)} is ")
+    assert pred.warnings[0].endswith(
+        f"; the hand stops {pred.hand_error[-1] * 1000:.0f} mm short of the path's end"
+    )
     # the hand stops at most a few millimetres short of the linkage's full reach
     assert np.linalg.norm(pred.hand[-1]) > L.max_reach - 0.02
     assert pred.hand_error[-1] == pytest.approx(
