@@ -114,6 +114,12 @@ def fill_gaps(
 MIN_CUTOFF_SHARE = 1e-4
 
 
+def _up3(x: float) -> float:
+    """``x`` rounded up to 3 significant digits: a least value shown never below itself."""
+    step = 10.0 ** (math.floor(math.log10(x)) - 2)
+    return math.ceil(x / step - 1e-9) * step
+
+
 def lowpass(
     x: NDArray[np.float64],
     rate: float,
@@ -136,7 +142,7 @@ def lowpass(
         # Butterworth design is numerically singular this far below the Nyquist frequency.
         raise MarkerError(
             f"a {cutoff:g} Hz low-pass is too low for a {rate:g} Hz trial (at least "
-            f"{MIN_CUTOFF_SHARE * nyquist * (2.0**0.5 - 1.0) ** 0.25:.3g} Hz); raise it or "
+            f"{_up3(MIN_CUTOFF_SHARE * nyquist * (2.0**0.5 - 1.0) ** 0.25):g} Hz); raise it or "
             "switch the filter off (--filter off)"
         )
     if corrected >= nyquist:

@@ -1447,7 +1447,7 @@ class _MultiStart:
                 self.settle()
                 if self.best()[0] >= before * (1 - AGREEMENT):
                     break
-            self.improved = self.best()[0] < self.local_best * (1 - AGREEMENT)
+            self.improved = self.best()[0] < self.local_best * (1 - AGREEMENT) - 1e-9
 
     def finish(self) -> tuple[NDArray[np.float64], float, bool]:
         """The best solution solved fully (or polished), and whether it may be local."""
@@ -1478,13 +1478,17 @@ class _MultiStart:
             return None
         best_x = self.results[0][1]
         others = sorted(v for v, x in self.results[1:]
-                        if math.isfinite(v) and v > best_v * (1 + AGREEMENT) and _apart(x, best_x))  # fmt: skip
+                        if math.isfinite(v) and v > best_v * (1 + AGREEMENT) + 1e-9 and _apart(x, best_x))  # fmt: skip
         basins = ""
         if others:
-            low, high = (f"{v / max(best_v, 1e-12) - 1:.0%}" for v in (others[0], others[-1]))
-            span = low if low == high else f"{low}-{high}"
+            if best_v > 1e-6:
+                low, high = (f"{v / best_v - 1:.0%}" for v in (others[0], others[-1]))
+                span = (low if low == high else f"{low}-{high}") + " above it"
+            else:  # a criterion of about 0 (an exact fit): a share of it says nothing
+                low, high = (f"{v:.2g}" for v in (others[0], others[-1]))
+                span = f"at {low if low == high else f'{low}-{high}'} deg"
             basins = (f"; {len(others)} of the {len(self.results) - 1} other starts ended in other "
-                      f"basins {span} above it")  # fmt: skip
+                      f"basins {span}")  # fmt: skip
         why = "as asked" if self.forced else "the criterion looked rugged"
         return (
             f"{why}, a global search ({self.global_evals} evaluations) found no optimum lower "

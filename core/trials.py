@@ -154,6 +154,9 @@ def prepare_trial(
     if n < 2:
         short = [w for w in trial.warnings if w.startswith("the header announces")]
         cut = f" ({short[0]}: the file is probably cut off)" if short else ""
+        if opts.rate is not None and opts.rate < trial.rate:
+            cut += (f" (resampled to {opts.rate:g} Hz, {len(trial.positions)} frames at "
+                    f"{trial.rate:g} Hz become {n}: raise --rate)")  # fmt: skip
         raise MarkerError(
             f"{Path(trial.source).name}: fewer than 2 frames remain after cleaning{cut}"
         )

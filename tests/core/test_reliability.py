@@ -3,6 +3,7 @@ issue's reproductions, and a seeded fuzz of the command line, the strategy files
 prediction (the long campaign: bench/fuzz_campaign.py)."""
 
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -14,7 +15,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from fuzzing import EXAMPLE, campaign, run_cli
 
-from core import Linkage, OutOfReachError, minimum_jerk_path, predict, wrist_position
+from core import (
+    Linkage,
+    MarkerError,
+    OutOfReachError,
+    minimum_jerk_path,
+    predict,
+    wrist_position,
+)
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -208,3 +216,38 @@ def test_a_trial_of_one_frame_is_a_clear_error_not_a_crash(
         said.out + said.err
     )
     assert code == (0 if command == "info" else 2)
+
+
+def test_messages_say_what_to_change_in_the_terms_given(shared_data, tmp_path, capsys):
+    """Three messages a failure search found unhelpful: a rate too low to leave two frames did
+    not mention --rate; the least cutoff a trial allows was rounded down, so that the very
+    value it named was refused ("0.001 Hz is too low (at least 0.001 Hz)"); and a fit with a
+    criterion of about 0 (rounding) said the other basins were "-100% above it", or that a
+    global search found an optimum "100% below every local start's", and flagged it."""
+    from core.cleaning import lowpass
+    from core.cli import main
+    from core.markers import BaseFrame
+    from core.paths import SEATED_POSTURE
+    from core.synthetic import landmarks_from_angles
+    from core.writers import write_c3d
+
+    trc = shared_data / "pyomeca-irsst-boxlift" / "markers.trc"
+    main(["info", str(trc), "--rate", "0.01"])
+    said = capsys.readouterr()
+    assert "(resampled to 0.01 Hz, 93 frames at 100 Hz become 1: raise --rate)" in said.out
+    x = np.zeros((100, 1))
+    for rate in (25.0, 100.0, 333.0):
+        with pytest.raises(MarkerError, match="at least") as err:
+            lowpass(x, rate, 1e-6)
+        least = float(re.search(r"at least ([0-9.e-]+) Hz", str(err.value)).group(1))
+        lowpass(x, rate, least)  # the least value named is allowed
+    # a subject who sat still: every weight predicts it to rounding (C1 about 1e-15 deg)
+    L = Linkage.from_stature(1.75)
+    frame = BaseFrame(np.array([0.2, -0.3, 0.55]), np.diag([-1.0, -1.0, 1.0]))
+    marks = landmarks_from_angles(L, np.tile(np.array(SEATED_POSTURE), (30, 1)), frame)
+    still = tmp_path / "still.c3d"
+    write_c3d(still, 25.0, marks)
+    assert main(["fit", str(still)]) == 0
+    notes = capsys.readouterr().out
+    assert "not identified by this trial" in notes
+    assert "100% below" not in notes and "% above it" not in notes and "rugged:" not in notes
