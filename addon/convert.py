@@ -353,12 +353,18 @@ SLOT_KEY = "ergoreach_slot"
 
 
 def _object_slot(obj, action):
-    """``obj``'s slot in the layered ``action``: the one it shows the action through, else the
-    one made for it (by its identifier, ``OB`` and its name), else a new one."""
+    """``obj``'s slot in the layered ``action``: the one it shows the action through; else ours
+    (:data:`SLOT_KEY`, which a renamed object's slot keeps); else the one made for it (by its
+    identifier, ``OB`` and its name); else the only slot of an action we wrote before slots
+    were recorded; else a new one."""
     ad = obj.animation_data
     slot = getattr(ad, "action_slot", None) if ad is not None and ad.action == action else None
+    if slot is None and action.get(SLOT_KEY):
+        slot = _slot_written(action)
     if slot is None:
         slot = next((s for s in action.slots if s.identifier == "OB" + obj.name), None)
+    if slot is None and len(action.slots) == 1:
+        slot = action.slots[0]
     return slot or action.slots.new(id_type="OBJECT", name=obj.name)
 
 
@@ -383,12 +389,15 @@ def _channel_fcurves(obj, action):
     return strip.channelbag(slot, ensure=True).fcurves
 
 
-def read_fcurves(action) -> list:
+def read_fcurves(action, obj=None) -> list:
     """The F-curves of ``action`` (read only: nothing is created on a layered action): on a
-    layered one, those of the slot we wrote (:func:`_slot_written`)."""
+    layered one, those of the slot ``obj`` shows it through, else of the slot we wrote
+    (:func:`_slot_written`)."""
     if not hasattr(action, "layers"):
         return list(action.fcurves)
-    slot = _slot_written(action)
+    ad = obj.animation_data if obj is not None else None
+    shown = getattr(ad, "action_slot", None) if ad is not None and ad.action == action else None
+    slot = shown or _slot_written(action)
     if not len(action.layers) or not len(action.layers[0].strips) or slot is None:
         return []
     bag = action.layers[0].strips[0].channelbag(slot)

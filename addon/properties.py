@@ -110,8 +110,13 @@ def _mend_limits(props, edited: str) -> None:
                 upper[i] = lower[i] + LIMIT_GAP
             else:
                 lower[i] = upper[i] - LIMIT_GAP
-    if (lower, upper) != was:  # assigning calls the updates again, which then find it mended
-        props.limit_lower, props.limit_upper = lower, upper
+    # Blender calls a vector's update on every assignment, changed or not: assign only the
+    # bounds that changed, the other side first, so the nested update finds it mended
+    for name, now, before in (("limit_upper", upper, was[1]), ("limit_lower", lower, was[0]))[
+        :: 1 if edited == "lower" else -1
+    ]:
+        if now != before:
+            setattr(props, name, now)
 
 
 def _lower_changed(self, context) -> None:

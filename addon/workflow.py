@@ -949,7 +949,7 @@ def _require_own_motion_kept(obj) -> None:
     ad = obj.animation_data
     if ad is None or ad.action is None:
         return
-    moving = sorted({fc.data_path for fc in convert.read_fcurves(ad.action)
+    moving = sorted({fc.data_path for fc in convert.read_fcurves(ad.action, obj)
                      if fc.data_path in _TRANSFORMS and len(fc.keyframe_points) > 1
                      and np.ptp([k.co[1] for k in fc.keyframe_points]) > 1e-9})  # fmt: skip
     if moving:
@@ -1002,8 +1002,20 @@ def _what_moves(obj) -> str:
     ob = obj
     while ob is not None:
         ad = ob.animation_data
-        if (ad is not None and (ad.action is not None or len(ad.drivers) or len(ad.nla_tracks))
-                or len(ob.constraints)):  # fmt: skip
+        animated = ad is not None and (
+            len(ad.drivers)
+            or len(ad.nla_tracks)
+            or (
+                ad.action is not None
+                and (
+                    ob != obj
+                    or any(
+                        fc.data_path in _TRANSFORMS for fc in convert.read_fcurves(ad.action, ob)
+                    )
+                )
+            )
+        )
+        if animated or len(ob.constraints):  # fmt: skip
             who = "it" if ob == obj else f"its parent {ob.name!r}"
             return f": {who} is {'constrained' if len(ob.constraints) else 'animated'}"
         ob = ob.parent
@@ -1369,7 +1381,7 @@ def _key_hand_of_older_frames(obj, action) -> None:
     """An action written without the per-frame reaching hand (older versions, hand-keyed or
     imported ones) gets it over its frames first, from the hand it says it moves: a reach of
     the other hand appended to it must not make its earlier frames read as that hand's."""
-    curves = convert.read_fcurves(action)
+    curves = convert.read_fcurves(action, obj)
     if not curves or any(fc.data_path == f'["{convert.REACHING_HAND_KEY}"]' for fc in curves):
         return
     start, end = (int(round(v)) for v in action.frame_range)

@@ -243,19 +243,25 @@ def test_range_of_motion_file_round_trip(scene, tmp_path):
         bpy.ops.ergoreach.load_range_of_motion(filepath=str(path))
 
 
-def test_a_limit_typed_past_the_other_pushes_it_and_a_nan_one_is_reset(scene):
+def test_a_limit_typed_past_the_other_pushes_it_and_a_nan_one_is_reset(scene, monkeypatch):
     """A lower limit typed above its upper one (the elbow's 160 deg, upper 150) was stored:
     from then on every angle field, bake and get_limits of the mannequin raised. Typed, a
-    bound now pushes the other on (0.1 deg beyond); a bound that is not a number is reset."""
-    from ergoreach.addon import api
+    bound now pushes the other on (0.1 deg beyond); a bound that is not a number is reset.
+    Blender calls a vector's update on every assignment, so the mending must not assign what
+    it did not change (a first version recursed some 500 levels deep)."""
+    from ergoreach.addon import api, convert
     from ergoreach.core.rom import default_rom
 
     bpy.ops.ergoreach.add_mannequin()
     p = bpy.context.object.ergoreach
+    syncs = []
+    real = convert.sync_limit_constraints
+    monkeypatch.setattr(convert, "sync_limit_constraints", lambda obj: syncs.append(real(obj)))
     lower = list(p.limit_lower)
     lower[6] = math.radians(160.0)
     p.limit_lower = lower
     assert math.degrees(p.limit_upper[6]) == pytest.approx(160.1, abs=1e-4)
+    assert len(syncs) == 2  # the typed bound's update and the pushed one's
     upper = list(p.limit_upper)
     upper[0] = math.radians(-85.0)  # below the torso's lower limit, -80
     p.limit_upper = upper

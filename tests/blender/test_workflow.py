@@ -444,6 +444,11 @@ def test_a_bake_into_an_action_shared_with_a_camera_keys_the_mannequins_own_slot
     mine = obj.animation_data.action_slot
     assert [s.identifier for s in shared.slots] == ["OBCam", mine.identifier]
     target = add_target(scene, "T", (-0.25, -0.45, 1.0))
+    # a bake into a new action: the camera's keys are not the mannequin's own motion (they
+    # were read as such: "moves the mannequin itself (its location)")
+    action, _, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", check_scene=False)
+    assert action != shared
+    obj.animation_data.action, obj.animation_data.action_slot = shared, mine
     action, pred, _ = workflow.bake_reach(
         bpy.context, source="TARGET", target="T", replace=True, check_scene=False
     )
@@ -465,6 +470,12 @@ def test_a_bake_into_an_action_shared_with_a_camera_keys_the_mannequins_own_slot
     scene.frame_set(50)
     assert tuple(cam.location) == pytest.approx((1.0, 0.0, 0.0))
     assert tuple(obj.location) == pytest.approx((0.0, 0.0, 0.0))
+    # keys written into it again while the mannequin shows another action and has been
+    # renamed (its slot's identifier keeps the old name) go into its slot, not a new one
+    obj.animation_data.action = bpy.data.actions.new("Other")
+    obj.name = "Renamed"
+    convert.write_action(obj, "x", 60, [('["ergoreach_flag"]', 0, [1.0], "x")], replace=shared)
+    assert len(shared.slots) == 2 and obj.animation_data.action_slot == mine
 
 
 def test_a_target_the_view_layer_does_not_evaluate_is_refused_saying_why(scene):
@@ -577,6 +588,10 @@ def test_a_mannequin_that_moves_during_the_reach_says_so_and_keeps_its_own_motio
         "reach is predicted where it sits at frame 1, so the hand ends 300 mm from where it was "
         "to go; bake where the mannequin stands still to reach it"
     ) in pred.warnings
+    # baked again (the mannequin now has an action of its own, of arm keys): still the seat
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", replace=True,
+                                     check_scene=False, frame_start=1)  # fmt: skip
+    assert any("(frames 1-25: its parent 'Seat' is animated)" in w for w in pred.warnings)
     # once the seat has stopped, the reach is baked without a word of it
     _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
                                      check_scene=False, replace=True)  # fmt: skip
