@@ -11,11 +11,10 @@ Every function takes explicit arguments, needs no UI context and raises
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import bpy
-from mathutils import Vector
+import numpy as np
 
 from ..core.errors import ErgoReachError, real_number, shown
 from ..core.linkage import Linkage
@@ -52,10 +51,11 @@ def add_mannequin(
             f"seat_height={shown(seat_height)} m: give the seat's height above the floor, "
             f"{lo}-{hi} m"
         )
-    if not (
-        isinstance(location, (list, tuple, Vector)) and len(location) == 3
-        and all(real_number(v) and math.isfinite(v) for v in location)
-    ):  # fmt: skip
+    try:
+        where = np.asarray(location, dtype=float)
+    except (TypeError, ValueError):
+        where = np.full(0, np.nan)
+    if isinstance(location, str) or where.shape != (3,) or not np.all(np.isfinite(where)):
         raise ErgoReachError(f"location={shown(location)}: give three numbers (x, y, z)")
     L = linkage or Linkage.from_stature(stature, sex)
     return rig.build_mannequin(

@@ -542,7 +542,11 @@ def _curve_world_points(context, obj) -> np.ndarray:
     without its bevel or extrusion; a cyclic spline ends where it began."""
     _require_unscaled("curve", obj, own=True)
     data = obj.data
+    if obj.mode == "EDIT":  # its splines are as last left Object Mode
+        raise ErgoReachError(f"curve {obj.name!r} is in Edit Mode: leave it (Tab) before baking")
     splines = list(data.splines)
+    if not splines:
+        raise ErgoReachError(f"curve {obj.name!r} has no spline to follow: draw one")
     if len(splines) != 1:
         sizes = [len(sp.bezier_points) if sp.type == "BEZIER" else len(sp.points) for sp in splines]
         raise ErgoReachError(
@@ -552,6 +556,12 @@ def _curve_world_points(context, obj) -> np.ndarray:
             "own (Edit Mode > Separate)"
         )
     body = {k: getattr(data, k) for k, v in _CURVE_BODY.items() if getattr(data, k) != v}
+    if body and data.library is not None:  # linked data cannot be changed, even for a moment
+        raise ErgoReachError(
+            f"curve {obj.name!r} is linked from {data.library.filepath} and has a bevel or an "
+            "extrusion, which the bake turns off to follow its spline: make it local first "
+            "(Object > Relations > Make Local)"
+        )
     try:
         for k in body:
             setattr(data, k, _CURVE_BODY[k])

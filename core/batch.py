@@ -20,16 +20,19 @@ from .parallel import run_tasks
 MOVEMENT_TYPES = ("AP", "ML", "UD")
 
 
-#: A movement type's code in a trial's name: not inside a word (``AP13``, ``s1_ML``, ``UD-2``;
-#: not the AP of "capture" or the UD of "study").
-_MOVEMENT_CODE = re.compile(r"(?<![A-Za-z])(AP|ML|UD)(?![A-Za-z])")
+#: A movement type's code in a trial's name: a word of its own in any case (``AP13``, ``s1_ml``,
+#: ``UD-2``), or capitals after small letters (``subjAP01``); not the AP of "capture" or the UD
+#: of "study".
+_MOVEMENT_CODE = re.compile(r"(?<![A-Za-z])(AP|ML|UD)(?![A-Za-z])", re.IGNORECASE)
+_CAMEL_CODE = re.compile(r"(?<=[a-z])(AP|ML|UD)(?![a-z])")
 
 
 def movement_type(name: str) -> str:
     """``'AP'``, ``'ML'`` or ``'UD'`` from a trial name that contains the code on its own
     (e.g. ``s1_AP13``, ``ap_reach``); ``'other'`` if none does."""
-    found = _MOVEMENT_CODE.search(Path(name).stem.upper())
-    return found.group(1) if found else "other"
+    stem = Path(name).stem
+    found = _MOVEMENT_CODE.search(stem) or _CAMEL_CODE.search(stem)
+    return found.group(1).upper() if found else "other"
 
 
 @dataclass(frozen=True)

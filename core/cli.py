@@ -132,7 +132,7 @@ def csv_rows(path: str | Path, what: str = "") -> tuple[list[str], list[dict[str
         raise ErgoReachError(f"{p.name}: not a text CSV (not UTF-8)") from None
     reader = csv.DictReader(io.StringIO(text, newline=""))
     header = [str(name).strip() for name in reader.fieldnames or []]
-    twice = sorted({name for name in header if header.count(name) > 1})
+    twice = sorted({name for name in header if name and header.count(name) > 1})  # not ,,
     if twice:  # a dict row keeps only the last of them
         raise ErgoReachError(
             f"{p.name}: column(s) {', '.join(repr(n) for n in twice)} appear twice in its header "

@@ -23,9 +23,10 @@ T = TypeVar("T")
 
 
 #: A scheduler's address: ``[PROTOCOL://]HOST:PORT`` (HOST a name, an IPv4 or a bracketed IPv6
-#: address, PROTOCOL one of Dask's: tcp, tls, ws, wss, ucx, inproc), as its schedulers print it.
+#: address, PROTOCOL one of Dask's network ones: tcp, tls, ws, wss, ucx, ucxx), as its schedulers
+#: print it.
 _ADDRESS = re.compile(
-    r"^(?:(?:tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$"
+    r"^(?:(?:tcp|tls|ws|wss|ucx|ucxx)://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$"
 )
 
 

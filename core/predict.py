@@ -361,7 +361,7 @@ def predict(
     err = np.linalg.norm(hand - target, axis=1)
     state = None if limits is None else limits.limit_state(thetas)
     if frame >= 0:
-        warnings.append(f"{msg}; the hand stops {err[-1] * 1000:.0f} mm short of the path's end")
+        warnings.append(f"{msg}; the hand stops {err[frame] * 1000:.0f} mm short there")
     if closed_loop and frame < 0:
         warnings += _arrival(err, limits, state, on_unreachable)
     return Prediction(thetas, hand, target, err, closed_loop, tuple(warnings), state)

@@ -79,6 +79,13 @@ def _key(label: str) -> str:
     return label.rsplit(":", 1)[-1].strip().lower()
 
 
+def _whole_key(label: str) -> str:
+    """A prefixed label as compared: its prefix and its name each stripped, in any case
+    (``D: RASI`` is ``d:rasi``)."""
+    prefix, _, name = label.rpartition(":")
+    return f"{prefix.strip().lower()}:{name.strip().lower()}"
+
+
 def parse_mapping(text: str | Mapping[str, str] | None) -> dict[str, str]:
     """``"R_WRIST=RWRA+RWRB,R_ELBOW=RELB"`` (or a dict) to a landmark -> label(s) dict."""
     if not text:
@@ -125,13 +132,13 @@ class _Lookup:
         self.whole: dict[str, list[int]] = {}
         self.bare: dict[str, list[int]] = {}
         for i, lab in enumerate(trial.labels):
-            self.whole.setdefault(lab.strip().lower(), []).append(i)
+            self.whole.setdefault(_whole_key(lab), []).append(i)
             self.bare.setdefault(_key(lab), []).append(i)
 
     def __call__(self, label: str) -> list[int]:
         """The indices of the markers ``label`` names (none, one, or several: ambiguous)."""
         if ":" in label:
-            return self.whole.get(label.strip().lower(), [])
+            return self.whole.get(_whole_key(label), [])
         return self.bare.get(_key(label), [])
 
 

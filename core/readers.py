@@ -430,33 +430,38 @@ def _time_resolution(times: NDArray[np.float64]) -> float:
 def _rate_from_times(times: NDArray[np.float64]) -> tuple[float, list[str]]:
     """The rate (Hz) of increasing times (T,) s, T >= 2, and a warning if they are uneven.
 
-    Times evenly spaced to within their rounding (120 Hz written to the millisecond: steps of
-    8 and 9 ms) give (T - 1) / (last - first), to the fewest decimals (a whole number of Hz
-    first) that the rounding allows; uneven ones, the median step's (a dropped frame does not
-    change it).
+    Each time is given its frame number (from the mean step, or where frames were dropped
+    the mean of the others'), and the step is the least-squares slope of the times over those
+    numbers: times off their frame by no more than their rounding (120 Hz written to the
+    millisecond: steps of 8 and 9 ms) or a twentieth of a step (jitter) give that rate, to
+    the fewest decimals (a whole number of Hz first) the span's rounding allows, and a
+    warning only where frames are missing. Other times give the median step's rate, with a
+    warning.
     """
     n = len(times)
-    dt = np.diff(times)
     span = float(times[-1] - times[0])
-    step = span / (n - 1)
-    # A step is off by at most the rounding of its two ends, and the mean step by that of the
-    # first and last time over n - 1 steps; binary floats add a few units in the last place.
-    # Steps all equal show no rounding (times of 100 Hz are whole multiples of 0.01 s).
+    q = _time_resolution(times)
     ulp = 4.0 * float(np.spacing(np.max(np.abs(times))))
-    spread = float(np.ptp(dt))
-    q = _time_resolution(times) if spread > ulp else 0.0
-    tol = q * n / (n - 1) + ulp
-    # A dropped frame makes one step twice the others: not rounding, whatever the resolution.
-    if spread < step / 2 and float(np.max(np.abs(dt - step))) <= tol:
-        rate = 1.0 / step
-        # The span is known to within q + ulp: keep the digits of the rate that it sets.
-        within = rate * (q + ulp) / span
-        digits = next((d for d in range(17) if abs(rate - round(rate, d)) <= within), 17)
-        return float(round(rate, digits)), []
+    dt = np.diff(times)
+    regular = dt[dt < 1.5 * np.median(dt)]  # the steps of frames that follow each other
+    for step0 in (span / (n - 1), float(regular.mean()) if len(regular) else 0.0):
+        if not step0 > 0:
+            continue
+        frame = np.round((times - times[0]) / step0)
+        if not np.all(np.diff(frame) >= 1):
+            continue
+        step, offset = np.polyfit(frame, times, 1)
+        off = float(np.max(np.abs(times - (offset + step * frame))))
+        if step > 0 and off <= max(q, 0.05 * step) + ulp:
+            rate = 1.0 / float(step)
+            within = rate * (max(q, off) + ulp) / (float(frame[-1]) * float(step))
+            digits = next((d for d in range(17) if abs(rate - round(rate, d)) <= within), 17)
+            missing = int(frame[-1]) + 1 - n
+            warns = ([f"the time column is not evenly spaced: {missing} frame(s) are missing; "
+                      "the others' step sets the rate"] if missing else [])  # fmt: skip
+            return float(round(rate, digits)), warns
     rate = 1.0 / float(np.median(dt))
-    if np.max(np.abs(dt - 1.0 / rate)) > 0.01 / rate:
-        return rate, ["the time column is not evenly spaced; the median spacing sets the rate"]
-    return rate, []
+    return rate, ["the time column is not evenly spaced; the median spacing sets the rate"]
 
 
 def read_csv(path: str | Path) -> Trial:

@@ -147,6 +147,7 @@ def prepare_trial(
         pos = {k: v[sl] for k, v in pos.items()}
         offset = chosen.start
     rate = trial.rate
+    before = len(pos["R_WRIST"])  # the frames kept (cut, a segment), before resampling
     if opts.rate is not None and abs(opts.rate - rate) > 1e-9:
         pos = {k: resample(v, rate, opts.rate) for k, v in pos.items()}
         rate = float(opts.rate)
@@ -155,7 +156,7 @@ def prepare_trial(
         short = [w for w in trial.warnings if w.startswith("the header announces")]
         cut = f" ({short[0]}: the file is probably cut off)" if short else ""
         if opts.rate is not None and opts.rate < trial.rate:
-            cut += (f" (resampled to {opts.rate:g} Hz, {len(trial.positions)} frames at "
+            cut += (f" (resampled to {opts.rate:g} Hz, {before} frames at "
                     f"{trial.rate:g} Hz become {n}: raise --rate)")  # fmt: skip
         raise MarkerError(
             f"{Path(trial.source).name}: fewer than 2 frames remain after cleaning{cut}"

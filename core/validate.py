@@ -212,17 +212,21 @@ def study_problems(
     subjects: list[str] = []
     seen: set[str] = set()
     unnamed: dict[str, Path] = {}  # the subjects named after files, and their files
+    labelled: set[str] = set()  # the subjects named by their labels' prefix
     for path in paths:
         p = Path(path)
         if not p.is_file():
             raise ErgoReachError(f"{p}: no such file")
         whole = prepare_trial(p, opts)
         subject = subject_of(whole)
-        if subject is None:
-            subject = p.stem
-            if unnamed.setdefault(subject, p) != p:
-                subject = f"{p.parent.name}/{p.stem}"
-                unnamed[subject] = p
+        if subject is not None:
+            labelled.add(subject)
+        else:  # the file's name, with its folder's where another file or a subject has it
+            subject, k = p.stem, 1
+            while unnamed.get(subject, p) != p or subject in labelled:
+                k += 1
+                subject = f"{p.parent.name}/{p.stem}" + (f"_{k - 1}" if k > 2 else "")
+            unnamed[subject] = p
             if by_subject:
                 say(f"{p.name}: its landmarks' labels name no subject (SUBJECT:LABEL); it is a "
                     f"subject of its own, {subject!r}")  # fmt: skip

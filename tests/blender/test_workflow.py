@@ -559,11 +559,22 @@ def test_a_curve_is_followed_along_its_one_spline_whatever_gives_it_a_body(scene
     data.splines[0].use_cyclic_u = False
     data.splines.new("POLY")  # what splines.new() makes: one point at the origin
     action, actions = m.animation_data.action, len(bpy.data.actions)
+    curve = bpy.data.objects["Path"]
+    bpy.context.view_layer.objects.active = curve
+    bpy.ops.object.mode_set(mode="EDIT")  # its splines as last left Object Mode
+    with pytest.raises(workflow.ErgoReachError, match="curve 'Path' is in Edit Mode: leave it"):
+        workflow.bake_reach(bpy.context, m.name, source="CURVE", target="Path")
+    bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.context.view_layer.objects.active = m
     with pytest.raises(workflow.ErgoReachError, match=re.escape(
         "curve 'Path' has 2 splines (of 4, 1 points): a reach follows one; delete the others"
     )):  # fmt: skip
         workflow.bake_reach(bpy.context, source="CURVE", target="Path")
     assert len(bpy.data.actions) == actions and m.animation_data.action == action
+    while len(data.splines):
+        data.splines.remove(data.splines[0])
+    with pytest.raises(workflow.ErgoReachError, match="curve 'Path' has no spline to follow"):
+        workflow.bake_reach(bpy.context, m.name, source="CURVE", target="Path")
 
 
 def test_a_mannequin_that_moves_during_the_reach_says_so_and_keeps_its_own_motion(scene):
@@ -633,6 +644,8 @@ def test_a_mannequin_added_from_a_script_checks_its_arguments_and_a_removed_obje
     bpy.data.objects.remove(cube)
     m = api.add_mannequin()
     assert m.ergoreach.is_mannequin and m.select_get()
+    beside = api.add_mannequin(location=np.array([1.0, 0.0, 0.0]), name="Beside")  # numpy's too
+    assert tuple(beside.location) == pytest.approx((1.0, 0.0, 0.0))
     objects = len(bpy.data.objects)
     for kwargs, words in (
         ({"seat_height": -1.0}, "seat_height=-1.0 m: give the seat's height above the floor, "

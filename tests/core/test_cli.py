@@ -320,6 +320,7 @@ def test_run_batch_takes_its_options_by_keyword_and_refuses_unknown_ones(tmp_pat
         (["batch", "{c3d}", "--scheduler", "garbage"], "not a scheduler's address"),
         # not a protocol of Dask's: asked anyway, it waited 40 s and then left a traceback
         (["batch", "{c3d}", "--scheduler", "http://x:8786"], "not a scheduler's address"),
+        (["batch", "{c3d}", "--scheduler", "inproc://x:8786"], "not a scheduler's address"),
         # matplotlib writes .pgf through LaTeX: it failed after the fit, the --json unwritten
         (["fit", "{c3d}", "--plot", "p.pgf", "--json", "f.json"], "type .pgf is not one"),
         # a folder that does not exist: a file of that name was written
@@ -467,6 +468,9 @@ def test_csv_errors_name_the_files_own_line_past_blank_lines(tmp_path, capsys):
     targets.write_text("name,x,y,z,x\nA,0.2,0.4,0.3,9\n")
     assert main(argv) == 2
     assert "targets.csv: column(s) 'x' appear twice in its header line" in capsys.readouterr().err
+    # empty header cells (Excel's trailing commas) are not a column twice
+    targets.write_text("name,x,y,z,,\nA,0.2,0.4,0.3,,\n")
+    assert main(["reach", "--targets", str(targets), "--out-dir", str(tmp_path / "commas")]) == 0
     # saved as Excel's "CSV UTF-8", with a byte-order mark: the first column's name was lost
     for header in ("name,x,y,z", "x,y,z,name"):
         values = "A,0.2,0.4,0.3" if header.startswith("name") else "0.2,0.4,0.3,A"

@@ -379,6 +379,8 @@ def test_batch_reports_bad_files_without_stopping(tmp_path):
     # the code on its own, not the AP of "capture" or the UD of "study"
     assert [movement_type(n) for n in ("ML12_capture.c3d", "study_01.csv", "reach_ud.trc",
                                        "capture.c3d", "AP13")] == ["ML", "other", "UD", "other", "AP"]  # fmt: skip
+    assert [movement_type(n) for n in ("subjAP01.c3d", "reachML", "STUDY", "cAPture")] == [
+        "AP", "ML", "other", "other"]  # fmt: skip
 
 
 def test_the_notes_users_read(noisy_trials):

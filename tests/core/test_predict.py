@@ -81,7 +81,15 @@ def test_clamped_out_of_reach_stays_finite_and_reports():
     far_point = int(np.argmax(np.linalg.norm(path - path[0] + hand0, axis=1))) + 1
     assert pred.warnings[0].startswith(f"the hand path's point {far_point} of {len(path)} is ")
     assert pred.warnings[0].endswith(
-        f"; the hand stops {pred.hand_error[-1] * 1000:.0f} mm short of the path's end"
+        f"; the hand stops {pred.hand_error[far_point - 1] * 1000:.0f} mm short there"
+    )
+    # a path that leaves the reach and comes back: the shortfall where it is farthest out
+    out_and_back = np.vstack([path, path[::-1][1:]])
+    back = predict(L, SEATED_POSTURE, out_and_back, W4, closed_loop=True, on_unreachable="clamp")
+    assert back.warnings[0].startswith(f"the hand path's point {far_point} of {len(out_and_back)}")
+    assert back.hand_error[far_point - 1] > 0.7 and back.hand_error[-1] < 0.01
+    assert back.warnings[0].endswith(
+        f"stops {back.hand_error[far_point - 1] * 1000:.0f} mm short there"
     )
     # the hand stops at most a few millimetres short of the linkage's full reach
     assert np.linalg.norm(pred.hand[-1]) > L.max_reach - 0.02

@@ -191,6 +191,18 @@ def test_the_rate_of_times_rounded_to_the_millisecond(tmp_path):
         path.write_text("\n".join(lines) + "\n")
         trial = read_trial(path)
         assert trial.rate == rate and not trial.warnings, (rate, decimals, trial.rate)
+    # Jitter under the rounding, and steps of 1 and 2 ms (600 Hz to the ms): each time's frame
+    # number, then the least-squares step (the two end times gave 249 Hz for the first)
+    from core.readers import _rate_from_times
+
+    rng = np.random.default_rng(0)
+    jittery = np.round(np.arange(100) / 250 + rng.uniform(-4e-4, 4e-4, 100), 3)
+    assert _rate_from_times(jittery) == (250.0, [])
+    assert _rate_from_times(np.round(np.arange(200) / 600, 3)) == (600.0, [])
+    # a dropped frame in rounded times: the others' rate, and a warning that says so
+    dropped = np.round(np.r_[np.arange(10), np.arange(11, 30)] / 120, 3)
+    rate, warns = _rate_from_times(dropped)
+    assert rate == 120.0 and "1 frame(s) are missing" in warns[0]
     # A dropped frame is not rounding: the median step's rate, and a warning.
     drop = tmp_path / "drop.csv"
     times = np.r_[np.arange(10), np.arange(11, n + 1)] / 100.0
@@ -210,3 +222,17 @@ def test_synth_csv_reads_back_its_rate_and_times(tmp_path, capsys, rate):
     np.testing.assert_array_equal(trial.metadata["times"], np.arange(trial.frames) / rate)
     assert main(["info", str(out)]) == 0
     assert f"rate      {rate:g} Hz" in capsys.readouterr().out
+
+
+def test_a_prefixed_label_is_compared_without_the_spaces_around_its_colon(tmp_path):
+    """Bare labels were matched stripped, prefixed ones as written: ``D: R_WRIST`` in a file
+    never matched ``--map R_WRIST=D:R_WRIST``."""
+    from core.writers import write_c3d
+
+    times, marks = example()
+    path = tmp_path / "spaced.c3d"
+    write_c3d(path, 25.0, {f"D: {name}": v for name, v in marks.items()})
+    trial = read_trial(path)
+    mapping = ",".join(f"{name}=D:{name}" for name in SIX)
+    got = resolve_landmarks(trial, "auto", mapping)
+    assert got.sources["R_WRIST"] == "D: R_WRIST"

@@ -299,6 +299,13 @@ def test_a_subject_is_the_prefix_of_the_labels_its_landmarks_came_from(tmp_path)
     assert subjects == ["reach", "bob/reach", "reach2"]
     assert said[1] == ("reach.csv: its landmarks' labels name no subject (SUBJECT:LABEL); it is "
                        "a subject of its own, 'bob/reach'")  # fmt: skip
+    # three subjects' files of one name in folders of one name: three subjects still
+    more = []
+    for top in ("x", "y", "z"):
+        (tmp_path / top / "s1").mkdir(parents=True)
+        more.append(tmp_path / top / "s1" / "reach.csv")
+        more[-1].write_bytes(files[0].read_bytes())
+    assert len(set(study_problems(more)[1])) == 3
     with pytest.raises(ErgoReachError, match="--all-segments makes each reach segment a trial, "
                        "and --segment 2 picks one: give one of them"):  # fmt: skip
         study_problems(files, TrialOptions(segment=2), all_segments=True)
