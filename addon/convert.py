@@ -61,7 +61,12 @@ def body_scale(obj) -> float:
     m = np.array(obj.matrix_world)[:3, :3]
     gram = m.T @ m
     k2 = float(np.mean(np.diag(gram)))
-    if k2 <= 0.0 or np.max(np.abs(gram - k2 * np.eye(3))) > 1e-5 * k2:
+    if k2 < 1e-12:  # a linear scale below 1e-6
+        raise ErgoReachError(
+            f"{obj.name} is scaled to zero (scale {k2**0.5:.3g}, parents included): it has no "
+            "body left to reach with; give it (and its parents) a scale other than 0"
+        )
+    if np.max(np.abs(gram - k2 * np.eye(3))) > 1e-5 * k2:
         sizes = ", ".join(f"{v:.3g}" for v in np.sqrt(np.abs(np.diag(gram))))
         raise ErgoReachError(
             f"{obj.name} is scaled unevenly ({sizes} along its axes, parents included): a body "

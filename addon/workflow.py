@@ -583,6 +583,12 @@ def _curve_world_points(context, obj) -> np.ndarray:
     if len(co) < 6:
         raise ErgoReachError(f"curve {obj.name} has fewer than 2 points to follow")
     local = co.reshape(-1, 3)
+    bad = np.flatnonzero(~np.all(np.isfinite(local), axis=1))
+    if len(bad):  # else the whole path, resampled along its length, turns NaN from frame 0
+        raise ErgoReachError(
+            f"curve {obj.name!r} has a point that is not a number (point {bad[0] + 1} of the "
+            f"{len(local)} it is evaluated to): move that point"
+        )
     if splines[0].use_cyclic_u:
         local = np.vstack([local, local[:1]])
     m = np.array(obj.matrix_world)
@@ -885,9 +891,10 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         limits=limits,
     )
     check_frames(start, len(pred.theta))
-    moving = _moving_line(scene, obj, start, pred)
+    target = bpy.data.objects.get(opts.target) if opts.source == "TARGET" else None
+    moving = _moving_lines(scene, obj, start, pred, target)
     if moving:
-        pred = dataclass_replace(pred, warnings=(*pred.warnings, moving))
+        pred = dataclass_replace(pred, warnings=(*pred.warnings, *moving))
     size = obj.ergoreach.stature * convert.body_scale(obj)  # the body's stature in metres
     intrusion = _intrusion_lines(pred, L, size, hand, start)
     old = obj.animation_data.action if (opts.replace and obj.animation_data) else None
@@ -976,34 +983,47 @@ def _require_own_motion_kept(obj) -> None:
 STILL_M, STILL_ROTATION = 1e-4, 1e-4
 
 
-def _moving_line(scene, obj, start: int, pred) -> str:
+def _moving_lines(scene, obj, start: int, pred, target=None) -> list[str]:
     """What a bake says when the mannequin moves in the world during the reach (a keyed
     parent, a rolling chair's Child Of, its own keys): the reach is predicted in its frame at
-    ``start``, so the hand ends where that frame has carried the end, not where it was to go.
-    Every third frame and the last are compared with the first; empty when it stays."""
+    ``start``, so the hand ends where that frame has carried the end, not where it was to go;
+    and when the ``target`` object (a TARGET bake's) moves: it is reached where it stood at
+    ``start``. Every third frame and the last are compared with the first."""
     count = len(pred.theta)
     frames = [*range(start, start + count, 3), start + count - 1]
     scene.frame_set(start)
     first = np.array(obj.matrix_world)
     end = np.asarray(pred.hand[-1], dtype=float)
     went = np.asarray(convert.model_to_world(obj, end), dtype=float)
-    moving = False
+    aim = None if target is None else np.array(target.matrix_world.translation)
+    moving, strayed = False, (0.0, start)
     for f in frames[1:]:
         scene.frame_set(f)
         m = np.array(obj.matrix_world)
         moving = moving or (np.linalg.norm(m[:3, 3] - first[:3, 3]) > STILL_M
                             or np.abs(m[:3, :3] - first[:3, :3]).max() > STILL_ROTATION)  # fmt: skip
+        if aim is not None:
+            d = float(np.linalg.norm(np.array(target.matrix_world.translation) - aim))
+            strayed = max(strayed, (d, f))
     ended = np.asarray(convert.model_to_world(obj, end), dtype=float)
     scene.frame_set(start)
-    if not moving:
-        return ""
-    miss = float(np.linalg.norm(ended - went)) * convert.metres_per_unit(scene)
-    return (
-        f"the mannequin moves during the reach (frames {start}-{start + count - 1}"
-        f"{_what_moves(obj)}): the reach is predicted where it sits at frame {start}, so the "
-        f"hand ends {miss * 1000:.0f} mm from where it was to go; bake where the mannequin "
-        "stands still to reach it"
-    )
+    lines = []
+    span = f"frames {start}-{start + count - 1}"
+    if moving:
+        miss = float(np.linalg.norm(ended - went)) * convert.metres_per_unit(scene)
+        lines.append(
+            f"the mannequin moves during the reach ({span}{_what_moves(obj)}): the reach is "
+            f"predicted where it sits at frame {start}, so the hand ends {miss * 1000:.0f} mm "
+            "from where it was to go; bake where the mannequin stands still to reach it"
+        )
+    moved_m = strayed[0] * convert.metres_per_unit(scene)
+    if target is not None and moved_m > STILL_M:
+        lines.append(
+            f"target {target.name!r} moves during the reach ({span}; {moved_m * 1000:.0f} mm by "
+            f"frame {strayed[1]}): it is reached where it stands at frame {start}; to follow it, "
+            "bake with Source: Animated Object (source='OBJECT_PATH')"
+        )
+    return lines
 
 
 def _what_moves(obj) -> str:

@@ -128,6 +128,13 @@ def test_a_scaled_rotated_parented_mannequin_is_the_body_it_looks_like(unit_scen
     with pytest.raises(RuntimeError, match="scaled unevenly"):
         bpy.ops.ergoreach.bake_reach(target="Target", frame_start=40)
     assert obj.animation_data.action == before
+    # scaled to zero (or all but): not "unevenly", nor "did you pass millimetres?"
+    for k in (0.0, 1e-9):
+        obj.scale = (k, k, k)
+        bpy.context.view_layer.update()
+        with pytest.raises(RuntimeError, match=f"{obj.name} is scaled to zero .*: it has no body"):
+            bpy.ops.ergoreach.bake_reach(target="Target", frame_start=40)
+        assert obj.animation_data.action == before
 
 
 def test_command_line_targets_are_metres_in_any_scene_unit(unit_scene):

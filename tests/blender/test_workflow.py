@@ -557,6 +557,12 @@ def test_a_curve_is_followed_along_its_one_spline_whatever_gives_it_a_body(scene
     looped, _ = path()
     assert np.linalg.norm(looped[-1] - points[0]) < 1e-4
     data.splines[0].use_cyclic_u = False
+    data.splines[0].points[1].co = (float("nan"), -0.45, 0.95, 1.0)  # it was said "at frame 0"
+    with pytest.raises(workflow.ErgoReachError, match=re.escape(
+        "curve 'Path' has a point that is not a number (point 2 of the 4 it is evaluated to)"
+    )):  # fmt: skip
+        workflow.bake_reach(bpy.context, source="CURVE", target="Path")
+    data.splines[0].points[1].co = (*points[1], 1.0)
     data.splines.new("POLY")  # what splines.new() makes: one point at the origin
     action, actions = m.animation_data.action, len(bpy.data.actions)
     curve = bpy.data.objects["Path"]
@@ -607,6 +613,17 @@ def test_a_mannequin_that_moves_during_the_reach_says_so_and_keeps_its_own_motio
     _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
                                      check_scene=False, replace=True)  # fmt: skip
     assert pred.final_error < 1e-3 and not any("moves during" in w for w in pred.warnings)
+    # a target keyed to move is reached where it stands at the first frame, and said so
+    goal = bpy.data.objects["T"]
+    goal.keyframe_insert("location", frame=30)
+    goal.location = (-0.25, -0.45, 1.2)
+    goal.keyframe_insert("location", frame=54)
+    _, pred, _ = workflow.bake_reach(bpy.context, source="TARGET", target="T", frame_start=30,
+                                     check_scene=False, replace=True)  # fmt: skip
+    assert (
+        "target 'T' moves during the reach (frames 30-54; 200 mm by frame 54): it is reached "
+        "where it stands at frame 30; to follow it, bake with Source: Animated Object"
+    ) in " ".join(pred.warnings)
     m.parent = None
     m.animation_data_clear()
     # its own location keyed: a new action would drop that motion; Replace Action keeps it
