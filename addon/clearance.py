@@ -539,29 +539,43 @@ def _test_own(
     return hits
 
 
-def _moves(mannequin) -> bool:
-    """Whether the mannequin or one of its parents may change place during the reach: its
-    place keyed (also in the NLA) or driven, a constraint, a parent bone or vertex, physics."""
+#: The channels that move an object itself (not its bones or properties).
+TRANSFORMS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
+              "scale", "delta_location", "delta_rotation_euler", "delta_rotation_quaternion",
+              "delta_scale")  # fmt: skip
+
+
+def what_moves(mannequin) -> tuple | None:
+    """The first of the mannequin and its parents that may change place during the reach, and
+    how (``"constrained"``, ``"parented to a bone"``, ``"moved by physics"``, ``"animated"``:
+    its place keyed, also in the NLA, or driven); None when none may."""
     from . import convert
 
-    place = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
-             "delta_location", "delta_rotation_euler", "delta_rotation_quaternion",
-             "delta_scale")  # fmt: skip
     ob = mannequin
     while ob is not None:
-        if len(ob.constraints) or ob.parent_type != "OBJECT" or ob.rigid_body is not None:
-            return True
+        if len(ob.constraints):
+            return ob, "constrained"
+        if ob.parent_type != "OBJECT":
+            return ob, f"parented to a {ob.parent_type.lower()}"
+        if ob.rigid_body is not None:
+            return ob, "moved by physics"
         ad = ob.animation_data
         if ad is not None:
             actions = [ad.action] + [s.action for t in ad.nla_tracks for s in t.strips]
             curves = list(ad.drivers)
             for action in actions:
                 if action is not None:
-                    curves += convert.read_fcurves(action)
-            if any(fc.data_path in place for fc in curves):
-                return True
+                    curves += convert.read_fcurves(action, ob)
+            if any(fc.data_path in TRANSFORMS for fc in curves):
+                return ob, "animated"
         ob = ob.parent
-    return False
+    return None
+
+
+def _moves(mannequin) -> bool:
+    """Whether the mannequin or one of its parents may change place during the reach
+    (:func:`what_moves`)."""
+    return what_moves(mannequin) is not None
 
 
 def scene_contacts(

@@ -357,11 +357,11 @@ def vector(v) -> Vector:
 SLOT_KEY = "ergoreach_slot"
 
 
-def _object_slot(obj, action):
-    """``obj``'s slot in the layered ``action``: the one it shows the action through; else ours
-    (:data:`SLOT_KEY`, which a renamed object's slot keeps); else the one made for it (by its
-    identifier, ``OB`` and its name); else the only slot of an action we wrote before slots
-    were recorded; else a new one."""
+def _known_slot(obj, action):
+    """``obj``'s slot in the layered ``action``, if it has one: the one it shows the action
+    through; else ours (:data:`SLOT_KEY`, which a renamed object's slot keeps); else the one
+    made for it (by its identifier, ``OB`` and its name); else the only slot of an action we
+    wrote before slots were recorded; else None."""
     ad = obj.animation_data
     slot = getattr(ad, "action_slot", None) if ad is not None and ad.action == action else None
     if slot is None and action.get(SLOT_KEY):
@@ -370,7 +370,12 @@ def _object_slot(obj, action):
         slot = next((s for s in action.slots if s.identifier == "OB" + obj.name), None)
     if slot is None and len(action.slots) == 1:
         slot = action.slots[0]
-    return slot or action.slots.new(id_type="OBJECT", name=obj.name)
+    return slot
+
+
+def _object_slot(obj, action):
+    """:func:`_known_slot`, or a new one for ``obj``."""
+    return _known_slot(obj, action) or action.slots.new(id_type="OBJECT", name=obj.name)
 
 
 def _slot_written(action):
@@ -597,13 +602,12 @@ def assign_action(obj, action) -> None:
     previous = ad.action
     if previous is not None and previous != action:
         previous.use_fake_user = True
-    # its slot (Blender 4.4 and later): ours, or the one it showed, or the one made for it
-    shown = getattr(ad, "action_slot", None) if previous == action else None
+    # its slot (Blender 4.4 and later), found before the assignment picks one of its own
+    layered = hasattr(ad, "action_slot") and len(action.slots)
+    slot = (_known_slot(obj, action) or action.slots[0]) if layered else None
     ad.action = action
-    if hasattr(ad, "action_slot") and len(action.slots):
-        named = next((s for s in action.slots if s.identifier == "OB" + obj.name), None)
-        ours = _slot_written(action) if action.get(SLOT_KEY) else None
-        ad.action_slot = ours or shown or named or action.slots[0]
+    if slot is not None:
+        ad.action_slot = slot
 
 
 def write_action(obj, name: str, start_frame: int, channels, replace=None):

@@ -550,10 +550,9 @@ def _curve_world_points(context, obj) -> np.ndarray:
     if len(splines) != 1:
         sizes = [len(sp.bezier_points) if sp.type == "BEZIER" else len(sp.points) for sp in splines]
         raise ErgoReachError(
-            f"curve {obj.name!r} has {len(splines)} splines"
-            + (f" (of {', '.join(map(str, sizes))} points)" if splines else "")
-            + ": a reach follows one; delete the others, or separate them into curves of their "
-            "own (Edit Mode > Separate)"
+            f"curve {obj.name!r} has {len(splines)} splines (of {', '.join(map(str, sizes))} "
+            "points): a reach follows one; delete the others, or separate them into curves of "
+            "their own (Edit Mode > Separate)"
         )
     body = {k: getattr(data, k) for k, v in _CURVE_BODY.items() if getattr(data, k) != v}
     if body and data.library is not None:  # linked data cannot be changed, even for a moment
@@ -954,12 +953,6 @@ def _bake_once(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
     return _Baked(action, pred, described, obj, hand, start, size, found, own, released)
 
 
-#: The channels that move an object itself (not its bones or properties).
-_TRANSFORMS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
-               "scale", "delta_location", "delta_rotation_euler", "delta_rotation_quaternion",
-               "delta_scale")  # fmt: skip
-
-
 def _require_own_motion_kept(obj) -> None:
     """Refuse a bake into a new action when the mannequin's action moves the mannequin itself:
     the new one would not, and it would stand still from then on (its action kept, unshown)."""
@@ -967,7 +960,7 @@ def _require_own_motion_kept(obj) -> None:
     if ad is None or ad.action is None:
         return
     moving = sorted({fc.data_path for fc in convert.read_fcurves(ad.action, obj)
-                     if fc.data_path in _TRANSFORMS and len(fc.keyframe_points) > 1
+                     if fc.data_path in clearance.TRANSFORMS and len(fc.keyframe_points) > 1
                      and np.ptp([k.co[1] for k in fc.keyframe_points]) > 1e-9})  # fmt: skip
     if moving:
         raise ErgoReachError(
@@ -1028,28 +1021,12 @@ def _moving_lines(scene, obj, start: int, pred, target=None) -> list[str]:
 
 def _what_moves(obj) -> str:
     """``": its parent 'Seat' is animated"`` for the first of the mannequin and its parents
-    that is animated or constrained, or nothing."""
-    ob = obj
-    while ob is not None:
-        ad = ob.animation_data
-        animated = ad is not None and (
-            len(ad.drivers)
-            or len(ad.nla_tracks)
-            or (
-                ad.action is not None
-                and (
-                    ob != obj
-                    or any(
-                        fc.data_path in _TRANSFORMS for fc in convert.read_fcurves(ad.action, ob)
-                    )
-                )
-            )
-        )
-        if animated or len(ob.constraints):  # fmt: skip
-            who = "it" if ob == obj else f"its parent {ob.name!r}"
-            return f": {who} is {'constrained' if len(ob.constraints) else 'animated'}"
-        ob = ob.parent
-    return ""
+    that may move it (:func:`clearance.what_moves`), or nothing."""
+    found = clearance.what_moves(obj)
+    if found is None:
+        return ""
+    ob, how = found
+    return f": {'it' if ob == obj else f'its parent {ob.name!r}'} is {how}"
 
 
 #: How the line about a bow around the body (:func:`_around_the_body`) begins.
