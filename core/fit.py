@@ -1206,6 +1206,14 @@ CONTENDER = 0.1
 #: first) and how many reweighted iterations each takes, all at once.
 BATCH_STARTS, BATCH_ITERATIONS = 24, 6
 BATCH_EPS_START = 50.0
+#: With more than one start, one more local solve: from the best cheap end that lies apart
+#: (by this factor in some weight ratio, another basin by :func:`_apart`'s measure) from
+#: those chosen, though within the factor of 2 that keeps them apart. Two ends that close can
+#: lie on either side of a ridge: on the corpus (bench/fit_corpus.py), problem 80's best basin
+#: is reached from an end 1.28-1.5 times the best end's ratios, and 4 of the 2500 synthetic
+#: fits with seeds 0-4 missed their best known optimum by more than 1% without it, 1 with it.
+#: It costs 11% of a fit's time at 25 frames, 14% at 150 (medians per trial).
+NEAR_APART = 1.25
 #: Local solves that end within this fraction of the best count as having found it.
 AGREEMENT = 0.01
 
@@ -1230,8 +1238,10 @@ def _screen_candidates(fo: _FastObjective, n: int, gen: np.random.Generator) -> 
     return np.vstack([mid, fo.lo + sobol * (fo.hi - fo.lo), corners])
 
 
-def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray] = ()) -> list:
-    """The best candidates at least a factor of 2 apart in some weight ratio, best first (and
+def _distinct_seeds(
+    X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray] = (), factor: float = 2.0
+) -> list:
+    """The best candidates at least ``factor`` apart in some weight ratio, best first (and
     that far from each of ``taken``). Greedy in the order of V: each pick blocks the candidates
     within that factor of it (Chebyshev distance of the centred logs, all pairs at once)."""
     X, V = np.asarray(X, dtype=float), np.asarray(V, dtype=float)
@@ -1242,7 +1252,7 @@ def _distinct_seeds(X: NDArray, V: NDArray, count: int, taken: Sequence[NDArray]
     C = X[order] - X[order].mean(axis=1, keepdims=True)
 
     def within(c: NDArray) -> NDArray:  # NaN counts as near
-        return ~(np.max(np.abs(C - c), axis=1) > math.log(2.0))
+        return ~(np.max(np.abs(C - c), axis=1) > math.log(factor))
 
     blocked = np.zeros(len(order), dtype=bool)
     for t in taken:
@@ -1442,6 +1452,8 @@ class _MultiStart:
         Xb, Vb = glob.descend_batch(np.array(seeds), True, BATCH_ITERATIONS)
         order = np.argsort(Vb, kind="stable")
         chosen = _distinct_seeds(Xb[order], Vb[order], starts)
+        if starts > 1:
+            chosen += _distinct_seeds(Xb[order], Vb[order], 1, chosen, NEAR_APART)
         self.stopped = self.local(chosen)
         if self.stopped:
             return
@@ -1572,7 +1584,8 @@ def fit_fast(
     2. The cheap global starts: :data:`BATCH_STARTS` of them (equal weights and the best
        distinct candidates) take :data:`BATCH_ITERATIONS` reweighted least-squares steps at
        once, nearly least squares at first (wider basins); the ``starts`` best distinct ends
-       are then solved one by one: the criterion itself (a mean of absolute errors) minimised
+       (a factor of 2 apart in some weight ratio) and, with more than one start, the best end
+       apart from those by :data:`NEAR_APART` are then solved one by one: the criterion itself (a mean of absolute errors) minimised
        by iteratively reweighted least squares with Levenberg-Marquardt damping, its Jacobian
        the exact forward sensitivities of the recursion, steps projected onto the 1:ratio
        bound.

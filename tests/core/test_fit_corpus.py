@@ -202,11 +202,15 @@ def test_a_needle_optimum_is_called_chaotic_and_a_smooth_one_is_not():
         p = problems[name]
         r = fit_fast(p, "C1", rng=_needle_seed(name) if name in CHAOTIC else 0)
         rise = _rise_of_one_segment(p, r.weights, r.value, SHARP_STEP)
-        assert r.sharpness == pytest.approx(rise, rel=1e-6, abs=1e-9), name
+        # The fit moves the log of a weight, this test the weight: the same move, rounded
+        # otherwise, and on a needle the criterion turns a rounding of the weights into a
+        # change of 1e-5 (relative) in C1 (NumPy 2.3.4, AVX-512).
+        tol = 1e-4 if name in CHAOTIC else 1e-6
+        assert r.sharpness == pytest.approx(rise, rel=tol, abs=1e-9), name
         # the corpus bench measures a reference optimum's the same way
         fit_corpus._REFERENCE_SHARPNESS.pop(name, None)
         ref = {"weights": list(np.asarray(r.weights) / np.min(r.weights))}
-        assert fit_corpus.reference_sharpness(p, ref) == pytest.approx(rise, rel=1e-6, abs=1e-9)
+        assert fit_corpus.reference_sharpness(p, ref) == pytest.approx(rise, rel=tol, abs=1e-9)
         said = [n for n in r.notes if "chaotic" in n]
         if name in CHAOTIC:
             assert rise > SHARP and chaotic(r.sharpness, r.value), (name, rise)
