@@ -513,9 +513,10 @@ def body_mesh(name: str, bones: dict, stature: float, sex: str, slots: dict) -> 
     bm = bmesh.new()
     bm.from_mesh(mesh)
     deform = bm.verts.layers.deform.verify()
-    for v, row in zip(bm.verts, weights):
-        for col in np.flatnonzero(row):
-            v[deform][int(col)] = float(row[col])
+    bm.verts.ensure_lookup_table()
+    rows, cols = np.nonzero(weights)  # row by row, each row's bones in order
+    for row, col, w in zip(rows.tolist(), cols.tolist(), weights[rows, cols].tolist()):
+        bm.verts[row][deform][col] = w
     bmesh.ops.recalc_face_normals(bm, faces=bm.faces[:])
     bm.to_mesh(mesh)
     bm.free()

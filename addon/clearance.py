@@ -34,6 +34,7 @@ and the objects are taken again at each frame it has moved.
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -248,13 +249,72 @@ def _body_object(mannequin):
     return None
 
 
+@dataclass
+class _Loops:
+    """A mesh's polygons' vertices, flat and polygon by polygon (``vertices``), each polygon's
+    first entry in it (``first``, increasing) and its size: read at once, not polygon by
+    polygon (a skin of 8000 polygons took 40 ms that way, on each check)."""
+
+    vertices: np.ndarray
+    first: np.ndarray
+    sizes: np.ndarray
+
+    @classmethod
+    def read(cls, me) -> _Loops:
+        n = len(me.polygons)
+        start, sizes = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        me.polygons.foreach_get("loop_start", start)
+        me.polygons.foreach_get("loop_total", sizes)
+        corner = np.empty(len(me.loops), dtype=np.int64)
+        me.loops.foreach_get("vertex_index", corner)
+        first = np.cumsum(sizes) - sizes
+        # polygon i's j-th corner is loop start[i] + j, wherever its loops lie
+        at = np.repeat(start - first, sizes) + np.arange(int(sizes.sum()))
+        return cls(corner[at], first, sizes)
+
+    def __len__(self) -> int:
+        return len(self.first)
+
+    def of(self, i: int) -> np.ndarray:
+        """Polygon ``i``'s vertices, as ``polygon.vertices``."""
+        return self.vertices[self.first[i] : self.first[i] + self.sizes[i]]
+
+    def _split(self, polys, number=None) -> list[list[int]]:
+        """The polygons ``polys``' vertices, each a list, numbered by ``number`` (vertex ->
+        its number, an array) if given."""
+        first, sizes = self.first[polys], self.sizes[polys]
+        starts = np.cumsum(sizes) - sizes
+        flat = self.vertices[np.repeat(first - starts, sizes) + np.arange(int(sizes.sum()))]
+        values = (flat if number is None else number(flat)).tolist()
+        return [values[a : a + n] for a, n in zip(starts.tolist(), sizes.tolist())]
+
+    def rows(self, polys) -> list[list[int]]:
+        """The polygons ``polys``' vertices, each a list."""
+        return self._split(polys)
+
+    def any(self, flags: np.ndarray) -> np.ndarray:
+        """Per polygon, whether ``flags`` (per vertex) holds for any of its vertices."""
+        if not len(self.first):
+            return np.zeros(0, dtype=bool)
+        return np.logical_or.reduceat(flags[self.vertices], self.first)
+
+    def faces(self, polys: np.ndarray, verts: np.ndarray) -> list[list[int]]:
+        """The polygons ``polys`` with their vertices numbered by their place in ``verts``
+        (increasing, holding them all)."""
+        return self._split(polys, lambda v: np.searchsorted(verts, v))
+
+
 def _dominant_bones(body) -> np.ndarray:
     """Each vertex's bone of greatest weight ('' for none)."""
     names = [g.name for g in body.vertex_groups]
     dominant = []
-    for v in body.data.vertices:
-        best = max(v.groups, key=lambda g: g.weight, default=None)
-        dominant.append(names[best.group] if best is not None and best.weight > 0.0 else "")
+    for v in body.data.vertices:  # the first of the greatest weight (a loop: twice max's speed)
+        best, most = "", 0.0
+        for g in v.groups:
+            w = g.weight
+            if w > most:
+                best, most = names[g.group], w
+        dominant.append(best)
     return np.array(dominant)
 
 
@@ -263,9 +323,10 @@ def _inside(points: np.ndarray, tree: BVHTree) -> tuple[np.ndarray, np.ndarray]:
     outside: see :func:`_behind`), and how thick the mesh is there (through the point, along
     the nearest face's normal; 0 outside)."""
     depth, thick = np.zeros(len(points)), np.zeros(len(points))
-    for k, p in enumerate(points):
+    nearest = tree.find_nearest
+    for k, p in enumerate(np.asarray(points, dtype=float).tolist()):  # floats: a fifth faster
         v = Vector(p)
-        loc, normal, _, dist = tree.find_nearest(v)
+        loc, normal, _, dist = nearest(v)
         if _behind(v, loc, normal, dist, tree):
             depth[k] = dist
             eps = _step(loc)
@@ -333,9 +394,9 @@ def _through(a, b, tree: BVHTree) -> tuple[float, float]:
     return float(depth[0]), float(thick[0])
 
 
-def _islands(body, polygons: list) -> list[tuple[np.ndarray, np.ndarray]]:
+def _islands(body, loops: _Loops) -> list[tuple[np.ndarray, np.ndarray]]:
     """The skin's parts: its connected pieces (each a closed tube: torso, head, each arm, ...),
-    as (polygon indices, vertex indices); ``polygons`` the skin's polygons' vertices. The parts
+    as (polygon indices, vertex indices); ``loops`` the skin's polygons' vertices. The parts
     overlap where they meet, so the skin as a whole has no clean inside; each part has."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -346,7 +407,7 @@ def _islands(body, polygons: list) -> list[tuple[np.ndarray, np.ndarray]]:
     me.edges.foreach_get("vertices", edges)
     a, b = edges.reshape(-1, 2).T
     _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)))
-    of_polygon = label[[p[0] for p in polygons]]
+    of_polygon = label[loops.vertices[loops.first]]
     return [(np.flatnonzero(of_polygon == r), np.flatnonzero(label == r))
             for r in np.unique(of_polygon)]  # fmt: skip
 
@@ -361,7 +422,7 @@ class _Skin:
     co: np.ndarray
     use: np.ndarray
     bones: np.ndarray
-    polygons: list
+    polygons: _Loops
     skip: np.ndarray
     stature: float  # m
     islands: list = field(default_factory=list)
@@ -391,12 +452,12 @@ class _Skin:
             if k not in self.cache:
                 if "co" not in self.cache:
                     self.cache["co"] = self.co.tolist()
-                faces = [self.polygons[i] for i in polys]
+                faces = self.polygons.rows(polys)
                 self.cache[k] = BVHTree.FromPolygons(self.cache["co"], faces)
             yield self.cache[k], polys, inside
 
     def parts(self, polygons) -> set:
-        return {str(b) for i in polygons for b in self.bones[list(self.polygons[i])] if b in PARTS}
+        return {str(b) for i in polygons for b in self.bones[self.polygons.of(i)] if b in PARTS}
 
 
 def _deep(depth: np.ndarray, thick: np.ndarray, least: float) -> np.ndarray:
@@ -424,7 +485,7 @@ def _test(skin: _Skin, obs: _Obstacle, metres: float):
     # the skin's edges that run through it (a thin panel between two rings of the skin)
     passing = []
     for i in crossing:
-        ring = list(skin.polygons[i])
+        ring = skin.polygons.of(i).tolist()
         for a, b in zip(ring, ring[1:] + ring[:1]):
             mid, across = (v * metres for v in _through(skin.co[a], skin.co[b], obs.tree))
             if mid > 0.0 and mid >= min(TOUCH_DEPTH_M, 0.25 * across):
@@ -468,7 +529,7 @@ class _OwnTest:
     built_on: np.ndarray | None = None
 
 
-def _own_tests(islands: list, bones: np.ndarray, hand: str, polygons: list) -> list[_OwnTest]:
+def _own_tests(islands: list, bones: np.ndarray, hand: str, loops: _Loops) -> list[_OwnTest]:
     """What the arms are tested against on their own body, per part of :data:`OWN_PARTS`.
     Each arm's forearm and hand against every part but its own arm and hand; its upper arm
     also, but not against the torso, whose shoulder it turns in (the two overlap there by
@@ -491,8 +552,7 @@ def _own_tests(islands: list, bones: np.ndarray, hand: str, polygons: list) -> l
             moving = (fore, own_hand) if name == "torso" else (upper, fore, own_hand)
             rows[side != hand] = np.flatnonzero(np.isin(bones, moving))
         if rows:
-            at = dict(zip(verts.tolist(), range(len(verts))))
-            faces = [[at[v] for v in polygons[i]] for i in polys]
+            faces = loops.faces(polys, verts)
             run = len(verts) and verts[-1] - verts[0] == len(verts) - 1
             span = slice(int(verts[0]), int(verts[-1]) + 1) if run else verts
             out.append(_OwnTest(name, span, faces, rows))
@@ -638,6 +698,12 @@ def scene_contacts(
     wm = getattr(context, "window_manager", None)
     if wm is not None:
         wm.progress_begin(0, count)
+    # Python's cycle collector is off meanwhile: each frame's trees take their vertices as
+    # thousands of short-lived lists, which set off a full collection of Blender's whole heap
+    # every few frames (a fifth of a check's time in the tests). Nothing here makes cycles;
+    # the collector runs again after.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         for fc in drivers:
             fc.mute = True
@@ -654,14 +720,13 @@ def scene_contacts(
         if not things and own is None and not _moves(mannequin):
             return found  # nothing near, and nothing will come near
         bones = _dominant_bones(body)
-        polygons = [tuple(p.vertices) for p in body.data.polygons]
+        loops = _Loops.read(body.data)
         hand_bone = ids.HAND if hand == "RIGHT" else ids.HAND_L
         seated_v = np.isin(bones, SEATED)
         hand_v = bones == hand_bone
-        seated_p = np.array([seated_v[list(p)].any() for p in polygons])
-        hand_p = np.array([hand_v[list(p)].any() for p in polygons])
-        islands = _islands(body, polygons)
-        own_tests = _own_tests(islands, bones, hand, polygons) if own is not None else []
+        seated_p, hand_p = loops.any(seated_v), loops.any(hand_v)
+        islands = _islands(body, loops)
+        own_tests = _own_tests(islands, bones, hand, loops) if own is not None else []
         arm_rows = np.unique(np.concatenate([r for t in own_tests for r in t.rows.values()]
                                             or [np.zeros(0, int)]))  # fmt: skip
         started_in: set = set()  # the objects the reaching hand is in at the first frame
@@ -687,11 +752,11 @@ def scene_contacts(
                 skins = {}
                 if things:  # the skin with the reaching hand tested (False) and without (True)
                     tree = BVHTree.FromObject(body, depsgraph)
-                    skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, polygons,
+                    skins = {free: _Skin(tree, co, ~seated_v & ~(hand_v & free), bones, loops,
                                          seated_p | (hand_p & free), stature, islands, cache)
                              for free in (False, True)}  # fmt: skip
                     if held is not None and touching[k]:  # the spared hand alone
-                        skins["hand"] = _Skin(tree, co, hand_v, bones, polygons, ~hand_p,
+                        skins["hand"] = _Skin(tree, co, hand_v, bones, loops, ~hand_p,
                                               stature, islands, cache)  # fmt: skip
                 for obs in things:
                     if k == 0:
@@ -728,6 +793,8 @@ def scene_contacts(
             if wm is not None:
                 wm.progress_update(k + 1)
     finally:
+        if collecting:
+            gc.enable()
         for m, was in zip(muted, shown):
             m.show_viewport = was
         for fc in drivers:

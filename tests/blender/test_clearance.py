@@ -1034,3 +1034,42 @@ def test_a_hand_that_ends_inside_the_wall_behind_its_target_is_told_not_as_a_pas
     assert held[0].startswith("the right hand is also up to") and HELD not in held[0]
     assert not set(held_frames(held[0])) & set(frames_of(passes[0]))
     assert pred.warnings.index(passes[0]) < pred.warnings.index(held[0])
+
+
+def test_the_check_pauses_the_cycle_collector_and_leaves_it_as_it_was(scene, monkeypatch):
+    """The check turns Python's cycle collector off while it runs (each frame's trees take
+    thousands of short-lived lists, which set off full collections of Blender's heap) and
+    back on after, also when it fails; a collector that was off stays off."""
+    import gc
+
+    from ergoreach.addon import clearance, demo
+
+    obj = mannequin(scene)
+    demo.build_workstation(scene, obj)
+    seen, real = [], clearance._test
+
+    def spy(*args, **kwargs):
+        seen.append(gc.isenabled())
+        return real(*args, **kwargs)
+
+    def check():
+        clearance.scene_contacts(bpy.context, obj, 1, 3, "RIGHT", np.zeros(3, bool), own={})
+
+    monkeypatch.setattr(clearance, "_test", spy)
+    check()
+    assert seen and not any(seen) and gc.isenabled()
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("made to fail")
+
+    monkeypatch.setattr(clearance, "_test", broken)
+    with pytest.raises(RuntimeError, match="made to fail"):
+        check()
+    assert gc.isenabled()
+    monkeypatch.setattr(clearance, "_test", spy)
+    gc.disable()
+    try:
+        check()
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

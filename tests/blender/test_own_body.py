@@ -73,7 +73,7 @@ def deepest_by_parity(obj, frame, moving, part_bones):
     bpy.context.scene.frame_set(frame)
     co = clearance._vertices(body.evaluated_get(bpy.context.evaluated_depsgraph_get()))
     best = 0.0
-    for polys, verts in clearance._islands(body, polygons):
+    for polys, verts in clearance._islands(body, clearance._Loops.read(body.data)):
         if collections.Counter(bones[verts]).most_common(1)[0][0] not in part_bones:
             continue
         tree = BVHTree.FromPolygons(co.tolist(), [polygons[i] for i in polys])
@@ -294,7 +294,7 @@ def resting_hand_gaps(obj, first, count):
     body = clearance._body_object(obj)
     bones = clearance._dominant_bones(body)
     polygons = [tuple(p.vertices) for p in body.data.polygons]
-    legs = [polys for polys, verts in clearance._islands(body, polygons)
+    legs = [polys for polys, verts in clearance._islands(body, clearance._Loops.read(body.data))
             if collections.Counter(bones[verts]).most_common(1)[0][0] in ("thigh.L", "shin.L")]  # fmt: skip
     out = []
     for f in range(first, first + count):
