@@ -309,12 +309,12 @@ def _dominant_bones(body) -> np.ndarray:
     names = [g.name for g in body.vertex_groups]
     dominant = []
     for v in body.data.vertices:  # the first of the greatest weight (a loop: twice max's speed)
-        best, most = "", 0.0
+        best, most = -1, 0.0
         for g in v.groups:
             w = g.weight
             if w > most:
-                best, most = names[g.group], w
-        dominant.append(best)
+                best, most = g.group, w
+        dominant.append(names[best] if best >= 0 else "")
     return np.array(dominant)
 
 

@@ -53,10 +53,18 @@ def resampled(path: np.ndarray, frames: int) -> np.ndarray:
     return np.stack([np.interp(t, np.arange(len(path)), path[:, k]) for k in range(3)], axis=1)
 
 
+METHODS = (("fast (default)", {}),
+           ("fast, search='local'", {"search": "local"}),
+           ("fast, 1 start, local", {"search": "local", "starts": 1, "screen": 16}),
+           ("before: finite diff.", {"derivatives": "finite"}))  # fmt: skip
+
+
 def time_table(n: int = 12) -> None:
     """The default fit against the paper's 2000 annealing iterations on the same trial, at 25
     and 150 frames: per trial the ratio of their times, then medians (issue 12's target: at
-    most 0.04x at 25 frames and 0.1x at 150)."""
+    most 0.04x at 25 frames and 0.1x at 150). Trial by trial, the annealing and each method run
+    one after another, so that a slow spell of a shared machine weighs on both sides of a
+    ratio."""
     L = Linkage.from_stature(1.75)
     paths = protocol_paths(L)
     print("default fit (C1) vs anneal C1 2000 it., same trial; medians over", n, "trials")
@@ -67,24 +75,18 @@ def time_table(n: int = 12) -> None:
     for frames in (25, 150):
         probs = [synthetic_reach(L, resampled(paths[i % 12].path, frames), W, noise_deg=0.5,
                                  rng=300 + i) for i in range(n)]  # fmt: skip
-        ann_t, ann_v = [], []
+        ann_t = []
+        rows: dict[str, list[tuple[float, int, float]]] = {name: [] for name, _ in METHODS}
         for p in probs:
             t0 = time.perf_counter()
             a = anneal(p, "C1", early_stop=False, rng=0)
             ann_t.append(time.perf_counter() - t0)
-            ann_v.append(a.value)
-        for name, opts in (("fast (default)", {}),
-                           ("fast, search='local'", {"search": "local"}),
-                           ("fast, 1 start, local", {"search": "local", "starts": 1,
-                                                     "screen": 16}),
-                           ("before: finite diff.", {"derivatives": "finite"})):  # fmt: skip
-            times, evals, rel = [], [], []
-            for p, av in zip(probs, ann_v):
+            for name, opts in METHODS:
                 t0 = time.perf_counter()
                 r = fit_fast(p, "C1", **opts)
-                times.append(time.perf_counter() - t0)
-                evals.append(r.evaluations)
-                rel.append(r.value / av)
+                rows[name].append((time.perf_counter() - t0, r.evaluations, r.value / a.value))
+        for name, _ in METHODS:
+            times, evals, rel = zip(*rows[name])
             ratio = statistics.median([t / a for t, a in zip(times, ann_t)])
             print(f"{frames:>6} {name:<26} {statistics.median(times) * 1e3:>9.1f} "
                   f"{statistics.median(evals):>7.0f} {statistics.median(ann_t) * 1e3:>10.1f} "

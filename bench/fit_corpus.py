@@ -1,7 +1,7 @@
 """A corpus of reach-fitting problems that look like real data, with cached reference optima.
 
 The question it answers: how far above the best C1 we know of does the default fit
-(``fit_fast(problem, "C1")``, 3 starts) land?
+(``fit_fast(problem, "C1")``: 3 starts and the near one) land?
 
 * :func:`corpus`: every reach segment of the shared real trials (each at 25 Hz and at the
   file's rate, when that gives 20-200 frames; right and, where the file has it, left side), then
@@ -718,7 +718,8 @@ def main(argv: list[str] | None = None) -> None:
         rows += evaluate(lambda p, s=seed: fit_fast(p, "C1", rng=s), problems, refs, seed)
     seeds = ", ".join(map(str, args.fit_seeds))
     print(
-        f"\ndefault fit: fit_fast(problem, 'C1', rng=seed) (3 starts; seeds {seeds}) of "
+        f"\ndefault fit: fit_fast(problem, 'C1', rng=seed) (3 starts and the near one; seeds "
+        f"{seeds}) of "
         f"core/fit.py at {_source_id(args.fit_rev)}, against the best reference C1 (references: "
         f"{', '.join(sorted({r.get('fit_source', '?') for r in refs.values()}))}; the real "
         f"segments' sweep over seeds: {REAL_SWEEP_REV[:12]})\n"

@@ -1207,12 +1207,15 @@ CONTENDER = 0.1
 BATCH_STARTS, BATCH_ITERATIONS = 24, 6
 BATCH_EPS_START = 50.0
 #: With more than one start, one more local solve: from the best cheap end that lies apart
-#: (by this factor in some weight ratio, another basin by :func:`_apart`'s measure) from
-#: those chosen, though within the factor of 2 that keeps them apart. Two ends that close can
-#: lie on either side of a ridge: on the corpus (bench/fit_corpus.py), problem 80's best basin
-#: is reached from an end 1.28-1.5 times the best end's ratios, and 4 of the 2500 synthetic
-#: fits with seeds 0-4 missed their best known optimum by more than 1% without it, 1 with it.
-#: It costs 11% of a fit's time at 25 frames, 14% at 150 (medians per trial).
+#: from all those chosen (by this factor in some weight ratio, another basin by
+#: :func:`_apart`'s measure). Mostly it is the near start, within the factor of 2 that keeps
+#: the chosen apart: two ends that close can lie on either side of a ridge (elsewhere it is
+#: the next distinct end, a start like the others). On the corpus (bench/fit_corpus.py), problem
+#: 80's best basin is reached from an end 1.28-1.5 times the best end's ratios. With seeds 0-2
+#: it took the synthetic fits more than 1% above their best known from 3 of 1500 to 0 (NumPy
+#: 1.26; 2.3.4: 2 to 1), for 8% of a fit's time at 25 frames and 14% at 150. Lying next to a
+#: chosen start by design, the near start does not count as another start that found the best
+#: (see :meth:`_MultiStart.agreeing`): counted so, it hid a lone best (NumPy 2.3.4, problem 80).
 NEAR_APART = 1.25
 #: Local solves that end within this fraction of the best count as having found it.
 AGREEMENT = 0.01
@@ -1325,9 +1328,10 @@ def _coarse_problems(problems: Sequence[ReachProblem], criterion: str) -> list |
     return out
 
 
-def _apart(x: NDArray, y: NDArray) -> bool:
-    """Two solutions differ by more than 25% in some weight ratio (another basin)."""
-    return float(np.max(np.abs((x - x.mean()) - (y - y.mean())))) >= math.log(1.25)
+def _apart(x: NDArray, y: NDArray, factor: float = 1.25) -> bool:
+    """Two solutions differ by more than 25% (``factor``) in some weight ratio (another
+    basin)."""
+    return float(np.max(np.abs((x - x.mean()) - (y - y.mean())))) >= math.log(factor)
 
 
 class _MultiStart:
@@ -1342,6 +1346,9 @@ class _MultiStart:
         self.global_evals = 0
         self.forced = False  # search='global': the population search ran without a reason
         self.local_best = math.inf
+        #: the results of the near start (NEAR_APART): it lies next to a chosen one by design,
+        #: so ending beside it is no sign that the two found the same best basin
+        self.near: set[int] = set()
 
     def best(self) -> tuple[float, NDArray[np.float64]]:
         return min(self.results, key=lambda r: r[0])
@@ -1368,11 +1375,11 @@ class _MultiStart:
 
     def agreeing(self) -> int:
         """Starts that found the best optimum: as low (within AGREEMENT) or, solved loosely,
-        ending next to it."""
+        ending next to it. The near start counts only where it is the best."""
         best_v, best_x = self.best()
-        return sum(
-            v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x) for v, x in self.results
-        )
+        return sum((v <= best_v * (1 + AGREEMENT) + 1e-9 or not _apart(x, best_x))
+                   and (j not in self.near or x is best_x)
+                   for j, (v, x) in enumerate(self.results))  # fmt: skip
 
     def lone(self) -> bool:
         """Only one of several starts reached the best optimum, and another ended within
@@ -1387,7 +1394,9 @@ class _MultiStart:
             return False
         best_v = self.best()[0]
         return math.isfinite(best_v) and any(
-            best_v < v <= LONE_APART * best_v + 1e-9 for v, _ in self.results
+            best_v < v <= LONE_APART * best_v + 1e-9
+            for j, (v, _) in enumerate(self.results)
+            if j not in self.near
         )
 
     def rugged(self) -> bool:
@@ -1453,7 +1462,12 @@ class _MultiStart:
         order = np.argsort(Vb, kind="stable")
         chosen = _distinct_seeds(Xb[order], Vb[order], starts)
         if starts > 1:
-            chosen += _distinct_seeds(Xb[order], Vb[order], 1, chosen, NEAR_APART)
+            extra = _distinct_seeds(Xb[order], Vb[order], 1, chosen, NEAR_APART)
+            # beside a chosen one (within the factor that keeps those apart), or simply the next
+            # distinct end, which counts as any start does
+            if extra and any(not _apart(extra[0], c, 2.0) for c in chosen):
+                self.near = {len(chosen)}
+            chosen = chosen + extra
         self.stopped = self.local(chosen)
         if self.stopped:
             return
@@ -1489,7 +1503,9 @@ class _MultiStart:
 
     def finish(self) -> tuple[NDArray[np.float64], float, bool]:
         """The best solution solved fully (or polished), and whether it may be local."""
-        self.results.sort(key=lambda r: r[0])
+        order = sorted(range(len(self.results)), key=lambda j: self.results[j][0])
+        self.results = [self.results[j] for j in order]
+        self.near = {i for i, j in enumerate(order) if j in self.near}
         if self.fo.exact:
             best_x, best_v, _ = self.fo.descend(self.results[0][1], True, *LOCAL_BUDGET[0])
         else:
@@ -1549,9 +1565,10 @@ class _MultiStart:
                 "(compare with the annealing, --method anneal)"
             ]
         if possibly_local:
-            others = sorted(v for v, _ in self.results[1:])
+            # the near start beside another (NEAR_APART) is not one of the starts compared
+            others = sorted(v for j, (v, _) in enumerate(self.results) if j and j not in self.near)
             return [
-                f"only 1 of {len(self.results)} starts reached this optimum (the others ended "
+                f"only 1 of {len(others) + 1} starts reached this optimum (the others ended "
                 f"{others[0] / max(best_v, 1e-12) - 1:.0%} or more higher): a better one may "
                 "exist; fit with search='global' (or more starts) to check"
             ]
@@ -1802,7 +1819,7 @@ def cross_examine(
         1,
         int(options.get("max_iterations", ANNEAL_ITERATIONS))
         if method == "anneal"
-        else int(options.get("starts", 3)),
+        else int(options.get("starts", 3)) + (int(options.get("starts", 3)) > 1),  # the near
     )
     for k, c in enumerate(criteria):
 

@@ -123,6 +123,12 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     assert ms.lone() and ms.rugged()
     ms.results.append((1.005, a + 0.01))  # another start reached it: not alone
     assert not ms.lone() and not ms.rugged()
+    ms.near = {3}  # unless it was the near start, chosen beside another by design
+    assert ms.agreeing() == 1 and ms.lone() and ms.rugged()
+    note = ms.notes(1.0, True)[0]  # which the note leaves out
+    assert note.startswith("only 1 of 3 starts") and "the others ended 197% or more" in note
+    ms.results[3] = (0.9, a + 0.01)  # the near start found the best: it counts, alone
+    assert ms.agreeing() == 2 and not ms.lone()
 
     # bench_fit's 150-frame trial 3: its other starts stop 4.5 times as high and more
     p = synthetic_reach(L, resampled(PATHS[3].path, 150), W, noise_deg=0.5, rng=303)
@@ -131,6 +137,37 @@ def test_a_best_that_stands_out_is_not_searched_again_and_one_alone_among_near_r
     g = fit_fast(p, "C1", search="global")  # what the population search would have found
     assert g.evaluations > F.DE_POPULATION * F.DE_GENERATIONS
     assert r.value <= g.value * 1.001, (r.value, g.value)
+
+
+def test_the_extra_start_is_another_basin_and_counts_as_near_only_beside_a_chosen_one(
+    monkeypatch,
+):
+    """Beside the 3 distinct starts the fit solves the best cheap end 25% apart from each of
+    them; only where it lies within their factor of 2 of one (beyond a ridge from it, maybe)
+    is it the near start, which does not count as agreeing with the best. On the bench's
+    smooth 25-frame trials both happen."""
+    import core.fit as F
+
+    seen = []
+    real_local = F._MultiStart.local
+
+    def spy(self, seeds):
+        if not self.results:  # the first call: the chosen starts and the extra one
+            seen.append((list(seeds), set(self.near)))
+        return real_local(self, seeds)
+
+    monkeypatch.setattr(F._MultiStart, "local", spy)
+    for i in range(12):
+        p = synthetic_reach(L, resampled(PATHS[i].path, 25), W, noise_deg=0.5, rng=300 + i)
+        fit_fast(p, "C1")
+    kinds = set()
+    for seeds, near in seen:
+        *chosen, extra = seeds
+        assert len(chosen) == 3 and all(F._apart(extra, c, F.NEAR_APART) for c in chosen)
+        beside = any(not F._apart(extra, c, 2.0) for c in chosen)
+        assert near == ({3} if beside else set())
+        kinds.add(beside)
+    assert kinds == {True, False}
 
 
 def test_a_population_search_that_found_nothing_lower_says_so_last_and_raises_no_flag():
@@ -470,17 +507,18 @@ def test_the_batched_bounded_steps_are_the_row_by_row_ones_to_the_bit(exact_tria
 
 def test_the_distinct_seeds_are_the_best_candidates_a_factor_of_2_apart():
     """Greedy in the order of the values (ties in the given order, non-finite ones never): a
-    candidate is taken when each weight ratio differs by more than a factor of 2 from every one
-    taken before it and from each of ``taken``, checked here one pair at a time."""
-    from core.fit import _distinct_seeds
+    candidate is taken when each weight ratio differs by more than a factor of 2 (or the factor
+    given: the near start's 1.25) from every one taken before it and from each of ``taken``,
+    checked here one pair at a time."""
+    from core.fit import NEAR_APART, _distinct_seeds
 
-    def one_by_one(X, V, count, taken):
+    def one_by_one(X, V, count, taken, factor):
         out, others = [], [t - t.mean() for t in taken]
         for i in np.argsort(V, kind="stable"):
             if len(out) >= count or not math.isfinite(V[i]):
                 break
             c = X[i] - X[i].mean()
-            if all(np.max(np.abs(c - o)) > math.log(2.0) for o in others):
+            if all(np.max(np.abs(c - o)) > math.log(factor) for o in others):
                 out.append(X[i])
                 others.append(c)
         return out
@@ -495,7 +533,11 @@ def test_the_distinct_seeds_are_the_best_candidates_a_factor_of_2_apart():
         V[rng.random(n) < 0.05] = np.nan
         taken = [rng.uniform(0.0, 3.0, k) for _ in range(int(rng.integers(0, 3)))]
         count = int(rng.integers(0, 25))
-        got, want = _distinct_seeds(X, V, count, taken), one_by_one(X, V, count, taken)
+        if trial % 2:
+            got, want = _distinct_seeds(X, V, count, taken), one_by_one(X, V, count, taken, 2.0)
+        else:
+            got = _distinct_seeds(X, V, count, taken, NEAR_APART)
+            want = one_by_one(X, V, count, taken, NEAR_APART)
         assert len(got) == len(want) and all(map(np.array_equal, got, want)), trial
         picked += len(got)
     assert picked > 400
@@ -509,3 +551,16 @@ def test_a_population_search_asked_for_says_so_and_comes_last(noisy_trials):
     assert said and said[0].startswith("as asked, a global search") and said[0] == r.notes[-1]
     assert any("prior costs" in n for n in r.notes)
     assert not fit_fast(noisy_trials[0], "C1", search="local").notes  # no search, no note
+
+
+def test_cross_examination_progress_ends_each_criterion_with_its_last_start():
+    """The progress of a cross-examination steps through each criterion's share by its
+    starts' solves (the 3 asked for and the extra one: a quarter each), reaching the share's
+    end at the last of them, not a solve before (a population search's solves then stay
+    there)."""
+    p = synthetic_reach(L, PATHS[3].path, W, noise_deg=0.5, rng=303)
+    fractions: list[float] = []
+    cross_examine(p, progress=lambda f, best: fractions.append(f) and False)
+    for k in range(3):
+        mine = [f for f in fractions if k / 3 < f <= (k + 1) / 3 + 1e-12]
+        assert mine[:4] == pytest.approx([(k + i / 4) / 3 for i in range(1, 5)]), fractions
