@@ -1602,10 +1602,10 @@ def fit_fast(
        distinct candidates) take :data:`BATCH_ITERATIONS` reweighted least-squares steps at
        once, nearly least squares at first (wider basins); the ``starts`` best distinct ends
        (a factor of 2 apart in some weight ratio) and, with more than one start, the best end
-       apart from those by :data:`NEAR_APART` are then solved one by one: the criterion itself (a mean of absolute errors) minimised
-       by iteratively reweighted least squares with Levenberg-Marquardt damping, its Jacobian
-       the exact forward sensitivities of the recursion, steps projected onto the 1:ratio
-       bound.
+       apart from those by :data:`NEAR_APART` are then solved one by one: the criterion
+       itself (a mean of absolute errors) minimised by iteratively reweighted least squares
+       with Levenberg-Marquardt damping, its Jacobian the exact forward sensitivities of the
+       recursion, steps projected onto the 1:ratio bound.
     3. The check (``search='auto'``): when another basin competes (a start that ended apart
        from the best within :data:`RUGGED` of its value, or only one start that reached it
        while another ended within :data:`LONE_APART` times its value),
