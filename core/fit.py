@@ -1213,7 +1213,7 @@ BATCH_EPS_START = 50.0
 #: the next distinct end, a start like the others). On the corpus (bench/fit_corpus.py), problem
 #: 80's best basin is reached from an end 1.28-1.5 times the best end's ratios. With seeds 0-2
 #: it took the synthetic fits more than 1% above their best known from 3 of 1500 to 0 (NumPy
-#: 1.26; 2.3.4: 2 to 1), for 8% of a fit's time at 25 frames and 14% at 150. Lying next to a
+#: 1.26; 2.3.4: 2 to 1), for 8-9% of a fit's time at 25 frames and 14-18% at 150. Lying next to a
 #: chosen start by design, the near start does not count as another start that found the best
 #: (see :meth:`_MultiStart.agreeing`): counted so, it hid a lone best (NumPy 2.3.4, problem 80).
 NEAR_APART = 1.25
