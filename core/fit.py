@@ -547,6 +547,19 @@ EPS_START, EPS_END, EPS_SHRINK = 0.5, 1e-4, 0.25
 SCALAR_BELOW = 12
 
 
+def _exact(problems: Sequence[ReachProblem], derivatives: str = "exact") -> bool:
+    """Whether :func:`fit_fast` takes the exact derivatives' path: asked to, and no range of
+    motion (the sensitivities know no active set)."""
+    return derivatives == "exact" and all(p.limits is None for p in problems)
+
+
+def _local_solves(problem: Problems, starts: int, derivatives: str = "exact") -> int:
+    """How many local solves :func:`fit_fast` makes before any population search: the
+    ``starts``, and on the exact path with more than one start the extra one
+    (:data:`NEAR_APART`)."""
+    return starts + (starts > 1 and _exact(_as_problems(problem), derivatives))
+
+
 class _FastObjective:
     """The fast fitter's objective on the free log-weights ``x``: the penalised criterion, the
     residuals and their exact Jacobian (``core.sensitivity``), a batched screen of many
@@ -572,8 +585,7 @@ class _FastObjective:
         free = sc.free_groups
         #: (7, k): angle i's log-weight moves with free parameter j
         self.groups = np.array([[1.0 if g == f else 0.0 for f in free] for g in sc.groups])
-        # the sensitivities know no active set
-        self.exact = all(p.limits is None for p in obj.problems)
+        self.exact = _exact(obj.problems)
 
     def weights(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.sc.full(np.exp(x))
@@ -1674,7 +1686,7 @@ def fit_fast(
         prior_strength,
         polish,
     )
-    fo.exact = fo.exact and derivatives == "exact"
+    fo.exact = _exact(obj.problems, derivatives)
     if search not in ("auto", "local", "global"):
         raise FitError(f"search={search!r}: use 'auto', 'local' or 'global'")
     ms = _MultiStart(fo, callback)
@@ -1819,7 +1831,9 @@ def cross_examine(
         1,
         int(options.get("max_iterations", ANNEAL_ITERATIONS))
         if method == "anneal"
-        else int(options.get("starts", 3)) + (int(options.get("starts", 3)) > 1),  # the near
+        else _local_solves(
+            problem, int(options.get("starts", 3)), options.get("derivatives", "exact")
+        ),
     )
     for k, c in enumerate(criteria):
 

@@ -557,10 +557,14 @@ def test_cross_examination_progress_ends_each_criterion_with_its_last_start():
     """The progress of a cross-examination steps through each criterion's share by its
     starts' solves (the 3 asked for and the extra one: a quarter each), reaching the share's
     end at the last of them, not a solve before (a population search's solves then stay
-    there)."""
+    there). The path of finite differences (and of a range of motion) has no extra start: a
+    third each."""
     p = synthetic_reach(L, PATHS[3].path, W, noise_deg=0.5, rng=303)
-    fractions: list[float] = []
-    cross_examine(p, progress=lambda f, best: fractions.append(f) and False)
-    for k in range(3):
-        mine = [f for f in fractions if k / 3 < f <= (k + 1) / 3 + 1e-12]
-        assert mine[:4] == pytest.approx([(k + i / 4) / 3 for i in range(1, 5)]), fractions
+    for options, solves in (({}, 4), ({"derivatives": "finite"}, 3)):
+        fractions: list[float] = []
+        cross_examine(p, progress=lambda f, best, out=fractions: out.append(f) and False,
+                      **options)  # fmt: skip
+        for k in range(3):
+            mine = [f for f in fractions if k / 3 < f <= (k + 1) / 3 + 1e-12]
+            want = [(k + i / solves) / 3 for i in range(1, solves + 1)]
+            assert mine[:solves] == pytest.approx(want), (options, fractions)
