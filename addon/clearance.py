@@ -249,6 +249,11 @@ def _body_object(mannequin):
     return None
 
 
+def _runs(start: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The indices ``start[i] + j`` for ``j < sizes[i]``, run after run."""
+    return np.repeat(start - (np.cumsum(sizes) - sizes), sizes) + np.arange(int(sizes.sum()))
+
+
 @dataclass
 class _Loops:
     """A mesh's polygons' vertices, flat and polygon by polygon (``vertices``), each polygon's
@@ -267,10 +272,8 @@ class _Loops:
         me.polygons.foreach_get("loop_total", sizes)
         corner = np.empty(len(me.loops), dtype=np.int64)
         me.loops.foreach_get("vertex_index", corner)
-        first = np.cumsum(sizes) - sizes
         # polygon i's j-th corner is loop start[i] + j, wherever its loops lie
-        at = np.repeat(start - first, sizes) + np.arange(int(sizes.sum()))
-        return cls(corner[at], first, sizes)
+        return cls(corner[_runs(start, sizes)], np.cumsum(sizes) - sizes, sizes)
 
     def __len__(self) -> int:
         return len(self.first)
@@ -279,29 +282,20 @@ class _Loops:
         """Polygon ``i``'s vertices, as ``polygon.vertices``."""
         return self.vertices[self.first[i] : self.first[i] + self.sizes[i]]
 
-    def _split(self, polys, number=None) -> list[list[int]]:
-        """The polygons ``polys``' vertices, each a list, numbered by ``number`` (vertex ->
-        its number, an array) if given."""
-        first, sizes = self.first[polys], self.sizes[polys]
-        starts = np.cumsum(sizes) - sizes
-        flat = self.vertices[np.repeat(first - starts, sizes) + np.arange(int(sizes.sum()))]
-        values = (flat if number is None else number(flat)).tolist()
-        return [values[a : a + n] for a, n in zip(starts.tolist(), sizes.tolist())]
-
-    def rows(self, polys) -> list[list[int]]:
-        """The polygons ``polys``' vertices, each a list."""
-        return self._split(polys)
+    def rows(self, polys, within: np.ndarray | None = None) -> list[list[int]]:
+        """The polygons ``polys``' vertices, each a list; numbered by their place in
+        ``within`` (increasing, holding them all) if given."""
+        sizes = self.sizes[polys]
+        flat = self.vertices[_runs(self.first[polys], sizes)]
+        values = (flat if within is None else np.searchsorted(within, flat)).tolist()
+        return [values[a : a + n] for a, n in zip((np.cumsum(sizes) - sizes).tolist(),
+                                                  sizes.tolist())]  # fmt: skip
 
     def any(self, flags: np.ndarray) -> np.ndarray:
         """Per polygon, whether ``flags`` (per vertex) holds for any of its vertices."""
         if not len(self.first):
             return np.zeros(0, dtype=bool)
         return np.logical_or.reduceat(flags[self.vertices], self.first)
-
-    def faces(self, polys: np.ndarray, verts: np.ndarray) -> list[list[int]]:
-        """The polygons ``polys`` with their vertices numbered by their place in ``verts``
-        (increasing, holding them all)."""
-        return self._split(polys, lambda v: np.searchsorted(verts, v))
 
 
 def _dominant_bones(body) -> np.ndarray:
@@ -552,7 +546,7 @@ def _own_tests(islands: list, bones: np.ndarray, hand: str, loops: _Loops) -> li
             moving = (fore, own_hand) if name == "torso" else (upper, fore, own_hand)
             rows[side != hand] = np.flatnonzero(np.isin(bones, moving))
         if rows:
-            faces = loops.faces(polys, verts)
+            faces = loops.rows(polys, verts)
             run = len(verts) and verts[-1] - verts[0] == len(verts) - 1
             span = slice(int(verts[0]), int(verts[-1]) + 1) if run else verts
             out.append(_OwnTest(name, span, faces, rows))

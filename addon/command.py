@@ -276,7 +276,6 @@ def _fit(args) -> int:
 
 
 def _assess(args) -> int:
-
     context = bpy.context
     if args.mannequin:
         mannequins = [workflow.active_mannequin(context, args.mannequin)]
