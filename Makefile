@@ -17,7 +17,7 @@ STAMP := $(VENV)/.installed
 LINES := 42 45 51 52 53
 LINE_STAMPS := $(foreach v,$(LINES),.venv-$(v)/.installed)
 # The test suites `make test` runs, two at a time, the longest first (see test).
-SUITES := test-50 test-53 test-52 test-51 test-45 test-42
+SUITES := test-50 test-53 test-42 test-52 test-51 test-45
 
 .PHONY: venv venv42 demo test $(SUITES) lint build bench clean
 
@@ -49,9 +49,10 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
-# Everything on Blender 5.0 and on 5.3 (Python 3.13, NumPy 2), and the add-on tests again on
-# Blender 5.2 LTS, 5.1, 4.5 LTS and 4.2 LTS: two suites at a time (one per core), the longest
-# first; each suite's output is printed whole when it ends, and any failure fails the target.
+# Everything on Blender 5.0, on 5.3 (Python 3.13, NumPy 2) and on 4.2 LTS (NumPy 1.24.3), and
+# the add-on tests again on Blender 5.2 LTS, 5.1 and 4.5 LTS: two suites at a time (one per
+# core), the longest first; each suite's output is printed whole when it ends, and any failure
+# fails the target.
 # -k: a failing suite does not cancel those not yet started (make still fails); the output is
 # synchronised where make can (GNU make 4.0 and later; macOS's 3.81 interleaves it).
 # The venvs are installed two at a time too, and lint runs as soon as .venv is there.
@@ -71,7 +72,7 @@ test-51: .venv-51/.installed
 test-45: .venv-45/.installed
 	.venv-45/bin/python -m pytest tests/blender -p no:cacheprovider
 test-42: .venv-42/.installed
-	.venv-42/bin/python -m pytest tests/blender -p no:cacheprovider
+	.venv-42/bin/python -m pytest -p no:cacheprovider
 
 # The release build: one zip per platform in dist/, wheels fetched into wheels/.
 build: $(STAMP)

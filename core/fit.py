@@ -31,7 +31,7 @@ from scipy.stats import qmc
 from .criteria import CRITERIA, PAPER_THRESHOLDS, ReachProblem
 from .errors import FitError, shown
 from .kinematics import SEGMENT_NAMES, SEGMENT_OF_ANGLE
-from .predict import expand_weights
+from .predict import MIN_FREE, expand_weights
 from .sensitivity import (
     one_step_batch,
     open_loop_batch,
@@ -82,6 +82,12 @@ class Scenario:
                 )
         if not self.free_groups:
             raise FitError("nothing to fit: every group is held or fixed")
+        free = sum(g >= 0 for g in self.groups)
+        if free < MIN_FREE:
+            raise FitError(
+                f"groups {self.groups} hold {7 - free} of the 7 angles (-1): at least {MIN_FREE} "
+                "must be free, as the hand's step has three components"
+            )
 
     @classmethod
     def four(cls) -> Scenario:

@@ -95,12 +95,18 @@ class Prediction:
         return float(self.hand_error[-1]) if len(self.hand_error) else 0.0
 
 
+#: Angles that must be free (a finite weight) for the hand's three-component step to be solved.
+MIN_FREE = 3
+
+
 def expand_weights(weights: ArrayLike) -> NDArray[np.float64]:
     """Seven per-angle weights from 7 values, or from 4 segment weights (eq. 14).
 
     A weight of ``inf`` holds its angle still (``q = 1/w^2 = 0``, the paper's held angle).
-    Raises :class:`ErgoReachError` unless all weights are positive, none is NaN and at least one
-    is finite.
+    Raises :class:`ErgoReachError` unless all weights are positive, none is NaN and at least
+    :data:`MIN_FREE` are finite: with fewer free angles ``J W^-1 J^T`` is singular in every
+    posture (rank at most 2), so the paper's step is undefined and any kernel's step is
+    rounding noise (it differed between NumPy 1.24 and 1.26 on the same weights).
     """
     w = np.asarray(weights, dtype=float).ravel()
     if w.shape == (4,):
@@ -113,6 +119,12 @@ def expand_weights(weights: ArrayLike) -> NDArray[np.float64]:
     if np.any(np.isnan(w)) or not np.all(w > 0) or not np.any(np.isfinite(w)):
         raise ErgoReachError(
             f"weights must be positive numbers (inf holds an angle, not all of them), got {w.tolist()}"
+        )
+    free = int(np.count_nonzero(np.isfinite(w)))
+    if free < MIN_FREE:
+        raise ErgoReachError(
+            f"weights hold {7 - free} of the 7 angles (inf), got {w.tolist()}: at least "
+            f"{MIN_FREE} must be free, as the hand's step has three components"
         )
     return w
 

@@ -214,7 +214,9 @@ def open_loop_batch(
     set whose stacked recursion turns non-finite (an exactly singular step, which the scalar
     kernel damps by :data:`~core.kinematics.FALLBACK_DAMPING`, or a diverging prediction) is
     run again step by step with that damping. With fewer than three free angles ``J Q J^T`` is
-    singular only up to rounding: both kernels' steps are then rounding noise, and differ.
+    singular only up to rounding: both kernels' steps are then rounding noise, and differ (from
+    one NumPy to another too), so predictions and fits refuse such weights
+    (:data:`core.predict.MIN_FREE`).
     """
     qq = np.atleast_2d(np.asarray(q, dtype=float))
     inc = np.asarray(increments, dtype=float)

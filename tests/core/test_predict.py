@@ -233,6 +233,28 @@ def test_an_infinite_weight_holds_its_angle():
         predict(L, SEATED_POSTURE, path, [math.inf] * 4)
 
 
+def test_fewer_than_three_free_angles_are_refused_before_any_step():
+    """With one or two free angles ``J W^-1 J^T`` is singular in every posture: the steps were
+    rounding noise (with only the forearm's roll free, a first step of -0.556 rad with NumPy
+    1.24.3 where 1.26.4 gave -0.031 rad, on the same weights). Weights and scenarios that leave
+    fewer than three free are refused, naming how many are held; three are allowed."""
+    from core.fit import Scenario, fit_fast
+
+    path = minimum_jerk_path(wrist_position(L, SEATED_POSTURE), [0.3, 0.45, 0.25], 1.0, 25)
+    with pytest.raises(ErgoReachError, match=r"hold 5 of the 7 angles \(inf\).*at least 3"):
+        predict(L, SEATED_POSTURE, path, [math.inf, math.inf, 1.0, math.inf])  # clavicle, arm
+    with pytest.raises(ErgoReachError, match="hold 6 of the 7 angles"):
+        predict(L, SEATED_POSTURE, path, [math.inf] * 6 + [1.0])
+    three = [math.inf, math.inf, math.inf, 1.0, 1.0, 1.0, math.inf]  # shoulder and elbow only
+    pred = predict(L, SEATED_POSTURE, path, three)
+    assert np.all(np.isfinite(pred.theta))
+    assert np.all(pred.theta[:, [0, 1, 2, 6]] == pred.theta[0, [0, 1, 2, 6]])
+    with pytest.raises(ErgoReachError, match=r"hold 5 of the 7 angles \(-1\).*at least 3"):
+        Scenario.parse("-1,-1,-1,0,1,-1,-1")
+    problem = synthetic_reach(L, path, [1.0, 1.0, 1.0, 1.0], noise_deg=0.0, rng=0)
+    assert math.isfinite(fit_fast(problem, scenario="-1,-1,-1,0,0,1,-1", starts=1).value)
+
+
 def test_criterion_c2_is_eq_12_from_the_one_step_increments():
     from core import criterion_c2
     from core.predict import inverse_squared

@@ -51,11 +51,13 @@ def test_batch_equals_the_scalar_recursion(reach):
 def test_batch_damps_a_singular_step_like_the_scalar_kernel(reach):
     """Every angle held makes ``J Q J^T`` exactly zero; the scalar kernel then damps the step
     (and moves nothing). The stacked batch must give the same row, and leave the others alone,
-    whichever position the singular row has."""
+    whichever position the singular row has. (One or two free angles leave ``J Q J^T``
+    singular only up to rounding, the steps noise that differed between NumPy 1.24 and 1.26:
+    predict and the fits refuse such weights, test_predict.py.)"""
     rng = np.random.default_rng(5)
     q = np.exp(-2 * rng.uniform(0, 3, (5, 7)))
     q[1] = 0.0
-    q[4, :6] = 0.0  # only the forearm's roll free: its column alone cannot carry dr
+    q[4, [0, 1, 3, 4]] = 0.0  # three free angles: the fewest allowed
     inc = np.diff(reach.hand_path, axis=0)
     batch = open_loop_batch(L, reach.theta[0], inc, q)
     for n in range(5):
