@@ -495,14 +495,16 @@ def resolve_weights(
 REACH_DEPENDENT = ("AUTO", "MODEL")
 
 
-def reach_weights(weights: str, linkage, theta0, path) -> tuple[np.ndarray, str]:
+def reach_weights(weights: str, linkage, theta0, path, body=None) -> tuple[np.ndarray, str]:
     """Per-angle weights (7,) for ``AUTO`` (the movement type's preset) or ``MODEL`` (the saved
-    strategy model), from the reach's start posture and its path's end (model frame)."""
+    strategy model), from the reach's start posture and its path's end (model frame).
+    ``linkage`` ends at the grip point that follows ``path``; ``body`` (its wrist's linkage)
+    is the one the model's features are read in (``core.strategy_model.strategy_for_reach``)."""
     from ..core.strategy_model import path_target, strategy_for_reach
 
     _, target = path_target(linkage, theta0, path)
     model = strategy_model() if weights == "MODEL" else None
-    s = strategy_for_reach(weights, linkage, theta0, target, model)
+    s = strategy_for_reach(weights, linkage, theta0, target, model, body)
     shares = ", ".join(f"{v:.0f}" for v in s.segment_percent)
     return s.weights, f"{s.source or s.name} (segment shares {shares} %)"
 
@@ -964,7 +966,7 @@ def _bake_along(context, mannequin: str | None, opts: BakeOptions) -> _Baked:
         theta0 = convert.get_angles(obj, hand)
         gaze_now = convert.get_gaze(obj)
         if opts.weights in REACH_DEPENDENT:
-            w, described = reach_weights(opts.weights, L, theta0, path)
+            w, described = reach_weights(opts.weights, L, theta0, path, body)
         limits = convert.mannequin_rom(obj, hand) if opts.use_limits else None
         pred = predict(
             L,

@@ -565,10 +565,10 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         weights = (
             fixed
             if fixed is not None
-            # from the grip point that reaches, as a bake reads it (the wrist's move to a
-            # fingertip target above it read forward)
+            # as a bake reads it: AUTO from the grip point's move (the wrist's move to a
+            # fingertip target above it read forward), MODEL in the wrist's terms it learned in
             else strategy_for_reach(
-                choice, grip_linkage(linkage, args.grip), start, xyz, model
+                choice, grip_linkage(linkage, args.grip), start, xyz, model, linkage
             ).weights
         )
         r = reach_target(

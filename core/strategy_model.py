@@ -129,6 +129,11 @@ def _centred_logs(weights: ArrayLike) -> NDArray[np.float64]:
     return z - z.mean()
 
 
+#: Rounds of :meth:`StrategyModel.strategy_at_grip` (features from the wrist's end of a
+#: prediction with the last round's weights), and the frames of the path each predicts.
+GRIP_ROUNDS, GRIP_PATH_FRAMES = 2, 26
+
+
 @dataclass(frozen=True)
 class StrategyModel:
     """Centred log segment weights ``z = intercept + coef @ ((features - mean) / scale)``.
@@ -196,6 +201,32 @@ class StrategyModel:
 
         w = self.weights(reach_features(linkage, theta0, target))
         return Strategy(self.name, expand_weights(w), f"strategy model ({self.trials} trials)")
+
+    def strategy_at_grip(
+        self, body: Linkage, chain: Linkage, theta0: ArrayLike, target: ArrayLike
+    ) -> Strategy:
+        """The model's strategy for a reach whose grip point goes to ``target``: ``chain`` is
+        ``body``'s linkage extended to the grip point (:func:`~core.linkage.grip_linkage`). The
+        model learned from wrist paths (:func:`problem_features`), so the features are read in
+        the wrist's terms: ``body``'s wrist at ``theta0`` and where the wrist ends when the grip
+        point arrives. That end depends on the weights: a first guess moves the target by the
+        hand's offset at the start, then the wrist's end of a prediction with the guess's
+        weights (closed loop, the straight path) gives the features, :data:`GRIP_ROUNDS`
+        times. A prediction refused (out of reach) keeps the weights found so far."""
+        from .paths import minimum_jerk_path
+        from .predict import predict
+
+        th0, tgt = np.asarray(theta0, dtype=float), np.asarray(target, dtype=float)
+        grip0 = wrist_position(chain, th0)
+        s = self.strategy(body, th0, tgt - (grip0 - wrist_position(body, th0)))
+        path = minimum_jerk_path(grip0, tgt, 1.0, GRIP_PATH_FRAMES - 1)
+        for _ in range(GRIP_ROUNDS):
+            try:
+                end = predict(chain, th0, path, s.weights, closed_loop=True).theta[-1]
+            except ErgoReachError:
+                break
+            s = self.strategy(body, th0, wrist_position(body, end))
+        return s
 
     def as_dict(self) -> dict:
         return {
@@ -299,9 +330,13 @@ def strategy_for_reach(
     theta0: ArrayLike,
     target: ArrayLike,
     model: StrategyModel | None = None,
+    body: Linkage | None = None,
 ) -> Strategy:
-    """The strategy for one reach: ``'AUTO'`` (the movement type's preset), ``'MODEL'`` (the
-    strategy ``model``'s prediction) or a preset's name (``core.strategies.preset``)."""
+    """The strategy for one reach: ``'AUTO'`` (the movement type's preset, from the move of the
+    point that reaches), ``'MODEL'`` (the strategy ``model``'s prediction) or a preset's name
+    (``core.strategies.preset``). ``linkage`` ends at the point that reaches; when that is a
+    grip point, ``body`` is the linkage to the wrist, in whose terms the model's features are
+    read (:meth:`StrategyModel.strategy_at_grip`)."""
     key = choice.upper()
     if key == "AUTO":
         return auto_strategy(wrist_position(linkage, np.asarray(theta0, dtype=float)), target)
@@ -311,7 +346,9 @@ def strategy_for_reach(
                 "weights MODEL need a strategy model: give one (reach --strategy-model FILE; "
                 "fit it with validate --model-out FILE)"
             )
-        return model.strategy(linkage, theta0, target)
+        if body is None or body == linkage:
+            return model.strategy(linkage, theta0, target)
+        return model.strategy_at_grip(body, linkage, theta0, target)
     from .strategies import preset
 
     return preset(choice)

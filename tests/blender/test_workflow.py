@@ -1490,6 +1490,11 @@ def test_bake_with_auto_and_strategy_model_weights(scene, tmp_path):
         _, pred, described = workflow.bake_reach(bpy.context, source="TARGET", target="Up",
                                                  weights="MODEL", grip="WRIST")  # fmt: skip
         assert "strategy model (12 trials)" in described and pred.final_error < 1e-3
+        # at the fingertips the model's features are read in the wrist's terms (a prediction
+        # of where the wrist ends): the bake still arrives
+        _, pred, described = workflow.bake_reach(bpy.context, source="TARGET", target="Up",
+                                                 weights="MODEL", grip="FINGERTIPS")  # fmt: skip
+        assert "strategy model (12 trials)" in described and pred.final_error < 1e-3
         (tmp_path / "bad.json").write_text(json.dumps({"format": "nope"}))
         with pytest.raises(RuntimeError, match="not an ErgoReach strategy model"):
             bpy.ops.ergoreach.load_strategy_model(filepath=str(tmp_path / "bad.json"))

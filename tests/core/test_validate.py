@@ -23,6 +23,7 @@ from core.strategy_model import (
     auto_strategy,
     movement_of,
     reach_features,
+    strategy_for_reach,
 )
 from core.synthetic import synthetic_reach
 from core.trials import TrialOptions, prepare_trial
@@ -270,6 +271,47 @@ def test_reach_command_with_auto_and_a_strategy_model(tmp_path, study, capsys):
     assert np.allclose(got["targets"][0]["weights"], want.weights)
     assert main([*args, "--strategy-model", str(tmp_path / "none.json")]) == 2
     assert "no such strategy model" in capsys.readouterr().err
+
+
+def test_a_strategy_model_reads_a_grip_points_reach_in_the_wrists_terms(tmp_path, capsys):
+    """A strategy model learns from wrist paths (problem_features), so for a reach whose palm
+    or fingertips go to the target it reads the features where the wrist starts and ends: the
+    weights it gives are those of the wrist's end when the grip point arrives (to 0.01 in log
+    weight), not of the grip point's target read as the wrist's (the old reading, which
+    differed by up to a factor of 2.9 at the fingertips with these coefficients). The reach
+    command gives the same weights; with the wrist reaching nothing changes."""
+    from core.linkage import grip_linkage
+
+    rng = np.random.default_rng(0)
+    z = np.log([4.0, 1.0, 2.0, 1.0])
+    model = StrategyModel(z - z.mean(), rng.normal(0, 0.6, (4, 8)), np.zeros(8), np.ones(8),
+                          1.0, 12)  # fmt: skip
+    targets = [(0.3, 0.45, 0.25), (0.2, 0.5, 0.6), (-0.3, 0.35, 0.3), (0.1, 0.55, 0.4)]
+    old_gap = 0.0
+    for grip in ("palm", "fingertips"):
+        chain = grip_linkage(L, grip)
+        for t in map(np.array, targets):
+            s = strategy_for_reach("MODEL", chain, TH0, t, model, L)
+            path = minimum_jerk_path(wrist_position(chain, TH0), t, 1.0, 25)
+            end = predict(chain, TH0, path, s.weights, closed_loop=True).theta[-1]
+            at_end = model.strategy(L, TH0, wrist_position(L, end)).weights
+            assert np.max(np.abs(np.log(s.weights / at_end))) < 0.01, (grip, t)
+            old = model.strategy(chain, TH0, t).weights
+            old_gap = max(old_gap, float(np.max(np.abs(np.log(old / at_end)))))
+    assert old_gap > 0.5
+    same = strategy_for_reach("MODEL", L, TH0, np.array(targets[0]), model, L)
+    assert np.array_equal(same.weights, model.strategy(L, TH0, np.array(targets[0])).weights)
+    # the reach command at the fingertips
+    model.save(tmp_path / "m.json")
+    out = tmp_path / "r.json"
+    xyz = ",".join(map(str, targets[0]))
+    argv = ["reach", "--target", xyz, "--grip", "fingertips", "--strategy-model",
+            str(tmp_path / "m.json"), "--out", str(tmp_path / "r.csv"), "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0, capsys.readouterr().err
+    got = json.loads(out.read_text())["targets"][0]["weights"]
+    want = strategy_for_reach("MODEL", grip_linkage(L, "fingertips"), TH0,
+                              np.array(targets[0]), StrategyModel.load(tmp_path / "m.json"), L)  # fmt: skip
+    assert np.allclose(got, want.weights)
 
 
 def test_validate_command_on_trial_files(tmp_path, capsys):
