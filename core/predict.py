@@ -63,6 +63,12 @@ SETTLE_CORRECTIONS = 40
 #: its range. The step then delivers less than asked; closed loop corrects it.
 HELD_DAMPING = 1e-2
 HELD_MAX_STEP_RAD = 0.2
+#: A step that would carry an angle less than this (rad) past a limit puts it onto the limit
+#: without holding it. The capped steps make ties: an angle stepped 0.2 rad off a limit is
+#: often stepped exactly 0.2 back, and whether the rounding left it one ulp past or short of
+#: the limit decided whether it was held, and with it the rest of a clamped reach (a torso at
+#: its 15 deg backrest limit on one NumPy, flexed 48 deg forward on another).
+LIMIT_SLACK_RAD = 1e-12
 
 Bounds = tuple[tuple[float, ...], tuple[float, ...]]
 
@@ -183,9 +189,9 @@ def limited_step(
             if held[i]:
                 continue
             new = th[i] + d[i]
-            if new > upper[i]:
+            if new > upper[i] + LIMIT_SLACK_RAD:
                 f = (upper[i] - th[i]) / d[i] if d[i] > 0.0 else 0.0
-            elif new < lower[i]:
+            elif new < lower[i] - LIMIT_SLACK_RAD:
                 f = (lower[i] - th[i]) / d[i] if d[i] < 0.0 else 0.0
             else:
                 continue
@@ -193,8 +199,8 @@ def limited_step(
                 first, worst = f, i
         if worst < 0:
             for i in range(7):
-                if not held[i]:
-                    out[i] = d[i]
+                if not held[i]:  # within the slack of a limit: onto it, not held
+                    out[i] = min(max(th[i] + d[i], lower[i]), upper[i]) - th[i]
             return out
         i = worst
         delta = (upper[i] if th[i] + d[i] > upper[i] else lower[i]) - th[i]
