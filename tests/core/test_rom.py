@@ -192,11 +192,12 @@ def test_a_limit_holds_the_angle_and_the_others_take_over():
 
 
 def test_a_one_ulp_change_of_the_path_does_not_decide_which_limits_hold():
-    """The capped re-solves after a hold often step an angle exactly back onto its limit: the
-    rounding of the path (NumPy 2 rounds tau**3 one ulp otherwise at this frame) then decided
+    """The capped re-solves after a hold often step an angle exactly back onto its limit: a
+    path point's rounding (NumPy 2 rounds tau**3 one ulp otherwise at this frame) then decided
     whether the straight elbow was held, and with it the clamped reach's torso (at its 15 deg
-    backrest limit on one, flexed 69 deg forward on the other). An angle within
-    LIMIT_SLACK_RAD of a limit is put onto it and not held: both paths give one posture."""
+    backrest limit with one rounding, flexed 69 deg forward with the other; 84 deg apart on
+    NumPy 1.26 and 2.3 alike). An angle within LIMIT_SLACK_RAD of a limit is put onto it and
+    not held: the path moved one ulp either way gives the same posture."""
     from core.predict import LIMIT_SLACK_RAD
 
     assert LIMIT_SLACK_RAD == 1e-12
@@ -205,16 +206,15 @@ def test_a_one_ulp_change_of_the_path_does_not_decide_which_limits_hold():
         chain = grip_linkage(Linkage.from_percentile(sex, pct), grip)
         d, a = chain.max_reach + off, math.radians(az)
         goal = np.array([d * math.sin(a), d * math.cos(a), 0.0])
-        hand0 = wrist_position(chain, np.array(SEATED_POSTURE))
-        path = minimum_jerk_path(hand0, goal, 1.0, 25.0)
-        t = np.linspace(0.0, 1.0, 26)[19]
-        other = path.copy()
-        other[19] = hand0 + (t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)) * (goal - hand0)
-        assert not np.array_equal(path, other)  # one ulp apart
-        ends = [predict(chain, SEATED_POSTURE, p, STRATEGY_PRESETS[w].weights, closed_loop=True,
-                        on_unreachable="clamp", limits=default_rom()).theta[-1]
-                for p in (path, other)]  # fmt: skip
-        assert np.abs(ends[0] - ends[1]).max() < 1e-9, np.degrees(ends)
+        path = minimum_jerk_path(wrist_position(chain, np.array(SEATED_POSTURE)), goal, 1.0, 25.0)
+        for direction in (math.inf, -math.inf):
+            other = path.copy()
+            other[19, 0] = np.nextafter(path[19, 0], direction)  # one ulp
+            ends = [predict(chain, SEATED_POSTURE, p, STRATEGY_PRESETS[w].weights,
+                            closed_loop=True, on_unreachable="clamp",
+                            limits=default_rom()).theta[-1]
+                    for p in (path, other)]  # fmt: skip
+            assert np.abs(ends[0] - ends[1]).max() < 1e-9, (grip, np.degrees(ends))
 
 
 def test_limit_spans_reads_runs():
